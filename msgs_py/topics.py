@@ -1,0 +1,120 @@
+"""The one topic table: every topic the package uses, with its type, QoS, frame and units.
+
+| topic | type | publisher | frame | content, units |
+|---|---|---|---|---|
+| ``/clock`` | rosgraph_msgs/msg/Clock | sim | - | sim time, s since scenario epoch |
+| ``/<sc>/state`` | nav_msgs/msg/Odometry | sim | ``eci`` | pose.position: r_eci m; twist.twist.linear: v_eci m/s, both in ECI axes (child_frame_id = spacecraft name); orientation identity |
+| ``/<dep>/relative_state`` | nav_msgs/msg/Odometry | sim | ``<chief>_lvlh`` | deputy relative to chief in the chief's LVLH frame (x radial, y along-track, z normal): position m, twist.linear = rotating-frame rate m/s (Sengupta 2003 Eqs 3.3-3.4) |
+| ``/<dep>/accel_cmd`` | geometry_msgs/msg/Vector3Stamped | guidance | ``eci`` or ``<chief>_lvlh`` (header) | commanded thrust acceleration, m/s^2; zero-order hold, saturated and timed out by the sim |
+| ``/<dep>/burn_schedule`` | trajectory_msgs/msg/MultiDOFJointTrajectory | guidance | ``eci`` | the plan: piecewise-constant thrust acceleration (see ``msgs_py.convert``) |
+| ``/diagnostics`` | diagnostic_msgs/msg/DiagnosticArray | sim, guidance | - | status: level, message, key/values (progress, dv, errors) |
+
+``<sc>`` is any spacecraft name (the chief and every deputy), ``<dep>`` a deputy name.
+Rates: states, relative states and /clock once per sim step (``step_s`` of sim time).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any, Literal
+
+CLOCK = "/clock"
+DIAGNOSTICS = "/diagnostics"
+ECI_FRAME = "eci"
+
+
+def state_topic(spacecraft: str) -> str:
+    """ECI state of one spacecraft."""
+    return f"/{spacecraft}/state"
+
+
+def relative_state_topic(deputy: str) -> str:
+    """Deputy state in the chief's LVLH frame."""
+    return f"/{deputy}/relative_state"
+
+
+def accel_cmd_topic(deputy: str) -> str:
+    """Continuous acceleration command to one deputy."""
+    return f"/{deputy}/accel_cmd"
+
+
+def burn_schedule_topic(deputy: str) -> str:
+    """Scheduled constant-acceleration burns for one deputy."""
+    return f"/{deputy}/burn_schedule"
+
+
+def lvlh_frame(chief: str) -> str:
+    """Frame id of the chief's LVLH frame."""
+    return f"{chief}_lvlh"
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """A QoS profile in plain values (the subset rosbag2 records), convertible to rclpy."""
+
+    history: Literal["keep_last", "keep_all"] = "keep_last"
+    depth: int = 100
+    reliability: Literal["reliable", "best_effort"] = "reliable"
+    durability: Literal["volatile", "transient_local"] = "volatile"
+
+
+STREAM_QOS = QosSpec(depth=100)
+COMMAND_QOS = QosSpec(depth=10)
+LATCHED_QOS = QosSpec(depth=10, durability="transient_local")
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One row of the topic table."""
+
+    name: str
+    type_name: str  # "pkg/msg/Type"
+    qos: QosSpec
+
+    @property
+    def msg_class(self) -> type:
+        return message_class(self.type_name)
+
+
+def message_class(type_name: str) -> Any:
+    """Import the Python class of ``pkg/msg/Type``."""
+    pkg, kind, cls = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), cls)
+
+
+def topic_table(chief: str, deputies: list[str] | tuple[str, ...]) -> list[TopicSpec]:
+    """Every topic of a scenario with this chief and these deputies."""
+    rows = [
+        TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", STREAM_QOS),
+        TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", STREAM_QOS),
+        TopicSpec(state_topic(chief), "nav_msgs/msg/Odometry", STREAM_QOS),
+    ]
+    for dep in deputies:
+        rows += [
+            TopicSpec(state_topic(dep), "nav_msgs/msg/Odometry", STREAM_QOS),
+            TopicSpec(relative_state_topic(dep), "nav_msgs/msg/Odometry", STREAM_QOS),
+            TopicSpec(accel_cmd_topic(dep), "geometry_msgs/msg/Vector3Stamped", COMMAND_QOS),
+            TopicSpec(
+                burn_schedule_topic(dep),
+                "trajectory_msgs/msg/MultiDOFJointTrajectory",
+                LATCHED_QOS,
+            ),
+        ]
+    return rows
+
+
+def rclpy_qos(spec: QosSpec) -> Any:
+    """The rclpy QoSProfile of a QosSpec (imports rclpy)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST if spec.history == "keep_last" else HistoryPolicy.KEEP_ALL,
+        depth=spec.depth,
+        reliability=ReliabilityPolicy.RELIABLE
+        if spec.reliability == "reliable"
+        else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL
+        if spec.durability == "transient_local"
+        else DurabilityPolicy.VOLATILE,
+    )
