@@ -1,0 +1,72 @@
+"""The chief's LVLH frame (x radial, y along-track, z orbit normal) and relative states.
+
+Sengupta 2003 Eqs 3.2-3.4: position C^T (r_d - r_c); velocity is the rate seen in the
+rotating frame, whose angular velocity is omega = (r_c a_n / h) x_hat + (h / r_c^2) z_hat
+(a_n: the chief's acceleration along the orbit normal, zero for point-mass gravity).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def dcm_lvlh_eci(r_c_eci_m: NDArray, v_c_eci_mps: NDArray) -> NDArray:
+    """ECI -> LVLH rotation; rows x_hat, y_hat, z_hat in ECI (Sengupta 2003 Eq. 3.2 transposed)."""
+    r = np.asarray(r_c_eci_m, dtype=float)
+    h = np.cross(r, np.asarray(v_c_eci_mps, dtype=float))
+    x_hat = r / np.linalg.norm(r)
+    z_hat = h / np.linalg.norm(h)
+    y_hat = np.cross(z_hat, x_hat)
+    return np.array([x_hat, y_hat, z_hat])
+
+
+def lvlh_angular_velocity(
+    r_c_eci_m: NDArray, v_c_eci_mps: NDArray, a_c_eci_mps2: NDArray | None = None
+) -> NDArray:
+    """Angular velocity of the LVLH frame w.r.t. ECI, in LVLH components (rad/s)."""
+    r = np.asarray(r_c_eci_m, dtype=float)
+    h_vec = np.cross(r, np.asarray(v_c_eci_mps, dtype=float))
+    h = np.linalg.norm(h_vec)
+    rn = np.linalg.norm(r)
+    wx = 0.0
+    if a_c_eci_mps2 is not None:
+        wx = rn * float(np.asarray(a_c_eci_mps2) @ h_vec) / h**2
+    return np.array([wx, 0.0, h / rn**2])
+
+
+def lvlh_from_eci(
+    r_c_eci_m: NDArray,
+    v_c_eci_mps: NDArray,
+    r_d_eci_m: NDArray,
+    v_d_eci_mps: NDArray,
+    a_c_eci_mps2: NDArray | None = None,
+) -> tuple[NDArray, NDArray]:
+    """Deputy position (m) and rotating-frame velocity (m/s) in the chief's LVLH frame.
+
+    ``r_d``/``v_d`` may be (3,) or (N, 3) for N deputies. Sengupta 2003 Eqs 3.3-3.4.
+    """
+    C = dcm_lvlh_eci(r_c_eci_m, v_c_eci_mps)
+    w = lvlh_angular_velocity(r_c_eci_m, v_c_eci_mps, a_c_eci_mps2)
+    dr = np.asarray(r_d_eci_m, dtype=float) - r_c_eci_m
+    dv = np.asarray(v_d_eci_mps, dtype=float) - v_c_eci_mps
+    rho = dr @ C.T
+    rho_dot = dv @ C.T - np.cross(w, rho)
+    return rho, rho_dot
+
+
+def eci_from_lvlh(
+    r_c_eci_m: NDArray,
+    v_c_eci_mps: NDArray,
+    rho_lvlh_m: NDArray,
+    rho_dot_lvlh_mps: NDArray,
+    a_c_eci_mps2: NDArray | None = None,
+) -> tuple[NDArray, NDArray]:
+    """Exact inverse of ``lvlh_from_eci``: deputy ECI position (m) and velocity (m/s)."""
+    C = dcm_lvlh_eci(r_c_eci_m, v_c_eci_mps)
+    w = lvlh_angular_velocity(r_c_eci_m, v_c_eci_mps, a_c_eci_mps2)
+    rho = np.asarray(rho_lvlh_m, dtype=float)
+    rho_dot = np.asarray(rho_dot_lvlh_mps, dtype=float)
+    r_d = r_c_eci_m + rho @ C
+    v_d = v_c_eci_mps + (rho_dot + np.cross(w, rho)) @ C
+    return r_d, v_d

@@ -1,0 +1,1 @@
+"""The simulator: the one propagator (chief + deputies, finite burns) and the sim node shell."""
