@@ -35,7 +35,7 @@ setup(
     zip_safe=True,
     maintainer="formation-guidance developers",
     maintainer_email="dev@formation-guidance.invalid",
-    description="Spacecraft formation guidance: J2-J6 simulator, STM and Lyapunov reconfiguration.",
+    description="Spacecraft formation guidance: J2-J6 simulator, STM and Lyapunov methods.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

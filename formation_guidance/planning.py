@@ -291,84 +291,6 @@ def plan_two_impulse(
     )
 
 
-def optimise_two_impulse(
-    scenario: Scenario,
-    deputy: str,
-    t1_guess_s: float,
-    t2_guess_s: float,
-    *,
-    states0: NDArray | None = None,
-    t0_s: float = 0.0,
-    settings: IntegratorSettings = PLAN_INTEGRATOR,
-    max_iter: int = 40,
-) -> Plan:
-    """STM-optimised two-impulse plan (Eyer & Damaren 2009 Section 4), local SQP from a guess.
-
-    Minimises total dv over (t1, t2) subject to |x~_i| <= pos_tol, |v~_i| <= vel_tol in the
-    nonlinear finite-burn model (scipy SLSQP, finite-difference gradients).
-    """
-    from scipy.optimize import minimize
-
-    m = scenario.maneuver
-    cache: dict[tuple[float, float], Plan | None] = {}
-
-    def plan_at(t: NDArray) -> Plan | None:
-        key = (float(t[0]), float(t[1]))
-        if key not in cache:
-            try:
-                cache[key] = plan_two_impulse(
-                    scenario, deputy, key[0], key[1], states0=states0, t0_s=t0_s, settings=settings
-                )
-            except PlanningError:
-                cache[key] = None
-        return cache[key]
-
-    def objective(t: NDArray) -> float:
-        p = plan_at(t)
-        return 1e3 if p is None else p.predicted.dv_total_mps
-
-    def margins(t: NDArray) -> NDArray:
-        p = plan_at(t)
-        if p is None:
-            return -np.ones(6)
-        ev = p.predicted
-        return np.concatenate(
-            [
-                1.0 - np.abs(ev.pos_err_m) / m.pos_tol_m,
-                1.0 - np.abs(ev.vel_err_mps) / m.vel_tol_mps,
-            ]
-        )
-
-    duration = scenario.t_final_s
-    res = minimize(
-        objective,
-        np.array([t1_guess_s, t2_guess_s]),
-        method="SLSQP",
-        jac=None,
-        bounds=[(0.0, duration), (0.0, duration)],
-        constraints=[{"type": "ineq", "fun": margins}],
-        options={"maxiter": max_iter, "ftol": 1e-7, "eps": 1e-2},
-    )
-    best = plan_at(res.x)
-    feasible = [
-        p
-        for p in cache.values()
-        if p is not None and p.predicted.meets(m.pos_tol_m, m.vel_tol_mps)
-    ]
-    if best is None or not best.predicted.meets(m.pos_tol_m, m.vel_tol_mps):
-        if not feasible:
-            raise PlanningError(
-                f"no feasible (t1, t2) found near ({t1_guess_s}, {t2_guess_s}): {res.message}"
-            )
-        best = min(feasible, key=lambda p: p.predicted.dv_total_mps)
-    best.extra["optimiser"] = {
-        "evaluations": len(cache),
-        "iterations": int(res.nit),
-        "message": str(res.message),
-    }
-    return best
-
-
 def correct_two_impulse(
     plan: Plan,
     scenario: Scenario,
@@ -441,3 +363,33 @@ def correct_two_impulse(
         integrator=settings,
         extra=extra,
     )
+
+
+DEFAULT_IMPULSE_FRACTIONS = (0.001, 0.8)  # (t1, t2) as fractions of the manoeuvre time
+
+
+def plan_maneuver(
+    scenario: Scenario,
+    deputy: str,
+    *,
+    states0: NDArray | None = None,
+    t0_s: float = 0.0,
+    method: str | None = None,
+) -> Plan:
+    """Plan one deputy's manoeuvre with the scenario's method (or ``method``).
+
+    ``stm``: Eyer & Damaren 2009 Eq. 14 at the scenario's impulse times (maneuver keys
+    ``t1_s``, ``t2_s``, relative to t0); ``stm_corrected``: the same, then the chord
+    correction of the impulses against the nonlinear model.
+    """
+    method = method or scenario.maneuver.method
+    opts = scenario.maneuver.options
+    T = scenario.t_final_s
+    t1 = float(opts.get("t1_s", DEFAULT_IMPULSE_FRACTIONS[0] * T))
+    t2 = float(opts.get("t2_s", DEFAULT_IMPULSE_FRACTIONS[1] * T))
+    if method == "stm":
+        return plan_two_impulse(scenario, deputy, t1, t2, states0=states0, t0_s=t0_s)
+    if method == "stm_corrected":
+        plan = plan_two_impulse(scenario, deputy, t1, t2, states0=states0, t0_s=t0_s)
+        return correct_two_impulse(plan, scenario)
+    raise PlanningError(f"method '{method}' has no planner (known: stm, stm_corrected)")

@@ -1,16 +1,23 @@
 """The one topic table: every topic the package uses, with its type, QoS, frame and units.
 
-| topic | type | publisher | frame | content, units |
-|---|---|---|---|---|
-| ``/clock`` | rosgraph_msgs/msg/Clock | sim | - | sim time, s since scenario epoch |
-| ``/<sc>/state`` | nav_msgs/msg/Odometry | sim | ``eci`` | pose.position: r_eci m; twist.twist.linear: v_eci m/s, both in ECI axes (child_frame_id = spacecraft name); orientation identity |
-| ``/<dep>/relative_state`` | nav_msgs/msg/Odometry | sim | ``<chief>_lvlh`` | deputy relative to chief in the chief's LVLH frame (x radial, y along-track, z normal): position m, twist.linear = rotating-frame rate m/s (Sengupta 2003 Eqs 3.3-3.4) |
-| ``/<dep>/accel_cmd`` | geometry_msgs/msg/Vector3Stamped | guidance | ``eci`` or ``<chief>_lvlh`` (header) | commanded thrust acceleration, m/s^2; zero-order hold, saturated and timed out by the sim |
-| ``/<dep>/burn_schedule`` | trajectory_msgs/msg/MultiDOFJointTrajectory | guidance | ``eci`` | the plan: piecewise-constant thrust acceleration (see ``msgs_py.convert``) |
-| ``/diagnostics`` | diagnostic_msgs/msg/DiagnosticArray | sim, guidance | - | status: level, message, key/values (progress, dv, errors) |
-
 ``<sc>`` is any spacecraft name (the chief and every deputy), ``<dep>`` a deputy name.
-Rates: states, relative states and /clock once per sim step (``step_s`` of sim time).
+States, relative states and /clock are published once per sim step (``step_s`` sim seconds).
+
+- ``/clock`` (rosgraph_msgs/msg/Clock, sim): sim time, s since the scenario epoch.
+- ``/<sc>/state`` (nav_msgs/msg/Odometry, sim): header.frame_id ``eci``, child_frame_id the
+  spacecraft name; pose.position = r_eci (m) and twist.twist.linear = v_eci (m/s), both in
+  ECI axes (not body axes); orientation identity, covariances zero.
+- ``/<dep>/relative_state`` (nav_msgs/msg/Odometry, sim): frame ``<chief>_lvlh`` (x radial,
+  y along-track, z orbit normal); position (m) and the rate seen in the rotating frame (m/s),
+  Sengupta 2003 Eqs 3.3-3.4.
+- ``/<dep>/accel_cmd`` (geometry_msgs/msg/Vector3Stamped, guidance): commanded thrust
+  acceleration (m/s^2) in header.frame_id ``eci`` or ``<chief>_lvlh``; the sim holds it
+  (zero-order), saturates it at accel_max_mps2 and zeroes it after its timeout.
+- ``/<dep>/burn_schedule`` (trajectory_msgs/msg/MultiDOFJointTrajectory, guidance, latched):
+  the plan as piecewise-constant ECI thrust acceleration (``msgs_py.convert``), executed by
+  the sim at exact sim times; an empty schedule cancels.
+- ``/diagnostics`` (diagnostic_msgs/msg/DiagnosticArray, sim and guidance): level, message
+  and key/values (progress, dv, predicted and achieved errors).
 """
 
 from __future__ import annotations

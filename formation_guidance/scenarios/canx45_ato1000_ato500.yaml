@@ -7,5 +7,5 @@ deputies:
     initial: {type: ato, separation_m: 1000}
     target: {type: ato, separation_m: 500}
     thruster: {accel_max_mps2: 0.0008475}
-maneuver: {method: stm, periods: 1, pos_tol_m: 2.5, vel_tol_mps: 0.1, t1_s: 4.35, t2_s: 4768.73}
+maneuver: {method: stm_corrected, periods: 1, pos_tol_m: 2.5, vel_tol_mps: 0.1, t1_s: 4.35, t2_s: 4768.73}
 gravity: {zonals: [2, 3, 4, 5, 6]}

@@ -1,0 +1,110 @@
+"""The ``formation`` command: demo, plan, simulate, scenarios (DESIGN.md contracts)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from formation_guidance.errors import FormationError
+
+
+def _cmd_scenarios(_args: argparse.Namespace) -> int:
+    from formation_guidance.scenario import builtin_scenarios, load_scenario
+
+    for name, path in builtin_scenarios().items():
+        sc = load_scenario(path)
+        desc = sc.source.get("description", "")
+        print(f"{name:32s} {sc.maneuver.method:14s} {desc}")
+    return 0
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from formation_guidance.offline import plan_scenario, plans_json
+    from formation_guidance.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    plans = plan_scenario(scenario, args.method)
+    text = json.dumps(plans_json(plans), indent=2) + "\n"
+    if args.output:
+        Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    for p in plans:
+        ev = p.predicted
+        met = ev.meets(scenario.maneuver.pos_tol_m, scenario.maneuver.vel_tol_mps)
+        print(
+            f"{p.deputy}: {p.method}, {len(p.burns)} burns, dv={ev.dv_total_mps:.5f} m/s, "
+            f"Ex={ev.Ex_m:.4f} m, constraints {'met' if met else 'NOT met'}",
+            file=sys.stderr,
+        )
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from formation_guidance.offline import plan_scenario, simulate_scenario
+    from formation_guidance.planning import plan_from_dict
+    from formation_guidance.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if args.plan:
+        data = json.loads(Path(args.plan).read_text())
+        plans = [plan_from_dict(d) for d in data.get("plans", [data])]
+    elif scenario.maneuver.method == "none":
+        plans = []
+    else:
+        plans = plan_scenario(scenario)
+    result = simulate_scenario(scenario, plans)
+    text = json.dumps(result, indent=2) + "\n"
+    if args.output:
+        Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from formation_guidance.demo import run_demo
+
+    return run_demo(args.scenario, args.bag)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="formation", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("demo", help="fly a scenario with sim, guidance and recorder over DDS")
+    p.add_argument("--scenario", default="canx45_ato1000_ato500", help="built-in name or path")
+    p.add_argument(
+        "--bag", default=None, help="bag folder to write (default out/<scenario>_<time>)"
+    )
+    p.set_defaults(func=_cmd_demo)
+    p = sub.add_parser("plan", help="plan a scenario offline (no ROS), write plan JSON")
+    p.add_argument("scenario", help="built-in name or path")
+    p.add_argument("--method", default=None, help="stm | stm_corrected (default: the scenario's)")
+    p.add_argument("-o", "--output", default=None, help="plan JSON path (default stdout)")
+    p.set_defaults(func=_cmd_plan)
+    p = sub.add_parser("simulate", help="fly a scenario offline in the J2-J6 truth model")
+    p.add_argument("scenario", help="built-in name or path")
+    p.add_argument("--plan", default=None, help="plan JSON to fly (default: plan it now)")
+    p.add_argument("-o", "--output", default=None, help="result JSON path (default stdout)")
+    p.set_defaults(func=_cmd_simulate)
+    p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    p.set_defaults(func=_cmd_scenarios)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except FormationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except (OSError, json.JSONDecodeError, KeyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,274 @@
+"""``formation demo``: sim, guidance and recorder as three processes over DDS, then a summary.
+
+A shell, like the nodes: it starts processes, shows progress from /clock, and reads the
+bag back (with an rclpy-independent decoder) to judge the flight.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from formation_guidance.scenario import Scenario, load_scenario
+from msgs_py import topics
+from msgs_py.ros_env import ensure_localhost_discovery
+
+SIM_STEP_S = 10.0
+PROCESS_TIMEOUT_S = 600.0
+
+
+@dataclass(frozen=True)
+class FlightSummary:
+    """What the bag says about the flight of one deputy."""
+
+    deputy: str
+    dv_used_mps: float
+    pos_err_m: np.ndarray
+    vel_err_mps: np.ndarray
+    t_final_s: float
+    met: bool
+    guidance_status: dict
+
+
+def _node_cmd(module: str, params: dict[str, object]) -> list[str]:
+    args = [sys.executable, "-m", module, "--ros-args"]
+    for k, v in params.items():
+        if isinstance(v, bool):
+            v = "true" if v else "false"
+        elif isinstance(v, list):
+            v = "[" + ",".join(str(x) for x in v) + "]"
+        args += ["-p", f"{k}:={v}"]
+    return args
+
+
+class _ClockWatcher:
+    """Subscribes to /clock in a thread and draws a progress bar in sim time."""
+
+    def __init__(self, t_end_s: float) -> None:
+        self.t_end = t_end_s
+        self.t = 0.0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> _ClockWatcher:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+    def _run(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rosgraph_msgs.msg import Clock
+
+        from msgs_py.convert import seconds_from_clock
+
+        ctx = Context()
+        rclpy.init(context=ctx)
+        node = rclpy.create_node("formation_demo_monitor", context=ctx)
+        spec = next(s for s in topics.topic_table("c", []) if s.name == topics.CLOCK)
+
+        def on_clock(msg: Clock) -> None:
+            self.t = seconds_from_clock(msg)
+
+        node.create_subscription(Clock, topics.CLOCK, on_clock, topics.rclpy_qos(spec.qos))
+        from rclpy.executors import SingleThreadedExecutor
+
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        try:
+            while not self._stop.is_set():
+                ex.spin_once(timeout_sec=0.1)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+
+    def draw(self, final: bool = False) -> None:
+        frac = min(max(self.t / self.t_end, 0.0), 1.0) if self.t_end > 0 else 1.0
+        width = 40
+        filled = round(width * frac)
+        bar = "#" * filled + "." * (width - filled)
+        line = f"  sim [{bar}] {100 * frac:5.1f}%  t = {self.t:7.1f} / {self.t_end:.1f} s"
+        if sys.stderr.isatty():
+            sys.stderr.write("\r" + line + ("\n" if final else ""))
+        elif final:
+            sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+
+def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
+    """Judge each guided deputy from the bag: last relative state vs target, dv from schedule."""
+    from formation_guidance.planning import relative_state
+    from msgs_py.bag import read_messages
+
+    wanted = {topics.DIAGNOSTICS, topics.state_topic(scenario.chief_name)}
+    for d in scenario.deputies:
+        wanted |= {topics.state_topic(d.name), topics.burn_schedule_topic(d.name)}
+    last_state: dict[str, tuple[float, np.ndarray]] = {}
+    schedules: dict[str, object] = {}
+    statuses: dict[str, dict] = {}
+    for topic, _type, _t, _tp, msg in read_messages(bag, topics=sorted(wanted)):
+        if topic.endswith("/state"):
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            p, v = msg.pose.pose.position, msg.twist.twist.linear
+            last_state[msg.child_frame_id] = (stamp, np.array([p.x, p.y, p.z, v.x, v.y, v.z]))
+        elif topic.endswith("/burn_schedule"):
+            schedules[topic.split("/")[1]] = msg
+        elif topic == topics.DIAGNOSTICS:
+            for s in msg.status:
+                statuses[s.name] = {kv.key: kv.value for kv in s.values} | {"message": s.message}
+    out = []
+    tc, xc = last_state[scenario.chief_name]
+    for d in scenario.deputies:
+        if d.target is None or d.name not in last_state:
+            continue
+        td, xd = last_state[d.name]
+        rel = relative_state(xc, xd, scenario.gravity)
+        target = d.target.lvlh_state(scenario.mean_motion, td)
+        err = rel - target
+        dv = 0.0
+        sched = schedules.get(d.name)
+        if sched is not None:
+            pts = sched.points
+            for a, b in itertools.pairwise(pts):
+                acc = a.accelerations[0].linear
+                dur = (b.time_from_start.sec + b.time_from_start.nanosec * 1e-9) - (
+                    a.time_from_start.sec + a.time_from_start.nanosec * 1e-9
+                )
+                dv += float(np.linalg.norm([acc.x, acc.y, acc.z])) * dur
+        m = scenario.maneuver
+        met = bool(
+            np.all(np.abs(err[:3]) <= m.pos_tol_m)
+            and np.all(np.abs(err[3:]) <= m.vel_tol_mps)
+            and abs(td - scenario.t_final_s) < 1e-6
+            and tc == td
+        )
+        status = statuses.get(f"formation_guidance/{d.name}", {})
+        out.append(FlightSummary(d.name, dv, err[:3], err[3:], td, met, status))
+    return out
+
+
+def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def run_demo(scenario_name: str, bag: str | None) -> int:
+    """Fly a scenario over DDS; exit code 0 only when every manoeuvre met its constraints."""
+    ensure_localhost_discovery()
+    scenario = load_scenario(scenario_name)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    bag_path = Path(bag) if bag else Path("out") / f"{scenario.name}_{stamp}"
+    if bag_path.exists():
+        print(f"error: {bag_path} exists; choose another --bag", file=sys.stderr)
+        return 2
+    bag_path.parent.mkdir(parents=True, exist_ok=True)
+    log_dir = bag_path.parent / f"{bag_path.name}_logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    deputies = [d.name for d in scenario.deputies]
+    scen_arg = str(scenario_name)
+    print(
+        f"formation demo: {scenario.name} ({scenario.maneuver.method}), "
+        f"{len(deputies)} deput{'y' if len(deputies) == 1 else 'ies'}, "
+        f"{scenario.t_final_s:.1f} s of sim time"
+    )
+    print(f"  bag: {bag_path}   logs: {log_dir}")
+    wall0 = time.monotonic()
+    procs: dict[str, subprocess.Popen] = {}
+
+    def start(name: str, module: str, params: dict[str, object]) -> None:
+        log = (log_dir / f"{name}.log").open("w")
+        procs[name] = subprocess.Popen(
+            _node_cmd(module, params), env=env, stdout=log, stderr=subprocess.STDOUT
+        )
+
+    guided = [d.name for d in scenario.deputies if d.target is not None]
+    try:
+        start(
+            "recorder",
+            "msgs_py.recorder_node",
+            {"bag": str(bag_path), "chief": scenario.chief_name, "deputies": deputies},
+        )
+        for dep in guided:
+            start(
+                f"guidance_{dep}",
+                "formation_guidance.guidance_node",
+                {"scenario": scen_arg, "deputy": dep},
+            )
+        start(
+            "sim",
+            "formation_sim.sim_node",
+            {
+                "scenario": scen_arg,
+                "step_s": SIM_STEP_S,
+                "min_subscribers": 1 + len(guided),
+                "hold_until_schedule": bool(guided),
+                "exit_at_end": True,
+            },
+        )
+        with _ClockWatcher(scenario.t_final_s) as watch:
+            deadline = time.monotonic() + PROCESS_TIMEOUT_S
+            while procs["sim"].poll() is None and time.monotonic() < deadline:
+                watch.draw()
+                if any(p.poll() not in (None, 0) for n, p in procs.items() if n != "sim"):
+                    break
+                time.sleep(0.2)
+            watch.draw(final=True)
+        sim_rc = procs["sim"].poll()
+        if sim_rc is None:
+            print("error: the sim did not finish in time", file=sys.stderr)
+    finally:
+        codes = {}
+        for name in [n for n in procs if n != "recorder"] + ["recorder"]:
+            if name in procs:
+                codes[name] = _stop(procs[name])
+    wall = time.monotonic() - wall0
+    failed = {n: c for n, c in codes.items() if c not in (0, None)}
+    if failed:
+        for n, c in failed.items():
+            print(f"error: {n} exited with {c}; see {log_dir / (n + '.log')}", file=sys.stderr)
+    try:
+        summaries = summarize_bag(bag_path, scenario)
+    except Exception as exc:  # a broken bag is itself a failure to report, not a crash
+        print(f"error: could not read the bag {bag_path}: {exc}", file=sys.stderr)
+        return 1
+    ok = not failed and bool(summaries) and all(s.met for s in summaries)
+    print()
+    print(f"  scenario          {scenario.name}")
+    for s in summaries:
+        pe, ve = s.pos_err_m, s.vel_err_mps
+        print(f"  deputy            {s.deputy}  (method {scenario.maneuver.method})")
+        print(f"  dv used           {s.dv_used_mps:.5f} m/s")
+        print(
+            f"  final pos error   [{pe[0]:+.4f}, {pe[1]:+.4f}, {pe[2]:+.4f}] m LVLH  "
+            f"(Ex = {np.linalg.norm(pe):.4f} m, tol {scenario.maneuver.pos_tol_m} m)"
+        )
+        print(
+            f"  final vel error   [{ve[0]:+.2e}, {ve[1]:+.2e}, {ve[2]:+.2e}] m/s LVLH  "
+            f"(tol {scenario.maneuver.vel_tol_mps} m/s)"
+        )
+        print(f"  guidance status   {s.guidance_status.get('message', 'none received')}")
+        print(f"  constraints       {'met' if s.met else 'NOT met'}")
+    print(f"  sim time          {summaries[0].t_final_s if summaries else 0.0:.1f} s")
+    print(f"  wall time         {wall:.1f} s")
+    print(f"  bag               {bag_path}")
+    print(f"  result            {'OK' if ok else 'FAILED'}")
+    return 0 if ok else 1

@@ -1,0 +1,226 @@
+"""formation-sim: the simulator node shell (parameters -> Simulator core -> topics).
+
+Publishes /clock and every spacecraft's state per step; subscribes to each deputy's
+acceleration command and burn schedule (topic table in msgs_py.topics).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from formation_guidance.scenario import load_scenario
+from formation_sim.simulator import SimSettings, Simulator
+from msgs_py import convert, topics
+from msgs_py.node_common import declare, run_node
+
+NODE_NAME = "formation_sim"
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    scenario: str
+    step_s: float
+    real_time_factor: float  # 0: as fast as possible
+    t_end_s: float
+    cmd_timeout_s: float
+    min_subscribers: int
+    hold_until_schedule: bool
+    hold_timeout_s: float
+    exit_at_end: bool
+
+
+def _make_node():
+    from rclpy.node import Node
+
+    class SimNode(Node):
+        def __init__(self) -> None:
+            super().__init__(NODE_NAME)
+            scenario_name = declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
+            self.scenario = load_scenario(scenario_name)
+            cfg = SimNodeConfig(
+                scenario=scenario_name,
+                step_s=float(declare(self, "step_s", 10.0, "sim seconds per step")),
+                real_time_factor=float(declare(self, "real_time_factor", 0.0, "0 = AFAP")),
+                t_end_s=float(declare(self, "t_end_s", -1.0, "<0: scenario end")),
+                cmd_timeout_s=float(declare(self, "cmd_timeout_s", -1.0, "<0: 2 steps")),
+                min_subscribers=int(declare(self, "min_subscribers", 0, "hold until")),
+                hold_until_schedule=bool(declare(self, "hold_until_schedule", False, "")),
+                hold_timeout_s=float(declare(self, "hold_timeout_s", 60.0, "wall s")),
+                exit_at_end=bool(declare(self, "exit_at_end", True, "")),
+            )
+            if not cfg.step_s > 0 or not np.isfinite(cfg.step_s):
+                raise ValueError(f"parameter step_s: must be > 0, got {cfg.step_s}")
+            if cfg.real_time_factor < 0:
+                raise ValueError(
+                    f"parameter real_time_factor: must be >= 0, got {cfg.real_time_factor}"
+                )
+            self.cfg = cfg
+            self.t_end = cfg.t_end_s if cfg.t_end_s > 0 else self.scenario.t_final_s
+            timeout = cfg.cmd_timeout_s if cfg.cmd_timeout_s > 0 else 2 * cfg.step_s
+            self.sim = Simulator(
+                self.scenario, SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout)
+            )
+            self.exit_code = 0
+            self._pubs = {}
+            self._deputies = [d.name for d in self.scenario.deputies]
+            self._scheduled: set[str] = set()
+            for spec in topics.topic_table(self.scenario.chief_name, self._deputies):
+                if spec.name in (topics.CLOCK, topics.DIAGNOSTICS) or spec.name.endswith(
+                    ("/state", "/relative_state")
+                ):
+                    self._pubs[spec.name] = self.create_publisher(
+                        spec.msg_class, spec.name, topics.rclpy_qos(spec.qos)
+                    )
+                elif spec.name.endswith("/accel_cmd"):
+                    dep = spec.name.split("/")[1]
+                    self.create_subscription(
+                        spec.msg_class,
+                        spec.name,
+                        lambda m, d=dep: self._on_cmd(d, m),
+                        topics.rclpy_qos(spec.qos),
+                    )
+                elif spec.name.endswith("/burn_schedule"):
+                    dep = spec.name.split("/")[1]
+                    self.create_subscription(
+                        spec.msg_class,
+                        spec.name,
+                        lambda m, d=dep: self._on_schedule(d, m),
+                        topics.rclpy_qos(spec.qos),
+                    )
+
+        def _on_cmd(self, deputy: str, msg) -> None:
+            t, frame, a = convert.vector_from_accel_cmd(msg)
+            if not np.all(np.isfinite(a)):
+                self.get_logger().warn(f"{deputy}: non-finite acceleration command ignored")
+                return
+            self.sim.set_command(deputy, t, a, "eci" if frame == topics.ECI_FRAME else "lvlh")
+
+        def _on_schedule(self, deputy: str, msg) -> None:
+            _, _, burns = convert.burns_from_schedule(msg)
+            late = self.sim.set_schedule(
+                deputy, [(b.t_start_s, b.duration_s, b.accel_eci_mps2) for b in burns]
+            )
+            self._scheduled.add(deputy)
+            self.get_logger().info(
+                f"{deputy}: schedule of {len(burns)} burns received at t={self.sim.t_s:.1f}s"
+                + (f", {late} late" if late else "")
+            )
+
+        def publish_all(self) -> None:
+            t = self.sim.t_s
+            self._pubs[topics.CLOCK].publish(convert.clock_from_seconds(t))
+            states = self.sim.states
+            from formation_guidance.planning import relative_state
+
+            for name, x in zip(self.sim.names, states, strict=True):
+                self._pubs[topics.state_topic(name)].publish(
+                    convert.odometry_from_state(t, name, x[:3], x[3:])
+                )
+            lvlh = topics.lvlh_frame(self.scenario.chief_name)
+            for k, name in enumerate(self._deputies, start=1):
+                rel = relative_state(states[0], states[k], self.scenario.gravity)
+                self._pubs[topics.relative_state_topic(name)].publish(
+                    convert.odometry_from_state(t, name, rel[:3], rel[3:], lvlh)
+                )
+
+        def status(self, level: str, message: str) -> None:
+            values = {"t_s": self.sim.t_s, "t_end_s": self.t_end}
+            for name, led in self.sim.ledgers.items():
+                values[f"{name}.dv_used_mps"] = led.dv_used_mps
+                values[f"{name}.saturated"] = led.saturated
+            self._pubs[topics.DIAGNOSTICS].publish(
+                convert.diagnostics_from_status(self.sim.t_s, NODE_NAME, level, message, values)
+            )
+
+        def _holding(self) -> str | None:
+            if self.cfg.min_subscribers > 0:
+                n = self.count_subscribers(topics.state_topic(self.scenario.chief_name))
+                if n < self.cfg.min_subscribers:
+                    return f"waiting for {self.cfg.min_subscribers} subscribers (have {n})"
+            if self.cfg.hold_until_schedule:
+                missing = [
+                    d.name
+                    for d in self.scenario.deputies
+                    if d.target is not None and d.name not in self._scheduled
+                ]
+                if missing:
+                    return f"waiting for burn schedules of {', '.join(missing)}"
+            return None
+
+        def spin(self) -> None:
+            import rclpy
+
+            from formation_guidance.errors import PropagationError
+
+            hold_start = time.monotonic()
+            last_hold_pub = 0.0
+            while rclpy.ok():
+                rclpy.spin_once(self, timeout_sec=0.0)
+                why = self._holding()
+                if why is None:
+                    break
+                if time.monotonic() - hold_start > self.cfg.hold_timeout_s:
+                    self.status("error", f"hold timed out: {why}")
+                    self.get_logger().error(
+                        f"hold timed out after {self.cfg.hold_timeout_s}s: {why}"
+                    )
+                    self.exit_code = 3
+                    return
+                if time.monotonic() - last_hold_pub > 0.1:
+                    self.publish_all()
+                    self.status("ok", why)
+                    last_hold_pub = time.monotonic()
+                rclpy.spin_once(self, timeout_sec=0.02)
+            self.get_logger().info(
+                f"running {self.scenario.name} to t={self.t_end:.1f}s, step {self.cfg.step_s}s, "
+                + (
+                    "as fast as possible"
+                    if self.cfg.real_time_factor == 0
+                    else f"{self.cfg.real_time_factor}x"
+                )
+            )
+            self.publish_all()
+            wall0 = time.monotonic()
+            t_start = self.sim.t_s
+            next_report = 0.1
+            while rclpy.ok() and self.sim.t_s < self.t_end - 1e-9:
+                rclpy.spin_once(self, timeout_sec=0.0)
+                dt = min(self.cfg.step_s, self.t_end - self.sim.t_s)
+                try:
+                    self.sim.step(dt)
+                except PropagationError as exc:
+                    self.status("error", f"propagation failed: {exc}")
+                    self.get_logger().error(f"propagation failed: {exc}")
+                    self.exit_code = 4
+                    return
+                self.publish_all()
+                frac = (self.sim.t_s - t_start) / max(self.t_end - t_start, 1e-9)
+                if frac >= next_report:
+                    self.status("ok", f"running: {100 * frac:.0f}%")
+                    next_report += 0.1
+                if self.cfg.real_time_factor > 0:
+                    target = wall0 + (self.sim.t_s - t_start) / self.cfg.real_time_factor
+                    while rclpy.ok() and time.monotonic() < target:
+                        rclpy.spin_once(self, timeout_sec=max(0.0, target - time.monotonic()))
+            self.status("ok", "finished")
+            self.get_logger().info(f"finished at t={self.sim.t_s:.1f}s")
+            if not self.cfg.exit_at_end:
+                rclpy.spin(self)
+            else:
+                # Let reliable subscribers drain the last messages before the process exits.
+                end = time.monotonic() + 0.5
+                while rclpy.ok() and time.monotonic() < end:
+                    rclpy.spin_once(self, timeout_sec=0.05)
+
+    return SimNode()
+
+
+def main(args: list[str] | None = None) -> None:
+    raise SystemExit(run_node(_make_node, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+"""Shared pieces of the node shells: the Jazzy main() pattern and parameter helpers."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable
+from typing import Any
+
+from msgs_py.ros_env import ensure_localhost_discovery
+
+
+def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int:
+    """rclpy.init, build the node, spin until shutdown, clean up (ros2/demos Jazzy pattern).
+
+    SIGTERM is turned into the same clean shutdown as SIGINT. A node raises SystemExit(code)
+    or sets ``node.exit_code`` to end with a status; bad parameters exit 2.
+    """
+    ensure_localhost_discovery()
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from formation_guidance.errors import FormationError
+
+    rclpy.init(args=args)
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        spin = getattr(node, "spin", None)
+        if spin is not None:
+            spin()
+        else:
+            rclpy.spin(node)
+        code = getattr(node, "exit_code", 0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = getattr(node, "exit_code", 0) if node is not None else 0
+    except (FormationError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def declare(node: Any, name: str, default: Any, description: str = "") -> Any:
+    """Declare a parameter with a default and return its value."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    node.declare_parameter(name, default, ParameterDescriptor(description=description))
+    return node.get_parameter(name).value
