@@ -1,0 +1,120 @@
+"""Sim, guidance and recorder as separate processes over DDS (through ``formation demo``),
+then the bag read back with independent decoders: topics, types, counts, monotonic stamps."""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from common import ros_test_env
+from rosbags.highlevel import AnyReader
+
+from msgs_py.bag import read_messages
+from msgs_py.topics import topic_table
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parent.parent
+DURATION_S = 1500.0
+STEP_S = 10.0  # formation_guidance.demo.SIM_STEP_S
+SHORT_SCENARIO = {
+    "name": "short_ato1000_ato900",
+    "chief": {"perigee_alt_m": 550000, "e": 0.025, "i_deg": 97.6, "raan_deg": 99.56},
+    "deputies": [
+        {
+            "name": "deputy1",
+            "initial": {"type": "ato", "separation_m": 1000},
+            "target": {"type": "ato", "separation_m": 900},
+            "thruster": {"accel_max_mps2": 0.0008475},
+        }
+    ],
+    "maneuver": {
+        "method": "stm_corrected",
+        "duration_s": DURATION_S,
+        "t1_s": 10.0,
+        "t2_s": 1100.0,
+        "pos_tol_m": 2.5,
+        "vel_tol_mps": 0.1,
+    },
+    "gravity": {"zonals": [2, 3, 4, 5, 6]},
+}
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.CompletedProcess, Path]:
+    tmp = tmp_path_factory.mktemp("flight")
+    scenario = tmp / "short.yaml"
+    scenario.write_text(yaml.safe_dump(SHORT_SCENARIO))
+    bag = tmp / "bag"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "formation_guidance.cli",
+            "demo",
+            "--scenario",
+            str(scenario),
+            "--bag",
+            str(bag),
+        ],
+        env=ros_test_env(),
+        cwd=tmp,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    return proc, bag
+
+
+def test_demo_flight_meets_constraints(flown) -> None:
+    proc, _ = flown
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "constraints       met" in proc.stdout
+    assert "result            OK" in proc.stdout
+
+
+def test_bag_has_every_topic_with_its_type(flown) -> None:
+    _, bag = flown
+    expected = {s.name: s.type_name for s in topic_table("chief", ["deputy1"])}
+    with AnyReader([bag]) as reader:
+        seen = {c.topic: c.msgtype for c in reader.connections}
+    assert seen.keys() >= expected.keys() - {"/deputy1/accel_cmd"}
+    for topic, type_name in seen.items():
+        assert expected[topic] == type_name
+
+
+def test_bag_counts_and_monotonic_stamps(flown) -> None:
+    _, bag = flown
+    n_steps = int(DURATION_S / STEP_S)
+    stamps: dict[str, list[float]] = {}
+    log_times: list[int] = []
+    with AnyReader([bag]) as reader:
+        for conn, t_log, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            log_times.append(t_log)
+            if conn.topic == "/clock":
+                stamps.setdefault(conn.topic, []).append(msg.clock.sec + msg.clock.nanosec * 1e-9)
+            elif conn.topic.endswith("state"):
+                h = msg.header.stamp
+                stamps.setdefault(conn.topic, []).append(h.sec + h.nanosec * 1e-9)
+    assert log_times == sorted(log_times)
+    for topic in ("/clock", "/chief/state", "/deputy1/state", "/deputy1/relative_state"):
+        ts = stamps[topic]
+        # The sim publishes t = 0 while it holds for the plan, then once per step.
+        running = [t for t in ts if t > 0]
+        assert len(running) == n_steps, topic
+        assert all(b > a for a, b in itertools.pairwise(running)), topic
+        assert running[-1] == pytest.approx(DURATION_S)
+
+
+def test_bag_schedule_decodes_with_mcap_ros2(flown) -> None:
+    _, bag = flown
+    schedules = [m for m in read_messages(bag, topics=["/deputy1/burn_schedule"])]
+    assert len(schedules) == 1
+    msg = schedules[0].message
+    assert msg.joint_names == ["deputy1"]
+    assert len(msg.points) == 4  # two burns, each a start and an end point
