@@ -27,14 +27,20 @@ def true_from_eccentric(E: ArrayLike, e: ArrayLike) -> NDArray:
     """True anomaly (rad) from eccentric anomaly, in the same revolution."""
     E = np.asarray(E, dtype=float)
     e = np.asarray(e, dtype=float)
-    return 2.0 * np.arctan2(np.sqrt(1.0 + e) * np.sin(E / 2), np.sqrt(1.0 - e) * np.cos(E / 2))
+    turns = 2.0 * np.pi * np.round(E / (2.0 * np.pi))
+    Er = E - turns  # in [-pi, pi]: the half-angle arctan2 below is valid only there
+    nu = 2.0 * np.arctan2(np.sqrt(1.0 + e) * np.sin(Er / 2), np.sqrt(1.0 - e) * np.cos(Er / 2))
+    return nu + turns
 
 
 def eccentric_from_true(nu: ArrayLike, e: ArrayLike) -> NDArray:
     """Eccentric anomaly (rad) from true anomaly, in the same revolution."""
     nu = np.asarray(nu, dtype=float)
     e = np.asarray(e, dtype=float)
-    return 2.0 * np.arctan2(np.sqrt(1.0 - e) * np.sin(nu / 2), np.sqrt(1.0 + e) * np.cos(nu / 2))
+    turns = 2.0 * np.pi * np.round(nu / (2.0 * np.pi))
+    nur = nu - turns  # in [-pi, pi]: the half-angle arctan2 below is valid only there
+    E = 2.0 * np.arctan2(np.sqrt(1.0 - e) * np.sin(nur / 2), np.sqrt(1.0 + e) * np.cos(nur / 2))
+    return E + turns
 
 
 def mean_from_eccentric(E: ArrayLike, e: ArrayLike) -> NDArray:

@@ -169,3 +169,24 @@ def propagate(
     except KeyError as exc:
         raise PropagationError(f"t_eval time {exc} is outside [{t0_s}, {t1_s}]") from None
     return Trajectory(t_out.copy(), states, total_evals, {"integrator": settings.describe()})
+
+
+def propagate_ensemble(
+    states0: NDArray,
+    t0_s: float,
+    t1_s: float,
+    model: GravityModel,
+    burns: Sequence[Sequence[Burn]],
+    settings: IntegratorSettings | None = None,
+) -> NDArray:
+    """Final states (M, N, 6) of M independent cases: states0 (M, N, 6), burns per case.
+
+    Reference implementation, one ``propagate`` per case; a vectorised one must agree with it.
+    """
+    states0 = np.asarray(states0, dtype=float)
+    return np.array(
+        [
+            propagate(s, t0_s, t1_s, model, b, settings).final
+            for s, b in zip(states0, burns, strict=True)
+        ]
+    )
