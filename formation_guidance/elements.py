@@ -64,6 +64,12 @@ def eci_from_elements(el: OrbitalElements, mu: float = MU_EARTH) -> tuple[NDArra
     return R @ r_pf, R @ v_pf
 
 
+def _wrap_2pi(angle: float) -> float:
+    """Angle in [0, 2 pi): ``x % 2 pi`` rounds tiny negative x up to exactly 2 pi."""
+    w = float(angle) % (2.0 * np.pi)
+    return 0.0 if w >= 2.0 * np.pi else w
+
+
 def elements_from_eci(
     r_eci_m: NDArray, v_eci_mps: NDArray, mu: float = MU_EARTH
 ) -> OrbitalElements:
@@ -85,9 +91,8 @@ def elements_from_eci(
     node = np.array([-h[1], h[0], 0.0])
     nn = np.linalg.norm(node)
     eps = 1e-11
-    two_pi = 2.0 * np.pi
     if nn > eps * hn:
-        raan = float(np.arctan2(node[1], node[0])) % two_pi
+        raan = _wrap_2pi(np.arctan2(node[1], node[0]))
         n_hat = node / nn
     else:
         raan = 0.0
@@ -95,12 +100,12 @@ def elements_from_eci(
     # m_hat completes (n_hat, m_hat, h_hat) in the orbit plane: angles are measured from n_hat.
     m_hat = np.cross(h / hn, n_hat)
     if e > eps:
-        argp = float(np.arctan2(e_vec @ m_hat, e_vec @ n_hat)) % two_pi
+        argp = _wrap_2pi(np.arctan2(e_vec @ m_hat, e_vec @ n_hat))
         e_hat = e_vec / e
         q_hat = np.cross(h / hn, e_hat)
         nu = float(np.arctan2(r @ q_hat, r @ e_hat))
     else:
         argp = 0.0
         nu = float(np.arctan2(r @ m_hat, r @ n_hat))
-    M = float(mean_from_true(nu, e)) % two_pi
+    M = _wrap_2pi(mean_from_true(nu, e))
     return OrbitalElements(float(a), e, i, raan, argp, M)
