@@ -70,3 +70,41 @@ def eci_from_lvlh(
     r_d = r_c_eci_m + rho @ C
     v_d = v_c_eci_mps + (rho_dot + np.cross(w, rho)) @ C
     return r_d, v_d
+
+
+def euler_parameters_313(raan_rad: float, i_rad: float, theta_rad: float) -> NDArray:
+    """Euler parameters [b0, b1, b2, b3] of the 3-1-3 rotation (RAAN, i, theta) from ECI to a
+    spacecraft's own LVLH frame, theta = argp + true anomaly (Sengupta 2003 Eq. 2.29)."""
+    ci, si = np.cos(i_rad / 2), np.sin(i_rad / 2)
+    s, d = (raan_rad + theta_rad) / 2, (raan_rad - theta_rad) / 2
+    return np.array([ci * np.cos(s), si * np.cos(d), si * np.sin(d), ci * np.sin(s)])
+
+
+def euler_angles_313(dcm_lvlh_eci_: NDArray) -> tuple[float, float, float]:
+    """(RAAN, i, theta) in rad of an ECI -> LVLH rotation (Sengupta 2003 Eq. 2.4); i in (0, pi)."""
+    C = np.asarray(dcm_lvlh_eci_)
+    raan = float(np.arctan2(C[2, 0], -C[2, 1]))
+    i = float(np.arccos(np.clip(C[2, 2], -1.0, 1.0)))
+    theta = float(np.arctan2(C[0, 2], C[1, 2]))
+    return raan, i, theta
+
+
+def dcm_from_euler_parameters(beta: NDArray) -> NDArray:
+    """Rotation matrix of Euler parameters (Sengupta 2003 Eq. 2.28; its (2,1) entry is printed
+    without the factor 2 and with the wrong sign: it is 2 (b1 b2 - b0 b3))."""
+    b0, b1, b2, b3 = np.asarray(beta, dtype=float)
+    return np.array(
+        [
+            [b0**2 + b1**2 - b2**2 - b3**2, 2 * (b1 * b2 + b0 * b3), 2 * (b1 * b3 - b0 * b2)],
+            [2 * (b1 * b2 - b0 * b3), b0**2 - b1**2 + b2**2 - b3**2, 2 * (b2 * b3 + b0 * b1)],
+            [2 * (b1 * b3 + b0 * b2), 2 * (b2 * b3 - b0 * b1), b0**2 - b1**2 - b2**2 + b3**2],
+        ]
+    )
+
+
+def relative_euler_parameters(beta: NDArray, beta_des: NDArray) -> NDArray:
+    """Error Euler parameters of the current frame w.r.t. the desired one, Sengupta 2003
+    Eq. 5.3: C(dbeta) = C(beta) C(beta_des)^T."""
+    b0, b1, b2, b3 = np.asarray(beta, dtype=float)
+    M = np.array([[b0, b1, b2, b3], [b1, -b0, -b3, b2], [b2, b3, -b0, -b1], [b3, -b2, b1, -b0]])
+    return M @ np.asarray(beta_des, dtype=float)
