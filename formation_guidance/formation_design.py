@@ -9,13 +9,21 @@ desired motion is a natural mean-element motion.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.constants import MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements
-from formation_guidance.mean_elements import J2_EARTH, mean_rates, propagate_mean
+from formation_guidance.gravity import GravityModel
+from formation_guidance.mean_elements import (
+    J2_EARTH,
+    eci_from_mean_elements,
+    mean_elements_from_eci,
+    mean_rates,
+    propagate_mean,
+)
 
 
 def pco_element_differences(
@@ -91,3 +99,61 @@ def relative_mean_drift(
     rc, rd = mean_rates(chief, mu, j2), mean_rates(deputy, mu, j2)
     ci = math.cos(chief.i_rad)
     return rd[0] - rc[0], (rd[1] + rd[2] + rd[0] * ci) - (rc[1] + rc[2] + rc[0] * ci)
+
+
+def pco_mean_elements(
+    chief_r_eci_m: NDArray,
+    chief_v_eci_mps: NDArray,
+    params: dict,
+    mu: float = MU_EARTH,
+    j2: float = J2_EARTH,
+    re_m: float = R_EARTH,
+    n_orbits: float = 0.0,
+) -> OrbitalElements:
+    """Deputy mean elements of a PCO {radius_m, phase_rad} about a chief's ECI state: the
+    chief's Brouwer mean elements plus Table 3.2 (at N orbits on, Sec. 5.3.5)."""
+    chief = mean_elements_from_eci(chief_r_eci_m, chief_v_eci_mps, mu, j2, re_m)
+    return desired_deputy_mean_elements(
+        chief, params["radius_m"], params["phase_rad"], n_orbits, mu, j2, re_m
+    )
+
+
+DESIRED_KINDS = ("truth", "mean")
+
+
+@dataclass
+class DesiredTrajectory:
+    """The desired deputy motion from mean elements at t0_s (Sengupta 2003 Sec. 5.3.5).
+
+    ``mean``: mean elements carried by the mean rates (Eqs 2.15), converted to osculating
+    (Brouwer) at each time: the thesis's low-eccentricity implementation. ``truth``: the
+    osculating state of those mean elements at t0, propagated thrust-free in the truth model
+    with the one propagator: a natural motion, as the thesis needs for high eccentricity.
+    Times must not decrease between calls for ``truth`` (it propagates incrementally).
+    """
+
+    mean0: OrbitalElements
+    t0_s: float
+    model: GravityModel
+    kind: str = "truth"
+
+    def __post_init__(self) -> None:
+        self._j2 = self.model.zonals.get(2, 0.0)
+        r, v = eci_from_mean_elements(self.mean0, self.model.mu, self._j2, self.model.re_m)
+        self._t = self.t0_s
+        self._x = np.concatenate([r, v])
+
+    def state(self, t_s: float) -> NDArray:
+        """Desired ECI state [r_m, v_mps] at t_s."""
+        m = self.model
+        if self.kind == "mean":
+            el = propagate_mean(self.mean0, t_s - self.t0_s, m.mu, self._j2, m.re_m)
+            return np.concatenate(eci_from_mean_elements(el, m.mu, self._j2, m.re_m))
+        from formation_sim.propagator import propagate
+
+        if t_s < self._t - 1e-9:
+            self.__post_init__()
+        if t_s > self._t:
+            self._x = propagate(self._x, self._t, t_s, m).final[0]
+            self._t = t_s
+        return self._x.copy()

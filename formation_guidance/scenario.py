@@ -23,8 +23,9 @@ from formation_guidance.frames import eci_from_lvlh
 from formation_guidance.gravity import SUPPORTED_DEGREES, GravityModel, gravity_accel
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
-METHODS = ("stm", "stm_corrected", "none")
-FORMATION_TYPES = ("ato", "pco", "lvlh", "eci", "elements_delta")
+METHODS = ("stm", "stm_corrected", "none", "lyapunov", "mean_oe_feedback")
+CONTINUOUS_METHODS = ("lyapunov", "mean_oe_feedback")
+FORMATION_TYPES = ("ato", "pco", "lvlh", "eci", "elements_delta", "pco_elements")
 MIN_PERIGEE_ALT_M = 100e3
 
 
@@ -134,6 +135,15 @@ class Scenario:
         spec = d.initial
         if spec.type == "eci":
             return np.concatenate([spec.params["r_eci_m"], spec.params["v_eci_mps"]])
+        if spec.type == "pco_elements":
+            from formation_guidance.formation_design import pco_mean_elements
+            from formation_guidance.mean_elements import eci_from_mean_elements
+
+            j2, mu, re_m = self.gravity.zonals.get(2, 0.0), self.gravity.mu, self.gravity.re_m
+            el = pco_mean_elements(
+                self.chief_r_eci_m, self.chief_v_eci_mps, spec.params, mu, j2, re_m
+            )
+            return np.concatenate(eci_from_mean_elements(el, mu, j2, re_m))
         if spec.type == "elements_delta":
             el = self.chief_elements
             p = spec.params
@@ -282,7 +292,7 @@ def _parse_formation(data: Any, path: str) -> FormationSpec:
     if kind == "ato":
         _reject_unknown(data, {"type", "separation_m"}, path)
         return FormationSpec(kind, {"separation_m": _number(data, "separation_m", path)})
-    if kind == "pco":
+    if kind in ("pco", "pco_elements"):
         _reject_unknown(data, {"type", "radius_m", "phase_deg"}, path)
         return FormationSpec(
             kind,
@@ -373,8 +383,10 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
             raise ScenarioError(f"{path}.initial: missing")
         initial = _parse_formation(d["initial"], f"{path}.initial")
         target = _parse_formation(d["target"], f"{path}.target") if "target" in d else None
-        if target is not None and target.type not in ("ato", "pco", "lvlh"):
-            raise ScenarioError(f"{path}.target.type: a target must be ato, pco or lvlh")
+        if target is not None and target.type not in ("ato", "pco", "lvlh", "pco_elements"):
+            raise ScenarioError(
+                f"{path}.target.type: a target must be ato, pco, lvlh or pco_elements"
+            )
         th = _mapping(d.get("thruster", {}), f"{path}.thruster")
         _reject_unknown(th, {"accel_max_mps2", "mass_kg", "isp_s"}, f"{path}.thruster")
         thruster = Thruster(

@@ -1,0 +1,325 @@
+"""Continuous-control guidance executive (no ROS): methods ``lyapunov`` and ``mean_oe_feedback``.
+
+Fed ECI states and sim time, it answers with a thrust-acceleration command (ECI, m/s^2,
+held by the sim until the next one) plus a status with V, its terms and the error states.
+On the first synchronized chief/deputy states it fixes the desired deputy trajectory
+(``formation_design.DesiredTrajectory``, Sengupta 2003 Sec. 5.3.5). A missing, stale or
+non-finite state gives a zero command and a status saying why.
+
+Scenario keys (``maneuver``): control_period_s (10), desired (truth | mean), desired_at_orbits
+(N of Sec. 5.3.5, default 0), perturbation_terms (true), gains: {c1_sqrt_c2, c2_n2,
+c3_sqrt_2c4, c4_n2, c5_n} (Table 5.4 form; default Eqs 5.30-5.31 with c2 = n^2),
+oe_gain_scale (mean_oe_feedback, 1.0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from formation_guidance.errors import ScenarioError
+from formation_guidance.formation_design import (
+    DESIRED_KINDS,
+    DesiredTrajectory,
+    pco_mean_elements,
+)
+from formation_guidance.frames import lvlh_from_eci
+from formation_guidance.gravity import gravity_accel
+from formation_guidance.lyapunov import LyapunovGains, lyapunov_control
+from formation_guidance.mean_elements import mean_elements_from_eci, propagate_mean
+from formation_guidance.mean_oe_feedback import default_gain_matrix, mean_oe_feedback
+from formation_guidance.scenario import CONTINUOUS_METHODS, Scenario
+
+GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
+
+
+@dataclass(frozen=True)
+class ContinuousConfig:
+    """Validated continuous-control settings of one deputy."""
+
+    method: str
+    control_period_s: float
+    desired: str
+    desired_at_orbits: float
+    perturbation_terms: bool
+    gains: LyapunovGains
+    oe_gain_scale: float
+    accel_max_mps2: float
+    stale_after_s: float
+
+    @classmethod
+    def from_scenario(
+        cls,
+        scenario: Scenario,
+        deputy: str,
+        method: str | None = None,
+        stale_after_s: float = 60.0,
+    ) -> ContinuousConfig:
+        opts = scenario.maneuver.options
+        method = method or scenario.maneuver.method
+        if method not in CONTINUOUS_METHODS:
+            raise ScenarioError(f"maneuver.method: {method!r} is not a continuous method")
+        d = scenario.deputy(deputy)
+        if d.target is None or d.target.type != "pco_elements":
+            raise ScenarioError(f"{deputy}.target.type: {method} needs a pco_elements target")
+
+        def num(key: str, default: float, zero_ok: bool = False) -> float:
+            v = opts.get(key, default)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ScenarioError(f"maneuver.{key}: must be a finite number, got {v!r}")
+            if v < 0 or (v == 0 and not zero_ok):
+                raise ScenarioError(f"maneuver.{key}: must be {'>=' if zero_ok else '>'} 0")
+            return float(v)
+
+        desired = opts.get("desired", "truth")
+        if desired not in DESIRED_KINDS:
+            raise ScenarioError(f"maneuver.desired: must be truth or mean, got {desired!r}")
+        pert = opts.get("perturbation_terms", True)
+        if not isinstance(pert, bool):
+            raise ScenarioError(f"maneuver.perturbation_terms: must be true/false, got {pert!r}")
+        n = scenario.mean_motion
+        a = scenario.chief_elements.a_m
+        raw = opts.get("gains")
+        if raw is None:
+            gains = LyapunovGains.estimate(n, 1.0, a * a)
+        else:
+            if not isinstance(raw, dict) or set(raw) != set(GAIN_KEYS):
+                raise ScenarioError(f"maneuver.gains: must give exactly {', '.join(GAIN_KEYS)}")
+            for k, v in raw.items():
+                if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
+                    raise ScenarioError(f"maneuver.gains.{k}: must be a number > 0, got {v!r}")
+            gains = LyapunovGains.from_table(
+                n, **{k: float(v) for k, v in raw.items()}, attitude_weight_m2=a * a
+            )
+        return cls(
+            method=method,
+            control_period_s=num("control_period_s", 10.0),
+            desired=desired,
+            desired_at_orbits=num("desired_at_orbits", 0.0, zero_ok=True),
+            perturbation_terms=pert,
+            gains=gains,
+            oe_gain_scale=num("oe_gain_scale", 1.0),
+            accel_max_mps2=d.thruster.accel_max_mps2,
+            stale_after_s=stale_after_s,
+        )
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """One control decision: ECI command (m/s^2), status level/message, reported values."""
+
+    t_s: float
+    accel_eci_mps2: NDArray
+    level: str
+    message: str
+    values: dict[str, float | str] = field(default_factory=dict)
+
+    @property
+    def holding(self) -> bool:
+        return self.message.startswith("holding")
+
+
+class ContinuousGuidanceExecutive:
+    """Closed-loop continuous control of one deputy toward its pco_elements target."""
+
+    def __init__(self, scenario: Scenario, deputy: str, config: ContinuousConfig) -> None:
+        self.scenario = scenario
+        self.deputy = deputy
+        self.config = config
+        self._names = (scenario.chief_name, deputy)
+        self._states: dict[str, tuple[float, NDArray]] = {}
+        self.desired: DesiredTrajectory | None = None
+        self.tcr_mps = 0.0  # integral of |u| dt of the (held) commands
+        self._last: tuple[float, float] | None = None  # (t, |u|) of the last command
+        g = scenario.gravity
+        self._j2 = g.zonals.get(2, 0.0)
+
+    def on_state(self, name: str, t_s: float, x: NDArray) -> None:
+        if name in self._names:
+            self._states[name] = (float(t_s), np.asarray(x, dtype=float))
+
+    def _hold(self, now_s: float, why: str, level: str = "warn") -> ControlStep:
+        self._account(now_s, 0.0)
+        return ControlStep(now_s, np.zeros(3), level, f"holding zero thrust: {why}")
+
+    def _account(self, t_s: float, u_mag: float) -> None:
+        if self._last is not None and t_s > self._last[0]:
+            self.tcr_mps += self._last[1] * (t_s - self._last[0])
+        self._last = (t_s, u_mag)
+
+    def step(self, now_s: float) -> ControlStep:
+        """The command to hold from now_s on, from the latest states."""
+        for n in self._names:
+            if n not in self._states:
+                return self._hold(now_s, f"no state of {n} yet")
+            t, x = self._states[n]
+            if not np.all(np.isfinite(x)):
+                return self._hold(now_s, f"state of {n} is not finite", "error")
+            if now_s - t > self.config.stale_after_s:
+                return self._hold(now_s, f"state of {n} is stale ({now_s - t:.1f}s old)", "error")
+        (tc, xc), (td, xd) = self._states[self._names[0]], self._states[self._names[1]]
+        if tc != td:
+            return self._hold(now_s, f"chief and deputy states differ in time ({tc}, {td})")
+        g = self.scenario.gravity
+        if self.desired is None:
+            target = self.scenario.deputy(self.deputy).target
+            mean0 = pco_mean_elements(
+                xc[:3],
+                xc[3:],
+                target.params,
+                g.mu,
+                self._j2,
+                g.re_m,
+                self.config.desired_at_orbits,
+            )
+            self.desired = DesiredTrajectory(mean0, tc, g, self.config.desired)
+        x_des = self.desired.state(tc)
+        if self.config.method == "lyapunov":
+            u_eci, values = self._lyapunov(xd, x_des)
+        else:
+            u_eci, values = self._mean_oe(tc, xd)
+        mag = float(np.linalg.norm(u_eci))
+        if mag > self.config.accel_max_mps2:
+            u_eci = u_eci * (self.config.accel_max_mps2 / mag)
+            mag = self.config.accel_max_mps2
+            values["saturated"] = 1.0
+        self._account(tc, mag)
+        rel = lvlh_from_eci(
+            xc[:3], xc[3:], np.array([xd[:3], x_des[:3]]), np.array([xd[3:], x_des[3:]])
+        )
+        err = np.concatenate([rel[0][0] - rel[0][1], rel[1][0] - rel[1][1]])
+        values.update(
+            {
+                "pos_err_m": float(np.linalg.norm(err[:3])),
+                "vel_err_mps": float(np.linalg.norm(err[3:])),
+                "tcr_mps": self.tcr_mps,
+                "u_mps2": mag,
+            }
+        )
+        return ControlStep(tc, u_eci, "ok", f"{self.config.method}: controlling", values)
+
+    def _perturbations(self, xd: NDArray, x_des: NDArray) -> NDArray:
+        r = np.array([xd[:3], x_des[:3]])
+        rn = np.linalg.norm(r, axis=1)
+        return (
+            gravity_accel(r, self.scenario.gravity)
+            + self.scenario.gravity.mu * r / rn[:, None] ** 3
+        )
+
+    def _lyapunov(self, xd: NDArray, x_des: NDArray) -> tuple[NDArray, dict]:
+        p = self._perturbations(xd, x_des)
+        res = lyapunov_control(
+            xd,
+            x_des,
+            p[0],
+            p[1],
+            self.config.gains,
+            self.scenario.gravity.mu,
+            self.config.perturbation_terms,
+        )
+        t = res.terms
+        values: dict[str, float | str] = {
+            "V": t.V,
+            "V_attitude": t.V_attitude,
+            "V_rate": t.V_rate,
+            "V_radius": t.V_radius,
+            "V_radial_rate": t.V_radial_rate,
+            "V_dot": t.V_dot,
+            **{f"dbeta{k}": t.dbeta[k] for k in range(4)},
+            "dw_r_rad_s": t.dw_direct[0],
+            "dw_h_rad_s": t.dw_direct[2],
+            "dr_m": t.dr_m,
+            "drdot_mps": t.drdot_mps,
+            **{
+                f"u_{c}_mps2": u for c, u in zip(("r", "theta", "h"), res.u_lvlh_mps2, strict=True)
+            },
+        }
+        return np.array(res.u_eci_mps2), values
+
+    def _mean_oe(self, t_s: float, xd: NDArray) -> tuple[NDArray, dict]:
+        g = self.scenario.gravity
+        assert self.desired is not None
+        mean_des = propagate_mean(
+            self.desired.mean0, t_s - self.desired.t0_s, g.mu, self._j2, g.re_m
+        )
+        mean_dep = mean_elements_from_eci(xd[:3], xd[3:], g.mu, self._j2, g.re_m)
+        K = default_gain_matrix(
+            mean_des.a_m, mean_des.mean_motion(g.mu), self.config.oe_gain_scale
+        )
+        u, d, V = mean_oe_feedback(mean_dep, mean_des, K, g.mu)
+        r, v = xd[:3], xd[3:]
+        xh = r / np.linalg.norm(r)
+        zh = np.cross(r, v)
+        zh /= np.linalg.norm(zh)
+        yh = np.cross(zh, xh)
+        values: dict[str, float | str] = {"V": V}
+        for k, name in enumerate(("da_m", "de", "di", "draan", "dargp", "dM")):
+            values[name] = float(d[k])
+        return u[0] * xh + u[1] * yh + u[2] * zh, values
+
+
+@dataclass
+class ContinuousRun:
+    """History of an offline closed-loop run: one row per control step."""
+
+    t_s: NDArray
+    accel_eci_mps2: NDArray
+    values: list[dict]
+    rel_deputy_lvlh: NDArray  # (K, 6) deputy in the chief's LVLH
+    rel_desired_lvlh: NDArray  # (K, 6) desired state in the chief's LVLH
+    dv_used_mps: float
+
+    def series(self, key: str) -> NDArray:
+        return np.array([float(v.get(key, np.nan)) for v in self.values])
+
+
+def fly_continuous(
+    scenario: Scenario,
+    deputy: str | None = None,
+    t_end_s: float | None = None,
+    method: str | None = None,
+) -> ContinuousRun:
+    """Fly the closed loop offline: the Simulator core (J2-J6 truth, zero-order hold of each
+    command over one control period) and the same executive the guidance node runs."""
+    from formation_sim.simulator import SimSettings, Simulator
+
+    dep = scenario.deputy(deputy).name
+    cfg = ContinuousConfig.from_scenario(scenario, dep, method)
+    ex = ContinuousGuidanceExecutive(scenario, dep, cfg)
+    dt = cfg.control_period_s
+    sim = Simulator(scenario, SimSettings(step_s=dt, cmd_timeout_s=2 * dt))
+    idx = scenario.deputy_index(dep)
+    t_end = scenario.t_final_s if t_end_s is None else t_end_s
+    ts, us, vals, rel_d, rel_s = [], [], [], [], []
+    while True:
+        s = sim.states
+        ex.on_state(scenario.chief_name, sim.t_s, s[0])
+        ex.on_state(dep, sim.t_s, s[idx])
+        out = ex.step(sim.t_s)
+        x_des = ex.desired.state(sim.t_s)
+        rel = lvlh_from_eci(
+            s[0, :3],
+            s[0, 3:],
+            np.array([s[idx, :3], x_des[:3]]),
+            np.array([s[idx, 3:], x_des[3:]]),
+        )
+        ts.append(sim.t_s)
+        us.append(out.accel_eci_mps2)
+        vals.append(out.values)
+        rel_d.append(np.concatenate([rel[0][0], rel[1][0]]))
+        rel_s.append(np.concatenate([rel[0][1], rel[1][1]]))
+        if sim.t_s >= t_end - 1e-9:
+            break
+        sim.set_command(dep, sim.t_s, out.accel_eci_mps2, "eci")
+        sim.step(min(dt, t_end - sim.t_s))
+    return ContinuousRun(
+        np.array(ts),
+        np.array(us),
+        vals,
+        np.array(rel_d),
+        np.array(rel_s),
+        sim.ledgers[dep].dv_used_mps,
+    )
