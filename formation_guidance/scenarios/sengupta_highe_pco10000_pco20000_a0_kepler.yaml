@@ -11,7 +11,7 @@ deputies:
 maneuver:
   method: lyapunov
   periods: 3
-  control_period_s: 20
+  control_period_s: 60
   desired: truth
   desired_at_orbits: 3
   gains: {c1_sqrt_c2: 2.0, c2_n2: 4.0, c3_sqrt_2c4: 1.0, c4_n2: 2.0, c5_n: 4.0}
