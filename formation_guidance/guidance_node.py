@@ -3,14 +3,19 @@
 Plans in a worker thread once synchronized chief and deputy states arrive (or on the
 ``~/start`` std_srvs/Trigger service when autostart is false), publishes the plan as the
 deputy's burn schedule (executed by the sim at exact sim times) and reports on /diagnostics.
+Methods lyapunov and mean_oe_feedback instead run a control loop on sim time: every
+``control_period_s`` of deputy states it publishes /<dep>/accel_cmd (ECI) and a status with
+V, its terms and the error states; with stale or non-finite states it commands zero.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 
+from formation_guidance.continuous_guidance import ContinuousConfig, ContinuousGuidanceExecutive
 from formation_guidance.guidance import GuidanceExecutive
-from formation_guidance.scenario import load_scenario
+from formation_guidance.scenario import CONTINUOUS_METHODS, load_scenario
 from msgs_py import convert, topics
 from msgs_py.node_common import declare, run_node
 
@@ -34,14 +39,30 @@ def _make_node():
             self.autostart = bool(declare(self, "autostart", True, "plan on first states"))
             stale = float(declare(self, "stale_after_s", 60.0, "sim s before a state is stale"))
             self.scenario.deputy(deputy)  # raises with the name when unknown
-            if method not in ("stm", "stm_corrected"):
-                raise ValueError(f"parameter method: must be stm or stm_corrected, got {method!r}")
+            self.continuous = method in CONTINUOUS_METHODS
+            if method not in ("stm", "stm_corrected") and not self.continuous:
+                raise ValueError(
+                    f"parameter method: must be stm, stm_corrected, lyapunov or "
+                    f"mean_oe_feedback, got {method!r}"
+                )
+            if self.continuous:
+                cfg = ContinuousConfig.from_scenario(self.scenario, deputy, method, stale)
+                period = float(declare(self, "control_period_s", cfg.control_period_s, "sim s"))
+                if not period > 0:
+                    raise ValueError(f"parameter control_period_s: must be > 0, got {period}")
+                cfg = dataclasses.replace(cfg, control_period_s=period)
+                self.ccore = ContinuousGuidanceExecutive(self.scenario, deputy, cfg)
+                self._last_cmd_t = -1e18
             self.core = GuidanceExecutive(self.scenario, deputy, method, stale)
             self.status_name = f"{NODE_NAME}/{deputy}"
             table = {s.name: s for s in topics.topic_table(self.scenario.chief_name, [deputy])}
             sched = table[topics.burn_schedule_topic(deputy)]
             self.schedule_pub = self.create_publisher(
                 sched.msg_class, sched.name, topics.rclpy_qos(sched.qos)
+            )
+            cmd = table[topics.accel_cmd_topic(deputy)]
+            self.cmd_pub = self.create_publisher(
+                cmd.msg_class, cmd.name, topics.rclpy_qos(cmd.qos)
             )
             diag = table[topics.DIAGNOSTICS]
             self.diag_pub = self.create_publisher(
@@ -64,6 +85,12 @@ def _make_node():
 
         def _on_state(self, msg) -> None:
             s = convert.state_from_odometry(msg)
+            if self.continuous:
+                self.ccore.on_state(s.name, s.t_s, s.vector)
+                period = self.ccore.config.control_period_s
+                if s.name == self.core.deputy and s.t_s - self._last_cmd_t >= period - 1e-6:
+                    self._control(s.t_s)
+                return
             with self._lock:
                 self.core.on_state(s.name, s.t_s, s.vector)
             if self._requested:
@@ -113,8 +140,26 @@ def _make_node():
                 f"predicted Ex={ev.Ex_m:.4f} m"
             )
 
+        def _control(self, now: float) -> None:
+            out = self.ccore.step(now)
+            self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
+            self._last_cmd_t = now
+            self.diag_pub.publish(
+                convert.diagnostics_from_status(
+                    now, self.status_name, out.level, out.message, out.values
+                )
+            )
+            if out.holding:
+                self.get_logger().warn(out.message, throttle_duration_sec=5.0)
+
         def _on_clock(self, msg) -> None:
-            self._tick(convert.seconds_from_clock(msg))
+            now = convert.seconds_from_clock(msg)
+            if self.continuous:
+                # States stop arriving or go stale: command zero thrust and say why.
+                if now - self._last_cmd_t > self.ccore.config.stale_after_s:
+                    self._control(now)
+                return
+            self._tick(now)
 
         def _tick(self, now: float) -> None:
             with self._lock:
