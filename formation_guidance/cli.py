@@ -1,4 +1,4 @@
-"""The ``formation`` command: demo, plan, simulate, scenarios (DESIGN.md contracts)."""
+"""The ``formation`` command: demo, plan, simulate, scenarios, bag (DESIGN.md contracts)."""
 
 from __future__ import annotations
 
@@ -70,6 +70,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return run_demo(args.scenario, args.bag)
 
 
+def _cmd_bag(args: argparse.Namespace) -> int:
+    from formation_guidance.bag_cli import run_bag_command
+
+    return run_bag_command(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="formation", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -91,6 +97,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)
+    p = sub.add_parser("bag", help="inspect, check, plot, export or diff a recorded bag")
+    from formation_guidance.bag_cli import add_bag_commands
+
+    add_bag_commands(p)
+    p.set_defaults(func=_cmd_bag)
     return parser
 
 
