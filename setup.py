@@ -51,6 +51,7 @@ setup(
             "formation-sim = formation_sim.sim_node:main",
             "formation-guidance = formation_guidance.guidance_node:main",
             "formation-recorder = msgs_py.recorder_node:main",
+            "formation-player = msgs_py.player_node:main",
         ],
     },
 )

@@ -199,10 +199,12 @@ def _dump_yaml(data: Any) -> str:
     return yaml.safe_dump(data, default_flow_style=False, sort_keys=False)
 
 
-def offered_qos_profiles_yaml(qos: QosSpec) -> str:
-    """The channel metadata value ``offered_qos_profiles``: a YAML list with one profile."""
+def offered_qos_profiles_yaml(qos: QosSpec | list[dict[str, Any]]) -> str:
+    """The channel metadata value ``offered_qos_profiles``: a YAML list of profiles (one per
+    publisher; a QosSpec gives a one-element list)."""
+    profiles = [qos_profile_dict(qos)] if isinstance(qos, QosSpec) else qos
     # rosbag2 stores YAML::Dump output, which has no trailing newline.
-    return _dump_yaml([qos_profile_dict(qos)]).rstrip("\n")
+    return _dump_yaml(profiles).rstrip("\n")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -250,6 +252,7 @@ class _Channel:
     spec: TopicSpec
     channel_id: int
     type_hash: str
+    offered_qos: list[dict[str, Any]]
     count: int = 0
 
 
@@ -336,10 +339,13 @@ class BagWriter:
         spec: TopicSpec | str,
         type_name: str | None = None,
         qos: QosSpec | None = None,
+        offered_qos: list[dict[str, Any]] | None = None,
     ) -> None:
         """Register a topic (a TopicSpec, or name, type_name and optional qos).
 
-        Adding the same topic with the same type again is a no-op; a different type is an error.
+        ``offered_qos`` (rosbag2 profile dicts, one per publisher, as ``qos_profile_dict``
+        returns) is what gets recorded; by default the spec's QoS. Adding the same topic with
+        the same type again is a no-op; a different type is an error.
         """
         if not isinstance(spec, TopicSpec):
             if type_name is None:
@@ -365,16 +371,17 @@ class BagWriter:
                 )
                 self._schemas[spec.type_name] = schema_id
             type_hash = type_description_hash(spec.type_name)
+            offered = offered_qos or [qos_profile_dict(spec.qos)]
             channel_id = self._writer.register_channel(
                 topic=spec.name,
                 message_encoding=MESSAGE_ENCODING,
                 schema_id=schema_id,
                 metadata={
-                    "offered_qos_profiles": offered_qos_profiles_yaml(spec.qos),
+                    "offered_qos_profiles": offered_qos_profiles_yaml(offered),
                     "topic_type_hash": type_hash,
                 },
             )
-            self._stats.channels[spec.name] = _Channel(spec, channel_id, type_hash)
+            self._stats.channels[spec.name] = _Channel(spec, channel_id, type_hash, offered)
 
     def write(
         self,
@@ -406,6 +413,10 @@ class BagWriter:
                 log_time_ns if stats.start_ns is None else min(stats.start_ns, log_time_ns)
             )
             stats.end_ns = log_time_ns if stats.end_ns is None else max(stats.end_ns, log_time_ns)
+
+    def has_topic(self, topic: str) -> bool:
+        with self._lock:
+            return topic in self._stats.channels
 
     def counts(self) -> dict[str, int]:
         """Messages written so far, per topic."""
@@ -473,7 +484,7 @@ class BagWriter:
                         "serialization_format": MESSAGE_ENCODING,
                         # v9 (Jazzy) metadata.yaml holds the list itself; only the MCAP
                         # channel metadata holds it as a YAML string.
-                        "offered_qos_profiles": [qos_profile_dict(ch.spec.qos)],
+                        "offered_qos_profiles": ch.offered_qos,
                         "type_description_hash": ch.type_hash,
                     },
                     "message_count": ch.count,

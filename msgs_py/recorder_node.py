@@ -2,9 +2,20 @@
 
 Parameters (read once at start-up):
   ``bag`` (string): output bag folder; default ``bags/flight_<YYYYmmdd_HHMMSS>``.
+  ``scenario`` (string, ""): built-in name or path; when set, chief and deputies come from it.
   ``chief`` (string, "chief") and ``deputies`` (string array, ["deputy1"]): build the table.
   ``topics`` (string array): subset of the table to record; empty = the whole table.
+  ``all_topics`` (bool, false): also record every topic discovered on the graph (checked
+  every ``discovery_period_s``, default 1.0 s) whose type has a .msg definition here, except
+  ``exclude`` (default ["/rosout", "/parameter_events"]).
   ``compression`` ("zstd" | "none"): MCAP chunk compression.
+
+QoS: table topics are subscribed with the table's reliability and durability and KEEP_ALL
+history, so a reliable publisher is flow-controlled rather than overwritten (no loss);
+discovered topics adapt to their publishers as rosbag2 does. A topic's channel is registered
+at its first message with the QoS each publisher actually offers (from the graph; history
+and depth, which DDS discovery does not carry, from the table); topics that never got a
+message are registered at close with the table's QoS.
 
 Timestamps: ``log_time`` is the rmw receive time (system clock, ns since the Unix epoch, as
 rosbag2 records it; never the sim clock); ``publish_time`` is the publisher's source
@@ -35,14 +46,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from msgs_py.bag import BagError, BagSummary, BagWriter
+from msgs_py.bag import BagError, BagSummary, BagWriter, message_definition_text, qos_profile_dict
 from msgs_py.ros_env import ensure_localhost_discovery
-from msgs_py.topics import TopicSpec, rclpy_qos, topic_table
+from msgs_py.ros_qos import adapted_qos, offered_qos_from_graph
+from msgs_py.topics import QosSpec, TopicSpec, topic_table
 
 NODE_NAME = "formation_recorder"
 COMPRESSIONS = ("zstd", "none")
 SPIN_PERIOD_S = 0.1  # how often the spin loop looks at the stop flag
 DRAIN_TIMEOUT_S = 1.0  # upper bound on taking already-received messages after a stop
+DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")  # every node's own chatter
 
 
 @dataclass(frozen=True)
@@ -54,6 +67,9 @@ class RecorderConfig:
     deputies: tuple[str, ...]
     topics: tuple[str, ...]
     compression: str
+    all_topics: bool = False
+    discovery_period_s: float = 1.0
+    exclude: tuple[str, ...] = DEFAULT_EXCLUDE
 
     def selected_topics(self) -> list[TopicSpec]:
         """The rows of the topic table to record, in table order."""
@@ -67,15 +83,36 @@ class RecorderConfig:
         return [spec for spec in table if spec.name in self.topics]
 
 
+def scenario_spacecraft(scenario: str) -> tuple[str, list[str]]:
+    """(chief, deputies) of a built-in scenario name or path; BagError naming the parameter."""
+    from formation_guidance.errors import FormationError
+    from formation_guidance.scenario import load_scenario
+
+    try:
+        sc = load_scenario(scenario)
+    except (FormationError, OSError) as exc:
+        raise BagError(f"parameter 'scenario': {exc}") from exc
+    return sc.chief_name, [d.name for d in sc.deputies]
+
+
 def default_bag_path() -> str:
     """``bags/flight_<local time>``: a fresh folder per run, like rosbag2's default name."""
     return time.strftime("bags/flight_%Y%m%d_%H%M%S")
 
 
 def make_config(
-    bag: str, chief: str, deputies: list[str], topics: list[str], compression: str
+    bag: str,
+    chief: str,
+    deputies: list[str],
+    topics: list[str],
+    compression: str,
+    all_topics: bool = False,
+    discovery_period_s: float = 1.0,
+    exclude: tuple[str, ...] = DEFAULT_EXCLUDE,
 ) -> RecorderConfig:
     """Check parameter values; raise BagError naming the bad one."""
+    if not discovery_period_s > 0:
+        raise BagError(f"parameter 'discovery_period_s' must be > 0, got {discovery_period_s}")
     if compression not in COMPRESSIONS:
         raise BagError(
             f"parameter 'compression' must be one of {COMPRESSIONS}, got {compression!r}"
@@ -90,6 +127,9 @@ def make_config(
         deputies=tuple(deputies),
         topics=tuple(topics),
         compression=compression,
+        all_topics=all_topics,
+        discovery_period_s=discovery_period_s,
+        exclude=tuple(exclude),
     )
     config.selected_topics()  # rejects unknown topic names now, not at the first message
     return config
@@ -101,36 +141,75 @@ class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
         self.declare_parameter("bag", "")
+        self.declare_parameter("scenario", "")
         self.declare_parameter("chief", "chief")
         self.declare_parameter("deputies", ["deputy1"])
         # An empty list literal would be typed as a byte array; declare the type instead.
         self.declare_parameter("topics", Parameter.Type.STRING_ARRAY)
         self.declare_parameter("compression", "zstd")
+        self.declare_parameter("all_topics", False)
+        self.declare_parameter("discovery_period_s", 1.0)
+        self.declare_parameter("exclude", list(DEFAULT_EXCLUDE))
+        chief, deputies = self._param("chief"), list(self._param("deputies") or [])
+        if self._param("scenario"):
+            chief, deputies = scenario_spacecraft(self._param("scenario"))
         self.config = make_config(
             bag=self._param("bag") or "",
-            chief=self._param("chief"),
-            deputies=list(self._param("deputies") or []),
+            chief=chief,
+            deputies=deputies,
             topics=list(self._param("topics") or []),
             compression=self._param("compression"),
+            all_topics=bool(self._param("all_topics")),
+            discovery_period_s=float(self._param("discovery_period_s")),
+            exclude=tuple(self._param("exclude") or ()),
         )
         self.add_on_set_parameters_callback(self._reject_changes)
 
         self._writer = BagWriter(self.config.bag, compression=self.config.compression)
         self._last_log_ns = 0
         self.received = 0
+        self._table: dict[str, TopicSpec] = {}
+        self._subscribed: set[str] = set()
         for spec in self.config.selected_topics():
-            self._writer.add_topic(spec)
-            self.create_subscription(
-                spec.msg_class,
-                spec.name,
-                # partial leaves a two-argument callable, so rclpy passes MessageInfo too.
-                functools.partial(self._on_message, spec.name),
-                rclpy_qos(spec.qos),
-                raw=True,
-            )
+            self._subscribe(spec, adapted_qos([qos_profile_dict(spec.qos)], keep_all=True))
+            self._table[spec.name] = spec
+        if self.config.all_topics:
+            self._discover()
+            self.create_timer(self.config.discovery_period_s, self._discover)
         self.get_logger().info(
-            f"recording {len(self.config.selected_topics())} topics to {self.config.bag}"
+            f"recording {len(self._subscribed)} topics to {self.config.bag}"
+            + (" (and every topic discovered)" if self.config.all_topics else "")
         )
+
+    def _subscribe(self, spec: TopicSpec, qos: Any) -> None:
+        self.create_subscription(
+            spec.msg_class,
+            spec.name,
+            # partial leaves a two-argument callable, so rclpy passes MessageInfo too.
+            functools.partial(self._on_message, spec),
+            qos,
+            raw=True,
+        )
+        self._subscribed.add(spec.name)
+
+    def _discover(self) -> None:
+        """Subscribe to newly seen topics whose type this machine can describe."""
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subscribed or name in self.config.exclude or len(types) != 1:
+                continue
+            try:
+                message_definition_text(types[0])
+                spec = TopicSpec(name, types[0], QosSpec())
+                spec.msg_class  # noqa: B018 - the import is the check
+            except (BagError, ImportError, AttributeError, ValueError) as exc:
+                self.get_logger().warn(f"not recording {name} ({types[0]}): {exc}", once=True)
+                self._subscribed.add(name)  # do not retry every period
+                continue
+            offered = offered_qos_from_graph(self, name, None)
+            if not offered:
+                continue  # a subscriber-only topic: wait for a publisher
+            self._subscribe(spec, adapted_qos(offered, keep_all=True))
+            self.get_logger().info(f"discovered {name} ({types[0]}), recording it")
 
     def _param(self, name: str) -> Any:
         try:
@@ -143,7 +222,7 @@ class RecorderNode(Node):
         names = ", ".join(p.name for p in params)
         return SetParametersResult(successful=False, reason=f"read at start-up only: {names}")
 
-    def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
+    def _on_message(self, spec: TopicSpec, data: bytes, info: dict[str, Any]) -> None:
         # No default on ``info``: rclpy passes MessageInfo only if a one-argument call fails.
         received = info.get("received_timestamp") or time.time_ns()
         # Keep log times non-decreasing even if the wall clock steps back, so file order
@@ -151,15 +230,25 @@ class RecorderNode(Node):
         log_ns = max(int(received), self._last_log_ns)
         self._last_log_ns = log_ns
         publish_ns = info.get("source_timestamp") or log_ns
-        self._writer.write(topic, data, log_ns, int(publish_ns))
+        if not self._writer.has_topic(spec.name):
+            table = self._table.get(spec.name)
+            offered = offered_qos_from_graph(self, spec.name, table.qos if table else None)
+            self._writer.add_topic(spec, offered_qos=offered or None)
+        self._writer.write(spec.name, data, log_ns, int(publish_ns))
         self.received += 1
 
     def close(self) -> BagSummary:
-        """Finish the bag and log what it holds. Idempotent."""
+        """Finish the bag and log what it holds, one line per topic. Idempotent."""
+        if not self._writer.closed:
+            for spec in self._table.values():
+                self._writer.add_topic(spec)  # no-op for topics that got messages
         summary = self._writer.close()
-        counts = ", ".join(f"{name}: {n}" for name, n in summary.counts.items())
+        width = max((len(t.name) for t in summary.topics), default=0)
+        lines = [
+            f"  {t.name:<{width}}  {t.message_count:>8}  {t.type_name}" for t in summary.topics
+        ]
         self.get_logger().info(
-            f"bag {summary.path} closed, {summary.message_count} messages ({counts})"
+            f"bag {summary.path} closed, {summary.message_count} messages:\n" + "\n".join(lines)
         )
         return summary
 
