@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from mcap.exceptions import EndOfFile
 from mcap.records import Channel, DataEnd, Footer, Header, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
@@ -37,6 +38,7 @@ from msgs_py.bag import (
 )
 
 _DELIMITER_LINE = "=" * 80
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_TAIL = 8 + 8 + 4 + 8  # summary_offset_start, summary_crc field end, magic
 
 
@@ -76,11 +78,6 @@ class BagInfo:
     @property
     def size_bytes(self) -> int:
         return sum(size for _, size in self.files)
-
-
-def _records(file: Path, validate_crcs: bool = False) -> Iterator[Any]:
-    with file.open("rb") as f:
-        yield from StreamReader(f, validate_crcs=validate_crcs).records
 
 
 def bag_info(path: str | os.PathLike[str]) -> BagInfo:
@@ -249,6 +246,57 @@ class _RosbagsDecoder:
         return self.store.deserialize_cdr(data, type_name)
 
 
+_MESSAGE_OPCODE = 0x05
+_RECORD_PREFIX = struct.Struct("<BQ")  # opcode, content length
+_MESSAGE_PREFIX = struct.Struct("<HIQ")  # channel id, sequence, log time
+
+
+def _chunk_message_index(data: bytes) -> dict[int, set[tuple[int, int]]]:
+    """{channel: {(log_time, offset)}} of the messages in uncompressed chunk records."""
+    index: dict[int, set[tuple[int, int]]] = defaultdict(set)
+    offset = 0
+    while offset + _RECORD_PREFIX.size <= len(data):
+        opcode, length = _RECORD_PREFIX.unpack_from(data, offset)
+        if opcode == _MESSAGE_OPCODE:
+            channel, _seq, log_time = _MESSAGE_PREFIX.unpack_from(data, offset + 9)
+            index[channel].add((log_time, offset))
+        offset += _RECORD_PREFIX.size + length
+    return index
+
+
+def _checked_records(file: Path, index_problems: list[str]) -> Iterator[Any]:
+    """Records of a file with chunks opened (CRCs validated) and each chunk's MessageIndex
+    records compared with the messages the chunk really holds: mcap-python writes no data
+    section CRC, so the index records are otherwise unprotected."""
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
+
+    expected: dict[int, set[tuple[int, int]]] = {}
+    with file.open("rb") as f:
+        for record in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
+            if isinstance(record, Chunk):
+                stream, length = get_chunk_data_stream(record, validate_crc=True)
+                expected = _chunk_message_index(stream.read(length))
+                yield from breakup_chunk(record, validate_crc=False)  # CRC checked just above
+            elif isinstance(record, MessageIndex):
+                listed = set(record.records)
+                if listed != expected.get(record.channel_id, set()):
+                    index_problems.append(
+                        f"message index of channel {record.channel_id} does not match its chunk"
+                    )
+            else:
+                yield record
+
+
+def _ends_with_magic(file: Path) -> bool:
+    with file.open("rb") as f:
+        f.seek(0, os.SEEK_END)
+        if f.tell() < len(MCAP_MAGIC):
+            return False
+        f.seek(-len(MCAP_MAGIC), os.SEEK_END)
+        return f.read() == MCAP_MAGIC
+
+
 def _check_summary_crc(file: Path, problems: list[str]) -> None:
     """Footer summary CRC (mcap's StreamReader validates chunks and DataEnd only)."""
     data = file.read_bytes()
@@ -262,7 +310,10 @@ def _check_summary_crc(file: Path, problems: list[str]) -> None:
         return
     actual = zlib.crc32(data[summary_start : len(data) - 8 - 4])
     if actual != crc:
-        problems.append(f"{file.name}: summary CRC mismatch (footer {crc:#010x}, {actual:#010x})")
+        problems.append(
+            f"{file.name}: corrupted: summary CRC mismatch "
+            f"(footer {crc:#010x}, computed {actual:#010x})"
+        )
 
 
 def check_bag(path: str | os.PathLike[str], max_problems: int = 20) -> CheckReport:
@@ -296,9 +347,10 @@ def check_bag(path: str | os.PathLike[str], max_problems: int = 20) -> CheckRepo
         stats: Statistics | None = None
         saw = {"header": False, "footer": False, "data_end": False, "rosbag2": False}
         file_counts: Counter[int] = Counter()
+        index_problems: list[str] = []
         aborted = False
         try:
-            for record in _records(file, validate_crcs=True):
+            for record in _checked_records(file, index_problems):
                 if isinstance(record, Header):
                     saw["header"] = True
                     if record.profile != PROFILE:
@@ -333,14 +385,32 @@ def check_bag(path: str | os.PathLike[str], max_problems: int = 20) -> CheckRepo
                     saw["footer"] = True
                 if len(problems) > max_problems:
                     break
+        except (EndOfFile, struct.error) as exc:
+            # The stream ran out before the footer. If the file still ends in the MCAP magic,
+            # its tail is intact and a damaged record length made the reader overrun: that is
+            # corruption. Otherwise the file was cut (recorder killed hard, copy interrupted).
+            n = sum(file_counts.values())
+            if _ends_with_magic(file):
+                problems.append(
+                    f"{file.name}: corrupted: record framing is damaged after {n} readable "
+                    f"messages ({type(exc).__name__}: {exc})"
+                )
+            else:
+                problems.append(
+                    f"{file.name}: truncated: the file ends after {n} readable messages "
+                    f"without a footer ({type(exc).__name__}); the recording was not closed "
+                    "cleanly or the copy is incomplete"
+                )
+            aborted = True
         except Exception as exc:
-            # A cut or damaged file raises whatever the failing layer raises: EndOfFile or
-            # struct.error (framing), CRCValidationError, ZstdError / LZ4 errors (chunks).
+            # Damaged bytes raise whatever layer fails: CRCValidationError, ZstdError or LZ4
+            # errors (chunks), InvalidMagic, record parsing errors.
             problems.append(
-                f"{file.name}: corrupted or truncated after {sum(file_counts.values())} "
+                f"{file.name}: corrupted after {sum(file_counts.values())} "
                 f"readable messages: {type(exc).__name__}: {exc}"
             )
             aborted = True
+        problems.extend(f"{file.name}: corrupted: {p}" for p in index_problems[:max_problems])
         if aborted:
             pass  # the footer and counts were not reached; no point listing the consequences
         elif not saw["footer"]:

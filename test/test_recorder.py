@@ -13,6 +13,7 @@ from typing import Any
 import pytest
 from builtin_interfaces.msg import Time
 from common import init_test_context, ros_test_env, wait_for
+from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rosbags.highlevel import AnyReader
@@ -185,3 +186,91 @@ def test_recorder_rejects_unknown_topic(recorder_factory: Any, tmp_path: Path) -
     assert code != 0
     assert "/nope" in recorder.output()
     assert not bag.exists()
+
+
+N_BURST = 10_000
+BURST_RATE_HZ = 1000.0
+
+
+@pytest.mark.slow
+def test_recorder_no_loss_10000_messages_at_1khz(
+    ros_node: Any, recorder_factory: Any, tmp_path: Path
+) -> None:
+    """10,000 reliable messages paced at 1 kHz: the bag holds every one, in order."""
+    import time
+
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    bag = tmp_path / "burst"
+    recorder = recorder_factory(bag, f"topics:=['{CLOCK}']")
+    # Reliable, keep_all on the publisher: nothing may be dropped on the sending side either.
+    qos = QoSProfile(
+        history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE
+    )
+    pub = ros_node.create_publisher(Clock, CLOCK, qos)
+    wait_for(
+        lambda: recorder.alive() and pub.get_subscription_count() >= 1,
+        START_TIMEOUT_S,
+        message=recorder.output,
+    )
+    start = time.perf_counter()
+    for i in range(N_BURST):
+        # Pace against the schedule, not per message, so a slow moment does not stretch it.
+        while time.perf_counter() < start + i / BURST_RATE_HZ:
+            pass
+        pub.publish(Clock(clock=Time(sec=i // 1000, nanosec=(i % 1000) * 1_000_000)))
+    assert pub.wait_for_all_acked(Duration(seconds=30.0)), recorder.output()
+    assert recorder.stop(signal.SIGINT) == 0, recorder.output()
+    assert bag_summary(bag).counts == {CLOCK: N_BURST}
+    received = []
+    with AnyReader([bag]) as reader:
+        for connection, _t, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            received.append(msg.clock.sec * 1000 + msg.clock.nanosec // 1_000_000)
+    assert received == list(range(N_BURST))
+
+
+def test_recorder_discovers_topics_and_records_offered_qos(
+    ros_node: Any, recorder_factory: Any, tmp_path: Path
+) -> None:
+    """all_topics: a topic outside the table is found on the graph and recorded with the QoS
+    each of its publishers offers; scenario: chief and deputies come from the scenario."""
+    import yaml
+    from geometry_msgs.msg import Twist
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    extra = "/extra/twist"
+    reliable = ros_node.create_publisher(Twist, extra, QoSProfile(depth=5))
+    best_effort = ros_node.create_publisher(
+        Twist, extra, QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+    )
+    bag = tmp_path / "all"
+    recorder = recorder_factory(
+        bag, "all_topics:=true", "discovery_period_s:=0.2", "scenario:=canx45_ato1000_ato500"
+    )
+    wait_for(
+        lambda: (
+            recorder.alive()
+            and reliable.get_subscription_count() >= 1
+            and best_effort.get_subscription_count() >= 1
+        ),
+        START_TIMEOUT_S,
+        message=recorder.output,
+    )
+    for k in range(5):
+        reliable.publish(Twist(linear=Vector3(x=float(k))))
+    assert reliable.wait_for_all_acked(Duration(seconds=5.0))
+    assert recorder.stop(signal.SIGINT) == 0, recorder.output()
+    counts = bag_summary(bag).counts
+    assert counts[extra] == 5
+    table = {spec.name for spec in topic_table("chief", ["deputy1"])}
+    assert table <= set(counts)  # the scenario's whole table, registered even without messages
+    assert "/rosout" not in counts and "/parameter_events" not in counts
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    (topic,) = [
+        t for t in meta["topics_with_message_count"] if t["topic_metadata"]["name"] == extra
+    ]
+    offered = topic["topic_metadata"]["offered_qos_profiles"]
+    assert sorted(p["reliability"] for p in offered) == ["best_effort", "reliable"]
+    # DDS discovery does not carry history/depth, and this topic is not in the table.
+    assert all(p["history"] == "unknown" for p in offered)
