@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SHELLS = {"guidance_node.py", "demo.py"}
+SHELLS = {"guidance_node.py", "demo.py", "bag_cli.py", "viz_node.py"}  # shells may use msgs_py
 CORE_FILES = sorted(
     [p for p in (ROOT / "formation_guidance").glob("*.py") if p.name not in SHELLS]
     + [ROOT / "formation_sim" / "propagator.py", ROOT / "formation_sim" / "simulator.py"]
