@@ -167,12 +167,11 @@ def plot_flight(
             tc = np.array([t for t, _ in cmds])
             ac = np.array([a for _, a in cmds])
             ax.step(tc, np.linalg.norm(ac, axis=1) * 1e3, where="post", label=f"{deputy} cmd")
-    ax.set_xlabel("sim time (s)")
-    ax.set_ylabel("thrust acceleration (mm/s^2)")
-    ax.set_title("Control history", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    written.append(_save(fig, out / "control.png"))
+    written.append(
+        _save_time_plot(
+            fig, ax, "thrust acceleration (mm/s^2)", "Control history", out / "control.png"
+        )
+    )
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     t_end = max((s[-1][0] for s in rec.relative.values() if s), default=0.0)
@@ -183,12 +182,9 @@ def plot_flight(
         if series and series[-1][1] > 0:
             ts, dvs = zip(*series, strict=True)
             ax.plot(ts, dvs, "--", label=f"{deputy} used (sim ledger)")
-    ax.set_xlabel("sim time (s)")
-    ax.set_ylabel("cumulative delta-v (m/s)")
-    ax.set_title("Delta-v", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    written.append(_save(fig, out / "delta_v.png"))
+    written.append(
+        _save_time_plot(fig, ax, "cumulative delta-v (m/s)", "Delta-v", out / "delta_v.png")
+    )
     return written
 
 
@@ -224,6 +220,15 @@ def _cumulative_dv(
     t.append(max(t_end, t[-1]))
     dv.append(total)
     return np.array(t), np.array(dv)
+
+
+def _save_time_plot(fig: object, ax: object, ylabel: str, title: str, path: Path) -> Path:
+    ax.set_xlabel("sim time (s)")  # type: ignore[attr-defined]
+    ax.set_ylabel(ylabel)  # type: ignore[attr-defined]
+    ax.set_title(title, fontsize=10)  # type: ignore[attr-defined]
+    ax.grid(True, alpha=0.3)  # type: ignore[attr-defined]
+    ax.legend(fontsize=8)  # type: ignore[attr-defined]
+    return _save(fig, path)
 
 
 def _save(fig: object, path: Path) -> Path:
