@@ -35,6 +35,7 @@ setup(
         "scipy>=1.11",
         "pyyaml>=6",
         "mcap>=1.1",
+        "mcap-ros2-support>=0.5",
         "zstandard>=0.22",
         "matplotlib>=3.8",
     ],
@@ -50,6 +51,7 @@ setup(
             "formation-sim = formation_sim.sim_node:main",
             "formation-guidance = formation_guidance.guidance_node:main",
             "formation-recorder = msgs_py.recorder_node:main",
+            "formation-player = msgs_py.player_node:main",
         ],
     },
 )
