@@ -65,6 +65,13 @@ def test_lyapunov_mode_over_dds(scenario_file, tmp_path) -> None:
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
     try:
+        # Start the sim only once the guidance's publishers reach this listener, so the
+        # first statuses (V at t = 0) are not lost to discovery.
+        def connected():
+            ex.spin_once(timeout_sec=0.05)
+            return node.count_publishers("/deputy1/accel_cmd") >= 1
+
+        wait_for(connected, 60, message="guidance did not come up")
         sim = subprocess.Popen(
             [
                 sys.executable,
