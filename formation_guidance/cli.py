@@ -64,6 +64,38 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_elements(args: argparse.Namespace) -> int:
+    import math
+
+    import numpy as np
+
+    from formation_guidance.elements import elements_from_eci
+    from formation_guidance.mean_elements import mean_from_osculating
+
+    x = np.array(args.eci, dtype=float)
+    if not np.all(np.isfinite(x)) or np.linalg.norm(x[:3]) == 0:
+        raise FormationError("--eci: need a finite state with r != 0")
+    osc = elements_from_eci(x[:3], x[3:])
+    if not 0 <= osc.e < 1:
+        raise FormationError(f"--eci: not an elliptic orbit (e = {osc.e:.4g})")
+    mean = mean_from_osculating(osc)
+    keys = ("a_m", "e", "i_deg", "raan_deg", "argp_deg", "M_deg")
+
+    def row(el):
+        v = el.as_array()
+        pairs = zip(keys, v, strict=True)
+        return {k: float(math.degrees(c) if k.endswith("_deg") else c) for k, c in pairs}
+
+    out = {"osculating": row(osc), "brouwer_mean": row(mean)}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"{'':14s}" + "".join(f"{k:>16s}" for k in keys))
+        for name, r in out.items():
+            print(f"{name:14s}" + "".join(f"{r[k]:16.9g}" for k in keys))
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from formation_guidance.demo import run_demo
 
@@ -95,6 +127,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plan", default=None, help="plan JSON to fly (default: plan it now)")
     p.add_argument("-o", "--output", default=None, help="result JSON path (default stdout)")
     p.set_defaults(func=_cmd_simulate)
+    p = sub.add_parser("elements", help="osculating and Brouwer mean elements of an ECI state")
+    p.add_argument(
+        "--eci",
+        nargs=6,
+        type=float,
+        required=True,
+        metavar=("RX", "RY", "RZ", "VX", "VY", "VZ"),
+        help="m, m/s",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_elements)
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)
     p = sub.add_parser("bag", help="inspect, check, plot, export or diff a recorded bag")

@@ -277,3 +277,16 @@ def test_closed_loop_v_decreases_and_error_shrinks():
     assert V[-1] < 0.5 * V[0]
     pos = run.series("pos_err_m")
     assert pos[0] > 900 and pos[-1] < 0.8 * pos[0]
+
+
+def test_elements_cli_prints_osculating_and_mean(capsys):
+    import json
+
+    from formation_guidance.cli import main
+
+    r, v = eci_from_mean_elements(LOW_E)
+    assert main(["elements", "--eci", *map(str, [*r, *v]), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["brouwer_mean"]["a_m"] == pytest.approx(LOW_E.a_m, abs=5.0)
+    assert abs(out["osculating"]["a_m"] - LOW_E.a_m) > 1000.0
+    assert main(["elements", "--eci", "0", "0", "0", "1", "2", "3"]) == 2
