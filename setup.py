@@ -52,6 +52,7 @@ setup(
             "formation-guidance = formation_guidance.guidance_node:main",
             "formation-recorder = msgs_py.recorder_node:main",
             "formation-player = msgs_py.player_node:main",
+            "formation-viz = formation_guidance.viz_node:main",
         ],
     },
 )

@@ -9,23 +9,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-from numpy.typing import NDArray
-
-from formation_guidance.scenario import Scenario
-
-
-def target_orbits(scenario: Scenario, samples: int = 200) -> dict[str, NDArray]:
-    """Each guided deputy's target relative orbit over the last period before t_final (LVLH)."""
-    n = scenario.mean_motion
-    t_end = scenario.t_final_s
-    times = np.linspace(t_end - scenario.period_s, t_end, samples)
-    return {
-        d.name: np.array([d.target.lvlh_state(n, t) for t in times])
-        for d in scenario.deputies
-        if d.target is not None and d.target.type in ("ato", "pco", "lvlh")
-    }
-
 
 def add_bag_commands(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="bag_command", required=True)
@@ -83,6 +66,7 @@ def run_bag_command(args: argparse.Namespace) -> int:
             targets = None
             if args.scenario:
                 from formation_guidance.scenario import load_scenario
+                from formation_guidance.viz import target_orbits
 
                 targets = target_orbits(load_scenario(args.scenario))
             out = args.output or _sibling(args.bag, "_plots")

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from formation_guidance.report import PAPER_FIGURES, FlightResult, summary_table
 from formation_guidance.scenario import Scenario, load_scenario
 from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
@@ -213,13 +214,15 @@ def run_demo(scenario_name: str, bag: str | None) -> int:
                 "formation_guidance.guidance_node",
                 {"scenario": scen_arg, "deputy": dep},
             )
+        start("viz", "formation_guidance.viz_node", {"scenario": scen_arg})
         start(
             "sim",
             "formation_sim.sim_node",
             {
                 "scenario": scen_arg,
                 "step_s": SIM_STEP_S,
-                "min_subscribers": 1 + len(guided),
+                # recorder, viz and each guidance node must hear the first state
+                "min_subscribers": 2 + len(guided),
                 "hold_until_schedule": bool(guided),
                 "exit_at_end": True,
             },
@@ -253,22 +256,54 @@ def run_demo(scenario_name: str, bag: str | None) -> int:
     ok = not failed and bool(summaries) and all(s.met for s in summaries)
     print()
     print(f"  scenario          {scenario.name}")
+    m = scenario.maneuver
     for s in summaries:
         pe, ve = s.pos_err_m, s.vel_err_mps
-        print(f"  deputy            {s.deputy}  (method {scenario.maneuver.method})")
+        print(f"  deputy            {s.deputy}  (method {m.method})")
         print(f"  dv used           {s.dv_used_mps:.5f} m/s")
         print(
             f"  final pos error   [{pe[0]:+.4f}, {pe[1]:+.4f}, {pe[2]:+.4f}] m LVLH  "
-            f"(Ex = {np.linalg.norm(pe):.4f} m, tol {scenario.maneuver.pos_tol_m} m)"
+            f"(Ex = {np.linalg.norm(pe):.4f} m, tol {m.pos_tol_m} m)"
         )
         print(
             f"  final vel error   [{ve[0]:+.2e}, {ve[1]:+.2e}, {ve[2]:+.2e}] m/s LVLH  "
-            f"(tol {scenario.maneuver.vel_tol_mps} m/s)"
+            f"(tol {m.vel_tol_mps} m/s)"
         )
         print(f"  guidance status   {s.guidance_status.get('message', 'none received')}")
         print(f"  constraints       {'met' if s.met else 'NOT met'}")
+        print()
+        result = FlightResult(
+            s.deputy, m.method, s.dv_used_mps, pe, ve, m.pos_tol_m, m.vel_tol_mps
+        )
+        print(summary_table(result, PAPER_FIGURES.get(scenario.name)))
+        print()
     print(f"  sim time          {summaries[0].t_final_s if summaries else 0.0:.1f} s")
     print(f"  wall time         {wall:.1f} s")
     print(f"  bag               {bag_path}")
+    plots = _write_plots(bag_path, scenario)
+    if plots:
+        print(f"  plots             {plots[0].parent}/ ({', '.join(p.name for p in plots)})")
     print(f"  result            {'OK' if ok else 'FAILED'}")
+    print()
+    print("  next:")
+    print(f"    formation bag info {bag_path}")
+    print(f"    formation-player --ros-args -p bag:={bag_path} -p rate:=10.0   # replay on DDS")
+    print(
+        f"    Foxglove: open {next(iter(bag_path.glob('*.mcap')), bag_path)} "
+        "and import the layout docs/foxglove_layout.json"
+    )
     return 0 if ok else 1
+
+
+def _write_plots(bag_path: Path, scenario: Scenario) -> list[Path]:
+    """PNG plots beside the bag; a plotting failure is reported, not fatal to the flight."""
+    from formation_guidance.viz import target_orbits
+    from msgs_py.bag_plot import plot_flight
+
+    try:
+        return plot_flight(
+            bag_path, bag_path.parent / f"{bag_path.name}_plots", target_orbits(scenario)
+        )
+    except Exception as exc:  # matplotlib/backends raise many types; the flight result stands
+        print(f"  warning: plots not written: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return []

@@ -18,6 +18,16 @@ States, relative states and /clock are published once per sim step (``step_s`` s
   the sim at exact sim times; an empty schedule cancels.
 - ``/diagnostics`` (diagnostic_msgs/msg/DiagnosticArray, sim and guidance): level, message
   and key/values (progress, dv, predicted and achieved errors).
+
+Visualization (published by ``formation-viz``, formation_guidance/viz_node.py, from the
+topics above; for Foxglove, docs/foxglove_layout.json, and RViz; latched):
+
+- ``/<dep>/relative_path`` (nav_msgs/msg/Path, viz): the deputy's relative trajectory so
+  far in frame ``<chief>_lvlh`` (m), one pose per kept sample stamped with its sim time.
+- ``/formation/markers`` (visualization_msgs/msg/MarkerArray, viz): frame ``<chief>_lvlh``
+  (m); namespaces ``chief``, ``deputy`` (current positions), ``target_orbit`` (line strips),
+  ``burn`` (arrows along the thrust direction at each burn start, ``msgs_py.viz_msgs``) and
+  ``label``.
 """
 
 from __future__ import annotations
@@ -51,6 +61,14 @@ def burn_schedule_topic(deputy: str) -> str:
     return f"/{deputy}/burn_schedule"
 
 
+def relative_path_topic(deputy: str) -> str:
+    """Relative trajectory of one deputy (visualization)."""
+    return f"/{deputy}/relative_path"
+
+
+FORMATION_MARKERS = "/formation/markers"
+
+
 def lvlh_frame(chief: str) -> str:
     """Frame id of the chief's LVLH frame."""
     return f"{chief}_lvlh"
@@ -69,6 +87,7 @@ class QosSpec:
 STREAM_QOS = QosSpec(depth=100)
 COMMAND_QOS = QosSpec(depth=10)
 LATCHED_QOS = QosSpec(depth=10, durability="transient_local")
+VIZ_QOS = QosSpec(depth=1, durability="transient_local")  # a late viewer gets the latest view
 
 
 @dataclass(frozen=True)
@@ -108,6 +127,8 @@ def topic_table(chief: str, deputies: list[str] | tuple[str, ...]) -> list[Topic
                 LATCHED_QOS,
             ),
         ]
+    rows += [TopicSpec(relative_path_topic(dep), "nav_msgs/msg/Path", VIZ_QOS) for dep in deputies]
+    rows.append(TopicSpec(FORMATION_MARKERS, "visualization_msgs/msg/MarkerArray", VIZ_QOS))
     return rows
 
 

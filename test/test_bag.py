@@ -16,17 +16,19 @@ import pytest
 import yaml
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Transform, Twist, Vector3, Vector3Stamped
+from geometry_msgs.msg import Point, PoseStamped, Transform, Twist, Vector3, Vector3Stamped
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as Path_
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from rosidl_adapter.parser import parse_message_string
-from std_msgs.msg import Header
+from std_msgs.msg import ColorRGBA, Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
 
 from msgs_py.bag import (
     BagError,
@@ -104,7 +106,33 @@ def _schedule(i: int) -> MultiDOFJointTrajectory:
     )
 
 
+def _path(i: int) -> Path_:
+    poses = []
+    for k in range(i + 2):
+        pose = PoseStamped(header=_header(k, "chief_lvlh"))
+        pose.pose.position.x, pose.pose.position.y = 10.0 * k, 1000.0 - 3.5 * k
+        pose.pose.orientation.w = 1.0
+        poses.append(pose)
+    return Path_(header=_header(i, "chief_lvlh"), poses=poses)
+
+
+def _markers(i: int) -> MarkerArray:
+    line = Marker(header=_header(i, "chief_lvlh"), ns="target_orbit", id=i, type=Marker.LINE_STRIP)
+    line.points = [Point(x=float(k), y=500.0, z=-1.0 * k) for k in range(3)]
+    line.color = ColorRGBA(r=0.5, g=0.25, b=1.0, a=0.75)
+    line.colors = [ColorRGBA(r=1.0, a=1.0)]
+    line.lifetime = Duration(sec=2, nanosec=i)
+    line.text = f"orbit {i}"
+    sphere = Marker(ns="deputy", id=1, type=Marker.SPHERE, frame_locked=True)
+    sphere.scale = Vector3(x=20.0, y=20.0, z=20.0)
+    sphere.mesh_file.filename = "x.stl"
+    sphere.mesh_file.data = [1, 2, 255]
+    return MarkerArray(markers=[line, sphere])
+
+
 BUILDERS = {
+    "nav_msgs/msg/Path": _path,
+    "visualization_msgs/msg/MarkerArray": _markers,
     "rosgraph_msgs/msg/Clock": _clock,
     "diagnostic_msgs/msg/DiagnosticArray": _diagnostics,
     "nav_msgs/msg/Odometry": _odometry,
@@ -254,6 +282,8 @@ def _expected_definition(type_name: str) -> str:
 
 
 SCHEMA_TYPES = [
+    "nav_msgs/msg/Path",
+    "visualization_msgs/msg/MarkerArray",
     "nav_msgs/msg/Odometry",
     "diagnostic_msgs/msg/DiagnosticArray",
     "trajectory_msgs/msg/MultiDOFJointTrajectory",
@@ -269,6 +299,28 @@ def test_definition_text_matches_independent_build(type_name: str) -> None:
 
 # Written out by hand from the .msg files: depth first, sorted per level, each type once.
 EXPECTED_MSG_LINES = {
+    "nav_msgs/msg/Path": [
+        "geometry_msgs/PoseStamped",
+        "geometry_msgs/Pose",
+        "geometry_msgs/Point",
+        "geometry_msgs/Quaternion",
+        "std_msgs/Header",
+        "builtin_interfaces/Time",
+    ],
+    "visualization_msgs/msg/MarkerArray": [
+        "visualization_msgs/Marker",
+        "builtin_interfaces/Duration",
+        "geometry_msgs/Point",
+        "geometry_msgs/Pose",
+        "geometry_msgs/Quaternion",
+        "geometry_msgs/Vector3",
+        "sensor_msgs/CompressedImage",
+        "std_msgs/Header",
+        "builtin_interfaces/Time",
+        "std_msgs/ColorRGBA",
+        "visualization_msgs/MeshFile",
+        "visualization_msgs/UVCoordinate",
+    ],
     "nav_msgs/msg/Odometry": [
         "geometry_msgs/PoseWithCovariance",
         "geometry_msgs/Pose",
