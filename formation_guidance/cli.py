@@ -67,7 +67,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from formation_guidance.demo import run_demo
 
-    return run_demo(args.scenario, args.bag)
+    return run_demo(args.scenario, args.bag, args.sim_step, not args.no_plots)
 
 
 def _cmd_bag(args: argparse.Namespace) -> int:
@@ -84,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--bag", default=None, help="bag folder to write (default out/<scenario>_<time>)"
     )
+    p.add_argument("--sim-step", type=float, default=10.0, help="sim step (s), default 10")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     p.set_defaults(func=_cmd_demo)
     p = sub.add_parser("plan", help="plan a scenario offline (no ROS), write plan JSON")
     p.add_argument("scenario", help="built-in name or path")

@@ -171,8 +171,13 @@ def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 15.
     return proc.returncode
 
 
-def run_demo(scenario_name: str, bag: str | None) -> int:
+def run_demo(
+    scenario_name: str, bag: str | None, sim_step_s: float = SIM_STEP_S, plots: bool = True
+) -> int:
     """Fly a scenario over DDS; exit code 0 only when every manoeuvre met its constraints."""
+    if not sim_step_s > 0:
+        print(f"error: --sim-step must be > 0, got {sim_step_s}", file=sys.stderr)
+        return 2
     ensure_localhost_discovery()
     scenario = load_scenario(scenario_name)
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -220,7 +225,7 @@ def run_demo(scenario_name: str, bag: str | None) -> int:
             "formation_sim.sim_node",
             {
                 "scenario": scen_arg,
-                "step_s": SIM_STEP_S,
+                "step_s": sim_step_s,
                 # recorder, viz and each guidance node must hear the first state
                 "min_subscribers": 2 + len(guided),
                 "hold_until_schedule": bool(guided),
@@ -280,7 +285,7 @@ def run_demo(scenario_name: str, bag: str | None) -> int:
     print(f"  sim time          {summaries[0].t_final_s if summaries else 0.0:.1f} s")
     print(f"  wall time         {wall:.1f} s")
     print(f"  bag               {bag_path}")
-    plots = _write_plots(bag_path, scenario)
+    plots = _write_plots(bag_path, scenario) if plots else []
     if plots:
         print(f"  plots             {plots[0].parent}/ ({', '.join(p.name for p in plots)})")
     print(f"  result            {'OK' if ok else 'FAILED'}")

@@ -699,3 +699,38 @@ def diff_bags(
                 )
                 break
     return BagDiff(first, compared, dict(index), counts_b)
+
+
+# ---------------------------------------------------------------------------------------------
+# filter (copy a subset of topics)
+
+
+def filter_bag(
+    src: str | os.PathLike[str],
+    dst: str | os.PathLike[str],
+    topics: Iterable[str],
+    compression: str = "zstd",
+) -> dict[str, int]:
+    """Copy the raw messages of ``topics`` (log and publish times, recorded QoS kept) into a
+    new bag folder, like ``ros2 bag convert`` with a topic filter. Returns counts per topic."""
+    from mcap.reader import make_reader
+
+    from msgs_py.bag import BagWriter
+    from msgs_py.topics import QosSpec, TopicSpec
+
+    wanted = list(topics)
+    with BagWriter(dst, compression=compression) as writer:  # type: ignore[arg-type]
+        for file in mcap_files(src):
+            with file.open("rb") as f:
+                reader = make_reader(f)
+                for schema, channel, message in reader.iter_messages(
+                    topics=wanted, log_time_order=True
+                ):
+                    if not writer.has_topic(channel.topic):
+                        qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", ""))
+                        spec = TopicSpec(channel.topic, schema.name if schema else "", QosSpec())
+                        writer.add_topic(spec, offered_qos=qos or None)
+                    writer.write(
+                        channel.topic, message.data, message.log_time, message.publish_time
+                    )
+        return writer.counts()

@@ -1,0 +1,222 @@
+"""Replay tests over the golden bags of bags/ (what each checks: bags/README.md).
+
+1. Offline guidance: the recorded first synchronized chief/deputy states go through the same
+   core the guidance node runs (GuidanceExecutive.start_planning -> compute_plan); the burns
+   must match the recorded /deputy1/burn_schedule.
+2. Offline sim: the recorded schedule, flown by the sim core (Simulator, the recorded step),
+   must reproduce every recorded chief and deputy state.
+3. Live (slow): formation-player replays /clock and the two states into a running
+   formation-guidance node; the schedule it publishes, recorded by formation-recorder, must
+   match the golden one (``formation bag diff`` with the tolerances below).
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from common import init_test_context, ros_test_env, wait_for
+
+from formation_guidance.guidance import GuidanceExecutive
+from formation_guidance.scenario import Scenario, load_scenario
+from formation_sim.simulator import SimSettings, Simulator
+from msgs_py.bag import read_messages
+from msgs_py.bag_tools import check_bag, diff_bags
+from msgs_py.topics import CLOCK, burn_schedule_topic, state_topic
+
+REPO = Path(__file__).resolve().parent.parent
+BAGS = REPO / "bags"
+GOLDENS = ["canx45_stm_corrected", "canx45_stm"]
+DEPUTY = "deputy1"
+
+# Tolerances (bags/README.md). The planner and the sim are deterministic, so on one machine
+# the differences are ~0; these bounds allow other BLAS/libm builds, not behaviour changes.
+BURN_TIME_TOL_S = 1e-3  # burn start and duration
+BURN_ACCEL_RTOL = 1e-6  # per ECI component, relative to the burn's |a|
+STATE_POS_TOL_M = 1e-3
+STATE_VEL_TOL_MPS = 1e-6
+SCHEDULE_DIFF_RTOL = 1e-6  # formation bag diff on the live replay's schedule
+SCHEDULE_DIFF_ATOL = 1e-12
+
+
+def _scenario(name: str) -> Scenario:
+    return load_scenario(BAGS / f"{name}.scenario.yaml")
+
+
+def _recorded(name: str) -> tuple[dict[str, list[tuple[float, np.ndarray]]], list[tuple]]:
+    """(states per spacecraft as (t, x) in bag order, recorded burns (t0, dur, accel))."""
+    from msgs_py.convert import seconds_from_duration, seconds_from_time
+
+    states: dict[str, list[tuple[float, np.ndarray]]] = {}
+    burns: list[tuple] = []
+    for msg in read_messages(BAGS / name):
+        m = msg.message
+        if msg.topic.endswith("/state"):
+            p, v = m.pose.pose.position, m.twist.twist.linear
+            states.setdefault(m.child_frame_id, []).append(
+                (seconds_from_time(m.header.stamp), np.array([p.x, p.y, p.z, v.x, v.y, v.z]))
+            )
+        elif msg.topic == burn_schedule_topic(DEPUTY):
+            t0 = seconds_from_time(m.header.stamp)
+            burns = []
+            for cur, nxt in zip(m.points, m.points[1:], strict=False):
+                a = cur.accelerations[0].linear
+                acc = np.array([a.x, a.y, a.z])
+                if np.any(acc != 0):
+                    ta = t0 + seconds_from_duration(cur.time_from_start)
+                    burns.append((ta, t0 + seconds_from_duration(nxt.time_from_start) - ta, acc))
+    return states, burns
+
+
+def _assert_burns_match(planned: list[tuple], recorded: list[tuple]) -> None:
+    assert len(planned) == len(recorded) > 0
+    for (t0, dur, acc), (r0, rdur, racc) in zip(planned, recorded, strict=True):
+        assert abs(t0 - r0) <= BURN_TIME_TOL_S, (t0, r0)
+        assert abs(dur - rdur) <= BURN_TIME_TOL_S, (dur, rdur)
+        np.testing.assert_allclose(acc, racc, rtol=0, atol=BURN_ACCEL_RTOL * np.linalg.norm(racc))
+
+
+@pytest.mark.parametrize("name", GOLDENS)
+def test_golden_bag_is_valid(name: str) -> None:
+    report = check_bag(BAGS / name)
+    assert report.ok, report.problems
+    assert (BAGS / name / "metadata.yaml").is_file()
+
+
+@pytest.mark.parametrize("name", GOLDENS)
+def test_offline_guidance_reproduces_recorded_plan(name: str) -> None:
+    scenario = _scenario(name)
+    states, recorded_burns = _recorded(name)
+    core = GuidanceExecutive(scenario, DEPUTY, scenario.maneuver.method)
+    # What the node did: feed states in bag order until planning can start.
+    start = None
+    for (tc, xc), (td, xd) in zip(states[scenario.chief_name], states[DEPUTY], strict=False):
+        core.on_state(scenario.chief_name, tc, xc)
+        core.on_state(DEPUTY, td, xd)
+        if (start := core.start_planning()) is not None:
+            break
+    assert start is not None, "no synchronized states in the bag"
+    t0, states0 = start
+    plan = core.compute_plan(t0, states0)
+    planned = [(b.t_start_s, b.duration_s, b.accel_eci_mps2) for b in plan.burns]
+    _assert_burns_match(planned, recorded_burns)
+
+
+@pytest.mark.parametrize("name", GOLDENS)
+def test_offline_sim_reproduces_recorded_states(name: str) -> None:
+    scenario = _scenario(name)
+    states, burns = _recorded(name)
+    chief = [(t, x) for t, x in states[scenario.chief_name] if t > 0]
+    deputy = [(t, x) for t, x in states[DEPUTY] if t > 0]
+    step = chief[0][0]  # the sim publishes once per step after the t = 0 hold
+    sim = Simulator(scenario, SimSettings(step_s=step, cmd_timeout_s=2 * step))
+    # The recorded initial states are the scenario's (what the sim started from).
+    np.testing.assert_allclose(states[DEPUTY][0][1], sim.states[1], rtol=0, atol=1e-9)
+    sim.set_schedule(DEPUTY, burns)
+    worst_r = worst_v = 0.0
+    for (tc, xc), (td, xd) in zip(chief, deputy, strict=True):
+        assert tc == td
+        sim.step(min(step, tc - sim.t_s))
+        assert sim.t_s == pytest.approx(tc, abs=1e-9)
+        for x_rec, x_sim in ((xc, sim.states[0]), (xd, sim.states[1])):
+            worst_r = max(worst_r, float(np.max(np.abs(x_rec[:3] - x_sim[:3]))))
+            worst_v = max(worst_v, float(np.max(np.abs(x_rec[3:] - x_sim[3:]))))
+    assert worst_r <= STATE_POS_TOL_M and worst_v <= STATE_VEL_TOL_MPS, (worst_r, worst_v)
+    assert sim.t_s == pytest.approx(scenario.t_final_s, abs=1e-6)
+
+
+def test_diff_of_the_two_goldens_finds_the_schedule() -> None:
+    """The stm and stm_corrected flights start alike and diverge at the plan."""
+    diff = diff_bags(BAGS / GOLDENS[0], BAGS / GOLDENS[1], topics=[burn_schedule_topic(DEPUTY)])
+    assert diff.first is not None and diff.first.topic == burn_schedule_topic(DEPUTY)
+    assert diff.first.index == 0 and diff.first.field.startswith("points[")
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+@pytest.mark.parametrize("name", GOLDENS[:1])
+def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path) -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from msgs_py.topics import LATCHED_QOS, rclpy_qos
+
+    scenario_file = BAGS / f"{name}.scenario.yaml"
+    env = ros_test_env()
+    logs: list[Path] = []
+
+    def start(module: str, *params: str) -> subprocess.Popen:
+        args = []
+        for p in params:
+            args += ["-p", p]
+        log = tmp_path / f"{module.rsplit('.', 1)[-1]}.log"
+        logs.append(log)
+        return subprocess.Popen(
+            [sys.executable, "-m", module, "--ros-args", *args],
+            env=env,
+            stdout=log.open("wb"),
+            stderr=subprocess.STDOUT,
+            cwd=REPO,
+        )
+
+    def output() -> str:
+        return "\n".join(f"--- {log.name}\n{log.read_text(errors='replace')}" for log in logs)
+
+    replayed = tmp_path / "replayed"
+    schedule = burn_schedule_topic(DEPUTY)
+    context = init_test_context()
+    node = rclpy.create_node("replay_test_listener", context=context)
+    got: list[object] = []
+    node.create_subscription(MultiDOFJointTrajectory, schedule, got.append, rclpy_qos(LATCHED_QOS))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    procs = []
+    try:
+        recorder = start(
+            "msgs_py.recorder_node", f"bag:={replayed}", f"scenario:={scenario_file}",
+            f"topics:=['{schedule}']",
+        )  # fmt: skip
+        guidance = start(
+            "formation_guidance.guidance_node", f"scenario:={scenario_file}", f"deputy:={DEPUTY}"
+        )
+        procs = [recorder, guidance]
+        # Guidance and this test's listener subscribe to the states; wait for both.
+        player = start(
+            "msgs_py.player_node", f"bag:={BAGS / name}", "rate:=0.0",
+            f"topics:=['{CLOCK}', '{state_topic('chief')}', '{state_topic(DEPUTY)}']",
+            "wait_for_subscribers:=1", "wait_timeout_s:=60.0",
+        )  # fmt: skip
+        procs.append(player)
+        wait_for(
+            lambda: executor.spin_once(timeout_sec=0.05) or got,
+            90.0,
+            message=output,
+        )
+        assert player.wait(timeout=60) == 0, output()
+        recorder.send_signal(signal.SIGINT)
+        assert recorder.wait(timeout=20) == 0, output()
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    diff = diff_bags(
+        BAGS / name,
+        replayed,
+        topics=[schedule],
+        atol=SCHEDULE_DIFF_ATOL,
+        rtol=SCHEDULE_DIFF_RTOL,
+    )
+    assert diff.equal, diff.first.describe() if diff.first else output()
+    assert diff.compared == 1
