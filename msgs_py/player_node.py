@@ -12,6 +12,9 @@ Parameters (read once at start-up):
     message's log time instead (``ros2 bag play --clock``); ``none`` drops it.
   ``wait_for_subscribers`` (int, 0): before playing, wait until every played topic has at
     least this many subscribers (at most ``wait_timeout_s``, default 30 s, then exit 3).
+  ``start_delay_s`` (double, 0): wall seconds to wait after that (``ros2 bag play --delay``).
+    A publisher sees a subscriber before that subscriber has matched the publisher; volatile
+    messages sent in between are lost to it, so give a late-starting node a moment.
   ``exit_at_end`` (bool, true): exit after the last message once reliable subscribers have
     acknowledged it (at most ``ack_timeout_s``, default 5 s).
 
@@ -50,6 +53,7 @@ class PlayerConfig:
     clock: str
     wait_for_subscribers: int
     wait_timeout_s: float
+    start_delay_s: float
     exit_at_end: bool
     ack_timeout_s: float
 
@@ -82,6 +86,7 @@ def make_config(
     clock: str,
     wait_for_subscribers: int = 0,
     wait_timeout_s: float = 30.0,
+    start_delay_s: float = 0.0,
     exit_at_end: bool = True,
     ack_timeout_s: float = 5.0,
 ) -> PlayerConfig:
@@ -95,6 +100,8 @@ def make_config(
         raise BagError(f"parameter 'clock' must be one of {CLOCK_MODES}, got {clock!r}")
     if wait_for_subscribers < 0:
         raise BagError(f"parameter 'wait_for_subscribers' must be >= 0: {wait_for_subscribers}")
+    if not start_delay_s >= 0:
+        raise BagError(f"parameter 'start_delay_s' must be >= 0, got {start_delay_s}")
     return PlayerConfig(
         bag,
         float(rate),
@@ -103,6 +110,7 @@ def make_config(
         clock,
         int(wait_for_subscribers),
         float(wait_timeout_s),
+        float(start_delay_s),
         bool(exit_at_end),
         float(ack_timeout_s),
     )
@@ -179,6 +187,7 @@ def _make_node() -> Any:
                 clock=declare(self, "clock", "bag", "bag | log_time | none"),
                 wait_for_subscribers=int(declare(self, "wait_for_subscribers", 0, "")),
                 wait_timeout_s=float(declare(self, "wait_timeout_s", 30.0, "wall s")),
+                start_delay_s=float(declare(self, "start_delay_s", 0.0, "wall s")),
                 exit_at_end=bool(declare(self, "exit_at_end", True, "")),
                 ack_timeout_s=float(declare(self, "ack_timeout_s", 5.0, "wall s")),
             )
@@ -224,6 +233,9 @@ def _make_node() -> Any:
             if not self._wait_for_subscribers():
                 self.exit_code = 3
                 return
+            delay_end = time.monotonic() + self.config.start_delay_s
+            while rclpy.ok() and time.monotonic() < delay_end:
+                rclpy.spin_once(self, timeout_sec=max(0.0, delay_end - time.monotonic()))
             rate = "as fast as possible" if self.config.rate == 0 else f"at {self.config.rate}x"
             self.get_logger().info(
                 f"playing {len(self.topics)} topics of {self.config.bag} {rate}"

@@ -25,6 +25,9 @@ pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parent.parent
 PLAY_TIMEOUT_S = 60.0
+# A publisher counts a subscriber before that subscriber has matched it back; volatile
+# messages sent in between are lost. A margin for loaded machines (see formation-player).
+MATCH_DELAY_S = 1.0
 
 
 def _player(tmp_path: Path, name: str, *params: str) -> tuple[subprocess.Popen, Path]:
@@ -61,7 +64,12 @@ def test_player_to_recorder_reproduces_bag(tmp_path: Path) -> None:
     try:
         wait_for(recorder.alive, 2.0)
         player, log = _player(
-            tmp_path, "player", f"bag:={source}", "rate:=0.0", "wait_for_subscribers:=1"
+            tmp_path,
+            "player",
+            f"bag:={source}",
+            "rate:=0.0",
+            "wait_for_subscribers:=1",
+            f"start_delay_s:={MATCH_DELAY_S}",
         )
         assert _wait_exit(player, log) == 0, log.read_text()
         assert "played" in log.read_text()
@@ -130,6 +138,7 @@ def test_player_selection_remap_rate_and_log_time_clock(tmp_path: Path) -> None:
             f"remap:=['{state_topic('chief')}:=/replayed/state']",
             "clock:=log_time",
             "wait_for_subscribers:=1",
+            f"start_delay_s:={MATCH_DELAY_S}",
         )
         wait_for(
             lambda: executor.spin_once(timeout_sec=0.05) or len(got["state"]) >= n,

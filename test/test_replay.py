@@ -41,6 +41,10 @@ STATE_POS_TOL_M = 1e-3
 STATE_VEL_TOL_MPS = 1e-6
 SCHEDULE_DIFF_RTOL = 1e-6  # formation bag diff on the live replay's schedule
 SCHEDULE_DIFF_ATOL = 1e-12
+# The player sees the guidance node's subscriptions before their readers have matched the
+# player's writers; messages in between would be lost (volatile). Not a speed assumption:
+# matching is local and quick, this is a margin for a loaded machine.
+MATCH_DELAY_S = 2.0
 
 
 def _scenario(name: str) -> Scenario:
@@ -189,7 +193,7 @@ def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path
         player = start(
             "msgs_py.player_node", f"bag:={BAGS / name}", "rate:=0.0",
             f"topics:=['{CLOCK}', '{state_topic('chief')}', '{state_topic(DEPUTY)}']",
-            "wait_for_subscribers:=1", "wait_timeout_s:=60.0",
+            "wait_for_subscribers:=1", "wait_timeout_s:=60.0", f"start_delay_s:={MATCH_DELAY_S}",
         )  # fmt: skip
         procs.append(player)
         wait_for(
