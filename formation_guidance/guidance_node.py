@@ -6,6 +6,11 @@ deputy's burn schedule (executed by the sim at exact sim times) and reports on /
 Methods lyapunov and mean_oe_feedback instead run a control loop on sim time: every
 ``control_period_s`` of deputy states it publishes /<dep>/accel_cmd (ECI) and a status with
 V, its terms and the error states; with stale or non-finite states it commands zero.
+
+With ``lockstep`` true it takes part in the sim's lockstep (formation_sim/lockstep.py): once
+it holds the chief's and the deputy's states of the same sim time t it does its work for t
+(a control step when one is due, the plan on the first states) and then publishes an ack
+stamped t on /lockstep/ack with frame_id ``formation_guidance/<deputy>``, after its command.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ def _make_node():
             method = declare(self, "method", self.scenario.maneuver.method, "stm | stm_corrected")
             self.autostart = bool(declare(self, "autostart", True, "plan on first states"))
             stale = float(declare(self, "stale_after_s", 60.0, "sim s before a state is stale"))
+            self.lockstep = bool(declare(self, "lockstep", False, "ack each sim step"))
             self.scenario.deputy(deputy)  # raises with the name when unknown
             self.continuous = method in CONTINUOUS_METHODS
             if method not in ("stm", "stm_corrected") and not self.continuous:
@@ -73,6 +79,12 @@ def _make_node():
                 self.create_subscription(
                     spec.msg_class, spec.name, self._on_state, topics.rclpy_qos(spec.qos)
                 )
+            ack = table[topics.LOCKSTEP_ACK]
+            self.ack_pub = self.create_publisher(
+                ack.msg_class, ack.name, topics.rclpy_qos(ack.qos)
+            )
+            self._state_t: dict[str, float] = {}
+            self._acked_t = -1e18
             clk = table[topics.CLOCK]
             self.create_subscription(
                 clk.msg_class, clk.name, self._on_clock, topics.rclpy_qos(clk.qos)
@@ -83,8 +95,23 @@ def _make_node():
             self._reported_done = False
             self._lock = threading.Lock()
 
+        def _synced_time(self) -> float | None:
+            """The sim time of which both states are in and not yet acked (lockstep)."""
+            ts = {self._state_t.get(n) for n in (self.scenario.chief_name, self.core.deputy)}
+            if len(ts) != 1 or None in ts:
+                return None
+            t = ts.pop()
+            return t if t > self._acked_t else None
+
+        def _ack(self, t: float) -> None:
+            self.ack_pub.publish(convert.ack_from_time(t, self.status_name))
+            self._acked_t = max(self._acked_t, t)
+
         def _on_state(self, msg) -> None:
             s = convert.state_from_odometry(msg)
+            if self.lockstep:
+                self._on_state_lockstep(s)
+                return
             if self.continuous:
                 self.ccore.on_state(s.name, s.t_s, s.vector)
                 period = self.ccore.config.control_period_s
@@ -97,6 +124,29 @@ def _make_node():
                 self._maybe_plan()
             if self.core.phase == "executing":
                 self._tick(s.t_s)
+
+        def _on_state_lockstep(self, s) -> None:
+            """Lockstep: act once per sim time, on both states of that time, then ack it."""
+            self._state_t[s.name] = s.t_s
+            if self.continuous:
+                self.ccore.on_state(s.name, s.t_s, s.vector)
+            else:
+                with self._lock:
+                    self.core.on_state(s.name, s.t_s, s.vector)
+            t = self._synced_time()
+            if t is None:
+                return
+            if self.continuous:
+                if t - self._last_cmd_t >= self.ccore.config.control_period_s - 1e-6:
+                    self._control(t)
+                self._ack(t)
+                return
+            if self._requested:
+                self._maybe_plan()
+            if self.core.phase == "executing":
+                self._tick(t)
+            if self.core.phase not in ("waiting", "planning"):
+                self._ack(t)  # while planning, the plan worker acks once the schedule is out
 
         def _on_start(self, _req, resp):
             self._requested = True
@@ -124,6 +174,8 @@ def _make_node():
                 with self._lock:
                     self.core.plan_failed(str(exc))
                 self.get_logger().error(f"planning failed: {exc}")
+                if self.lockstep:
+                    self._ack(t0)  # answered: the sim coasts on, the failure is on diagnostics
                 return
             burns = [
                 convert.ScheduledBurn(b.t_start_s, b.duration_s, b.accel_eci_mps2)
@@ -134,6 +186,8 @@ def _make_node():
             )
             with self._lock:
                 self.core.plan_ready(plan)
+            if self.lockstep:
+                self._ack(t0)  # the sim waits at t0 for this plan
             ev = plan.predicted
             self.get_logger().info(
                 f"plan published: {len(burns)} burns, dv={ev.dv_total_mps:.5f} m/s, "
@@ -154,6 +208,8 @@ def _make_node():
 
         def _on_clock(self, msg) -> None:
             now = convert.seconds_from_clock(msg)
+            if self.lockstep:
+                return  # lockstep acts on states only: the sim waits for them to be answered
             if self.continuous:
                 # States stop arriving or go stale: command zero thrust and say why.
                 if now - self._last_cmd_t > self.ccore.config.stale_after_s:

@@ -57,11 +57,25 @@ class Thruster:
 
 
 @dataclass(frozen=True)
+class NavigationSpec:
+    """Navigation error of one spacecraft's published state: zero-mean Gaussian, independent
+    per ECI component, sigmas in m and m/s (0 = exact)."""
+
+    pos_sigma_m: float = 0.0
+    vel_sigma_mps: float = 0.0
+
+    @property
+    def exact(self) -> bool:
+        return self.pos_sigma_m == 0.0 and self.vel_sigma_mps == 0.0
+
+
+@dataclass(frozen=True)
 class DeputySpec:
     name: str
     initial: FormationSpec
     target: FormationSpec | None
     thruster: Thruster
+    navigation: NavigationSpec = NavigationSpec()
 
 
 @dataclass(frozen=True)
@@ -86,6 +100,14 @@ class Scenario:
     maneuver: ManeuverSpec
     gravity: GravityModel
     source: dict[str, Any] = field(default_factory=dict, compare=False)
+    chief_navigation: NavigationSpec = NavigationSpec()
+    navigation_seed: int = 0
+
+    def navigation(self, name: str) -> NavigationSpec:
+        """Navigation error spec of a spacecraft (chief or deputy) by name."""
+        if name == self.chief_name:
+            return self.chief_navigation
+        return self.deputy(name).navigation
 
     @property
     def chief_elements(self) -> OrbitalElements:
@@ -245,7 +267,7 @@ def _reject_unknown(data: dict, allowed: set[str], path: str) -> None:
 def _parse_chief(data: dict, mu: float, re_m: float) -> tuple[NDArray, NDArray]:
     path = "chief"
     if "r_eci_m" in data or "v_eci_mps" in data:
-        _reject_unknown(data, {"r_eci_m", "v_eci_mps", "name"}, path)
+        _reject_unknown(data, {"r_eci_m", "v_eci_mps", "name", "navigation"}, path)
         r, v = _vector(data, "r_eci_m", path), _vector(data, "v_eci_mps", path)
         el = elements_from_eci(r, v, mu)
         if not el.e < 1.0 or el.a_m <= 0:
@@ -254,7 +276,7 @@ def _parse_chief(data: dict, mu: float, re_m: float) -> tuple[NDArray, NDArray]:
             raise ScenarioError(f"{path}: perigee altitude below {MIN_PERIGEE_ALT_M / 1e3:g} km")
         return r, v
     allowed = {"perigee_alt_m", "a_m", "e", "i_deg", "raan_deg", "argp_deg", "M_deg", "nu_deg"}
-    _reject_unknown(data, allowed | {"name"}, path)
+    _reject_unknown(data, allowed | {"name", "navigation"}, path)
     e = _number(data, "e", path, lo=0.0, hi=1.0)
     if "a_m" in data and "perigee_alt_m" in data:
         raise ScenarioError(f"{path}: give either a_m or perigee_alt_m, not both")
@@ -280,6 +302,43 @@ def _parse_chief(data: dict, mu: float, re_m: float) -> tuple[NDArray, NDArray]:
     else:
         M = math.radians(_number(data, "M_deg", path, default=0.0))
     return eci_from_elements(OrbitalElements(a, e, i, raan, argp, M), mu)
+
+
+def _parse_navigation(data: Any, path: str) -> NavigationSpec:
+    data = _mapping(data, path)
+    _reject_unknown(data, {"pos_sigma_m", "vel_sigma_mps"}, path)
+    return NavigationSpec(
+        _number(data, "pos_sigma_m", path, default=0.0, lo=0.0),
+        _number(data, "vel_sigma_mps", path, default=0.0, lo=0.0),
+    )
+
+
+def _reject_non_finite(data: Any, path: str) -> None:
+    """NaN or infinity anywhere in the document (options included) is refused by its key."""
+    if isinstance(data, float) and not math.isfinite(data):
+        raise ScenarioError(f"{path}: must be finite, got {data!r}")
+    if isinstance(data, dict):
+        for k, v in data.items():
+            _reject_non_finite(v, f"{path}.{k}" if path else str(k))
+    elif isinstance(data, list):
+        for k, v in enumerate(data):
+            _reject_non_finite(v, f"{path}[{k}]")
+
+
+def _check_orbit(state: NDArray, mu: float, re_m: float, path: str) -> None:
+    """A resolved initial state must be a finite elliptic orbit with perigee >= 100 km."""
+    if not np.all(np.isfinite(state)):
+        raise ScenarioError(f"{path}: the initial state is not finite")
+    r, v = state[:3], state[3:]
+    energy = 0.5 * float(v @ v) - mu / float(np.linalg.norm(r))
+    if energy >= 0.0:
+        raise ScenarioError(f"{path}: the initial state is not an elliptic orbit (e >= 1)")
+    el = elements_from_eci(r, v, mu)
+    alt = el.a_m * (1.0 - el.e) - re_m
+    if alt < MIN_PERIGEE_ALT_M:
+        raise ScenarioError(
+            f"{path}: perigee altitude {alt / 1e3:.1f} km is below {MIN_PERIGEE_ALT_M / 1e3:g} km"
+        )
 
 
 def _parse_formation(data: Any, path: str) -> FormationSpec:
@@ -335,9 +394,22 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
     data = _mapping(data, "scenario")
     _reject_unknown(
         data,
-        {"name", "description", "chief", "deputies", "maneuver", "gravity", "formation_target"},
+        {
+            "name",
+            "description",
+            "chief",
+            "deputies",
+            "maneuver",
+            "gravity",
+            "formation_target",
+            "navigation_seed",
+        },
         "scenario",
     )
+    _reject_non_finite(data, "")
+    seed = data.get("navigation_seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"navigation_seed: must be an integer >= 0, got {seed!r}")
     name = data.get("name", "unnamed")
     if not isinstance(name, str) or not name:
         raise ScenarioError("name: must be a non-empty string")
@@ -362,6 +434,10 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
         raise ScenarioError("chief: missing")
     chief = _mapping(data["chief"], "chief")
     chief_name = chief.get("name", "chief")
+    if not isinstance(chief_name, str) or not chief_name.isidentifier():
+        raise ScenarioError(f"chief.name: must be an identifier-like string, got {chief_name!r}")
+    chief_nav = _parse_navigation(chief.get("navigation", {}), "chief.navigation")
+    chief = {k: v for k, v in chief.items() if k != "navigation"}
     r_c, v_c = _parse_chief(chief, mu, re_m)
 
     deps_raw = data.get("deputies")
@@ -372,7 +448,7 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
     for k, d in enumerate(deps_raw):
         path = f"deputies[{k}]"
         d = _mapping(d, path)
-        _reject_unknown(d, {"name", "initial", "target", "thruster"}, path)
+        _reject_unknown(d, {"name", "initial", "target", "thruster", "navigation"}, path)
         dname = d.get("name", f"deputy{k + 1}")
         if not isinstance(dname, str) or not dname.isidentifier():
             raise ScenarioError(f"{path}.name: must be an identifier-like string, got {dname!r}")
@@ -396,7 +472,10 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
             _number(th, "mass_kg", f"{path}.thruster", default=None, lo=0.0, lo_open=True),
             _number(th, "isp_s", f"{path}.thruster", default=None, lo=0.0, lo_open=True),
         )
-        deputies.append(DeputySpec(dname, initial, target, thruster))
+        if thruster.isp_s is not None and thruster.mass_kg is None:
+            raise ScenarioError(f"{path}.thruster.isp_s: needs mass_kg (mass depletion)")
+        nav = _parse_navigation(d.get("navigation", {}), f"{path}.navigation")
+        deputies.append(DeputySpec(dname, initial, target, thruster, nav))
 
     man = _mapping(data.get("maneuver", {}), "maneuver")
     method = man.get("method", "stm")
@@ -429,7 +508,7 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
         for k, d in enumerate(deputies):
             if d.target is None and "formation_target" not in data:
                 raise ScenarioError(f"deputies[{k}].target: missing (method '{method}' needs one)")
-    return Scenario(
+    scenario = Scenario(
         name=name,
         chief_name=chief_name,
         chief_r_eci_m=np.asarray(r_c),
@@ -438,4 +517,10 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
         maneuver=maneuver,
         gravity=gravity,
         source=data,
+        chief_navigation=chief_nav,
+        navigation_seed=seed,
     )
+    # Deputies given as ECI states or element offsets can describe any orbit: check them too.
+    for k, state in enumerate(scenario.initial_states()[1:]):
+        _check_orbit(state, mu, re_m, f"deputies[{k}].initial")
+    return scenario

@@ -1,18 +1,25 @@
 """formation-sim: the simulator node shell (parameters -> Simulator core -> topics).
 
-Publishes /clock and every spacecraft's state per step; subscribes to each deputy's
-acceleration command and burn schedule (topic table in msgs_py.topics).
+Publishes /clock and every spacecraft's navigation state, true state and relative state per
+step; subscribes to each deputy's acceleration command and burn schedule (topic table in
+msgs_py.topics). Modes: as fast as possible (real_time_factor 0), paced at a real-time
+factor (e.g. 1 ... 1000), or ``lockstep``: each step only after every id in
+``lockstep_nodes`` acked the current time on /lockstep/ack (formation_sim/lockstep.py).
+Exit codes: 0 done, 3 hold timed out, 4 propagation failed (non-finite state), 5 a lockstep
+node did not answer; each failure is also an ERROR status on /diagnostics.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from formation_guidance.scenario import load_scenario
-from formation_sim.simulator import SimSettings, Simulator
+from formation_sim.lockstep import LockstepBarrier
+from formation_sim.simulator import NavigationError, RealTimePacer, SimSettings, Simulator
 from msgs_py import convert, topics
 from msgs_py.node_common import declare, run_node
 
@@ -30,6 +37,16 @@ class SimNodeConfig:
     hold_until_schedule: bool
     hold_timeout_s: float
     exit_at_end: bool
+    lockstep: bool = False
+    lockstep_nodes: tuple[str, ...] = ()
+    lockstep_timeout_s: float = 30.0
+
+
+def default_lockstep_nodes(scenario) -> tuple[str, ...]:
+    """Lockstep ids when none are given: one formation-guidance per deputy with a target."""
+    if scenario.maneuver.method == "none":
+        return ()
+    return tuple(f"formation_guidance/{d.name}" for d in scenario.deputies if d.target)
 
 
 def _make_node():
@@ -50,7 +67,28 @@ def _make_node():
                 hold_until_schedule=bool(declare(self, "hold_until_schedule", False, "")),
                 hold_timeout_s=float(declare(self, "hold_timeout_s", 60.0, "wall s")),
                 exit_at_end=bool(declare(self, "exit_at_end", True, "")),
+                lockstep=bool(declare(self, "lockstep", False, "step only when all acked")),
+                lockstep_nodes=tuple(
+                    declare(self, "lockstep_nodes", [""], "ack ids; default: guidance ids")
+                ),
+                lockstep_timeout_s=float(
+                    declare(self, "lockstep_timeout_s", 30.0, "wall s to wait for acks")
+                ),
             )
+            nodes = tuple(n for n in cfg.lockstep_nodes if n)
+            cfg = dataclasses.replace(
+                cfg, lockstep_nodes=nodes or default_lockstep_nodes(self.scenario)
+            )
+            if cfg.lockstep and not cfg.lockstep_nodes:
+                raise ValueError(
+                    "parameter lockstep_nodes: lockstep needs at least one node id to wait for"
+                )
+            if cfg.lockstep and cfg.real_time_factor > 0:
+                raise ValueError("parameter real_time_factor: must be 0 with lockstep")
+            if not cfg.lockstep_timeout_s > 0:
+                raise ValueError(
+                    f"parameter lockstep_timeout_s: must be > 0, got {cfg.lockstep_timeout_s}"
+                )
             if not cfg.step_s > 0 or not np.isfinite(cfg.step_s):
                 raise ValueError(f"parameter step_s: must be > 0, got {cfg.step_s}")
             if cfg.real_time_factor < 0:
@@ -63,13 +101,17 @@ def _make_node():
             self.sim = Simulator(
                 self.scenario, SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout)
             )
+            self.nav = NavigationError.from_scenario(self.scenario)
+            self.barrier = LockstepBarrier(cfg.lockstep_nodes) if cfg.lockstep else None
             self.exit_code = 0
             self._pubs = {}
             self._deputies = [d.name for d in self.scenario.deputies]
             self._scheduled: set[str] = set()
+            self._late_cmds = 0
+            self._callbacks_run = 0  # lets the lockstep drain see when nothing is left
             for spec in topics.topic_table(self.scenario.chief_name, self._deputies):
                 if spec.name in (topics.CLOCK, topics.DIAGNOSTICS) or spec.name.endswith(
-                    ("/state", "/relative_state")
+                    ("/state", "/state_truth", "/relative_state")
                 ):
                     self._pubs[spec.name] = self.create_publisher(
                         spec.msg_class, spec.name, topics.rclpy_qos(spec.qos)
@@ -90,15 +132,33 @@ def _make_node():
                         lambda m, d=dep: self._on_schedule(d, m),
                         topics.rclpy_qos(spec.qos),
                     )
+                elif spec.name == topics.LOCKSTEP_ACK and self.barrier is not None:
+                    self.create_subscription(
+                        spec.msg_class, spec.name, self._on_ack, topics.rclpy_qos(spec.qos)
+                    )
+
+        def _on_ack(self, msg) -> None:
+            self._callbacks_run += 1
+            t, node_id = convert.time_from_ack(msg)
+            if not self.barrier.ack(node_id, t):
+                self.get_logger().warn(
+                    f"ack from unregistered id {node_id!r} ignored", throttle_duration_sec=5.0
+                )
 
         def _on_cmd(self, deputy: str, msg) -> None:
+            self._callbacks_run += 1
             t, frame, a = convert.vector_from_accel_cmd(msg)
             if not np.all(np.isfinite(a)):
                 self.get_logger().warn(f"{deputy}: non-finite acceleration command ignored")
                 return
+            if t < self.sim.t_s - 5e-10 and self.barrier is not None:
+                # In lockstep a command for t must arrive before the acks of t: say if not.
+                self._late_cmds += 1
+                self.get_logger().warn(f"{deputy}: command for t={t}s arrived late")
             self.sim.set_command(deputy, t, a, "eci" if frame == topics.ECI_FRAME else "lvlh")
 
         def _on_schedule(self, deputy: str, msg) -> None:
+            self._callbacks_run += 1
             _, _, burns = convert.burns_from_schedule(msg)
             late = self.sim.set_schedule(
                 deputy, [(b.t_start_s, b.duration_s, b.accel_eci_mps2) for b in burns]
@@ -112,12 +172,20 @@ def _make_node():
         def publish_all(self) -> None:
             t = self.sim.t_s
             self._pubs[topics.CLOCK].publish(convert.clock_from_seconds(t))
-            states = self.sim.states
+            truth = self.sim.states
+            states = self.nav.measure(t, truth)
             from formation_guidance.planning import relative_state
 
-            for name, x in zip(self.sim.names, states, strict=True):
+            for k, name in enumerate(self.sim.names):
+                x, xt = states[k], truth[k]
+                sig = self.nav.sigmas[k]
+                self._pubs[topics.state_truth_topic(name)].publish(
+                    convert.odometry_from_state(t, name, xt[:3], xt[3:])
+                )
                 self._pubs[topics.state_topic(name)].publish(
-                    convert.odometry_from_state(t, name, x[:3], x[3:])
+                    convert.odometry_from_state(
+                        t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]) if np.any(sig) else None
+                    )
                 )
             lvlh = topics.lvlh_frame(self.scenario.chief_name)
             for k, name in enumerate(self._deputies, start=1):
@@ -128,9 +196,14 @@ def _make_node():
 
         def status(self, level: str, message: str) -> None:
             values = {"t_s": self.sim.t_s, "t_end_s": self.t_end}
+            if self.barrier is not None:
+                values["late_commands"] = self._late_cmds
             for name, led in self.sim.ledgers.items():
                 values[f"{name}.dv_used_mps"] = led.dv_used_mps
                 values[f"{name}.saturated"] = led.saturated
+                values[f"{name}.stale_commands"] = led.stale
+                if np.isfinite(led.mass_kg):
+                    values[f"{name}.mass_kg"] = led.mass_kg
             self._pubs[topics.DIAGNOSTICS].publish(
                 convert.diagnostics_from_status(self.sim.t_s, NODE_NAME, level, message, values)
             )
@@ -174,19 +247,24 @@ def _make_node():
                     self.status("ok", why)
                     last_hold_pub = time.monotonic()
                 rclpy.spin_once(self, timeout_sec=0.02)
+            mode = (
+                f"lockstep with {', '.join(self.cfg.lockstep_nodes)}"
+                if self.barrier is not None
+                else "as fast as possible"
+                if self.cfg.real_time_factor == 0
+                else f"{self.cfg.real_time_factor}x"
+            )
             self.get_logger().info(
                 f"running {self.scenario.name} to t={self.t_end:.1f}s, step {self.cfg.step_s}s, "
-                + (
-                    "as fast as possible"
-                    if self.cfg.real_time_factor == 0
-                    else f"{self.cfg.real_time_factor}x"
-                )
+                f"{len(self._deputies)} deputies, {mode}"
             )
             self.publish_all()
-            wall0 = time.monotonic()
+            pacer = RealTimePacer(self.cfg.real_time_factor, time.monotonic(), self.sim.t_s)
             t_start = self.sim.t_s
             next_report = 0.1
             while rclpy.ok() and self.sim.t_s < self.t_end - 1e-9:
+                if self.barrier is not None and not self._await_acks():
+                    return
                 rclpy.spin_once(self, timeout_sec=0.0)
                 dt = min(self.cfg.step_s, self.t_end - self.sim.t_s)
                 try:
@@ -195,6 +273,7 @@ def _make_node():
                     self.status("error", f"propagation failed: {exc}")
                     self.get_logger().error(f"propagation failed: {exc}")
                     self.exit_code = 4
+                    self._drain()
                     return
                 self.publish_all()
                 frac = (self.sim.t_s - t_start) / max(self.t_end - t_start, 1e-9)
@@ -202,18 +281,55 @@ def _make_node():
                     self.status("ok", f"running: {100 * frac:.0f}%")
                     next_report += 0.1
                 if self.cfg.real_time_factor > 0:
-                    target = wall0 + (self.sim.t_s - t_start) / self.cfg.real_time_factor
+                    target = pacer.deadline(self.sim.t_s)
                     while rclpy.ok() and time.monotonic() < target:
                         rclpy.spin_once(self, timeout_sec=max(0.0, target - time.monotonic()))
+            if self.barrier is not None and not self._await_acks():
+                return  # the last states must be answered too (a recorder may ack them)
             self.status("ok", "finished")
             self.get_logger().info(f"finished at t={self.sim.t_s:.1f}s")
             if not self.cfg.exit_at_end:
                 rclpy.spin(self)
             else:
-                # Let reliable subscribers drain the last messages before the process exits.
-                end = time.monotonic() + 0.5
-                while rclpy.ok() and time.monotonic() < end:
-                    rclpy.spin_once(self, timeout_sec=0.05)
+                self._drain()
+
+        def _drain(self) -> None:
+            """Let reliable subscribers take the last messages before the process exits."""
+            import rclpy
+
+            end = time.monotonic() + 0.5
+            while rclpy.ok() and time.monotonic() < end:
+                rclpy.spin_once(self, timeout_sec=0.05)
+
+        def _await_acks(self) -> bool:
+            """Spin until every lockstep id acked the current time; False after a timeout."""
+            import rclpy
+
+            t = self.sim.t_s
+            deadline = time.monotonic() + self.cfg.lockstep_timeout_s
+            while rclpy.ok():
+                missing = self.barrier.missing(t)
+                if not missing:
+                    break
+                if time.monotonic() > deadline:
+                    names = ", ".join(missing)
+                    msg = (
+                        f"lockstep: no answer for t={t:.3f}s from {names} within "
+                        f"{self.cfg.lockstep_timeout_s}s"
+                    )
+                    self.status("error", msg)
+                    self.get_logger().error(msg)
+                    self.exit_code = 5
+                    self._drain()
+                    return False
+                rclpy.spin_once(self, timeout_sec=0.05)
+            # Take whatever else already arrived (commands published before the acks).
+            while rclpy.ok():
+                before = self._callbacks_run
+                rclpy.spin_once(self, timeout_sec=0.0)
+                if self._callbacks_run == before:
+                    break
+            return rclpy.ok()
 
     return SimNode()
 

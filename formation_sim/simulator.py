@@ -1,22 +1,39 @@
 """The simulator core (no ROS): steps the truth model and applies deputies' commands.
 
-Two command paths per deputy: scheduled burns, executed exactly at their sim times, and a
-continuous acceleration command held constant (zero-order hold) over a step, saturated by
-magnitude at the thruster's accel_max_mps2 and zeroed once older than the command timeout.
+Two command paths per deputy: scheduled burns, executed exactly at their sim times (the
+propagator splits its integration at every burn on/off time, inside a step too), and a
+continuous acceleration command held constant (zero-order hold) from its stamp (or the step
+start, if older), saturated by magnitude and cut to zero exactly ``cmd_timeout_s`` after its
+stamp unless a newer command replaces it.
+
+Thruster and mass (scenario ``thruster``): without ``mass_kg`` the limit is accel_max_mps2.
+With ``mass_kg`` (wet mass at t = 0) the thruster's force limit is F_max = accel_max_mps2 *
+mass_kg, so the acceleration limit F_max / m grows as propellant is used; with ``isp_s`` too,
+the mass is depleted. Commands are accelerations and are delivered as commanded (thrust
+F = m a). Over a piece of constant acceleration a and length dt, dm/dt = -m |a| / (Isp g0)
+integrates exactly to m1 = m0 exp(-|a| dt / (Isp g0)) (Tsiolkovsky), so the mass bookkeeping
+has no step error. The approximation: the saturation limit F_max / m is taken at the mass
+when the command or schedule arrives and held, i.e. piecewise constant per control step;
+as m only decreases this is conservative, by a relative exp(|a| dt / (Isp g0)) - 1 (about
+1e-7 for 5 mN on 6 kg at Isp 100 s over 10 s). There is no dry mass: propellant never
+runs out.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_guidance.errors import PropagationError
 from formation_guidance.frames import dcm_lvlh_eci
 from formation_guidance.scenario import Scenario
 from formation_sim.propagator import Burn, IntegratorSettings, propagate
 
 SIM_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
+G0_MPS2 = 9.80665  # standard gravity, defines Isp in seconds
 
 
 @dataclass(frozen=True)
@@ -32,13 +49,17 @@ class SimSettings:
 class _Command:
     t_s: float
     accel_eci_mps2: NDArray
+    expired: bool = False
 
 
 @dataclass
 class DeputyLedger:
-    """What a deputy has done: delta-v used (m/s) and commands rejected."""
+    """What a deputy has done: delta-v used (m/s), mass (kg, nan when not modelled),
+    commands saturated, commands that timed out, scheduled burns that came too late."""
 
     dv_used_mps: float = 0.0
+    mass_kg: float = math.nan
+    propellant_used_kg: float = 0.0
     saturated: int = 0
     stale: int = 0
     late_burns: int = 0
@@ -57,11 +78,22 @@ class Simulator:
         self.names = self.scenario.spacecraft_names
         self.schedules: dict[int, list[Burn]] = {}
         self.commands: dict[int, _Command] = {}
-        self.ledgers = {d.name: DeputyLedger() for d in self.scenario.deputies}
-        self._accel_max = {
-            self.scenario.deputy_index(d.name): d.thruster.accel_max_mps2
+        self.ledgers = {
+            d.name: DeputyLedger(
+                mass_kg=math.nan if d.thruster.mass_kg is None else d.thruster.mass_kg
+            )
             for d in self.scenario.deputies
         }
+        self._thrusters = {
+            self.scenario.deputy_index(d.name): d.thruster for d in self.scenario.deputies
+        }
+
+    def accel_limit(self, idx: int) -> float:
+        """Acceleration limit (m/s^2) of deputy ``idx`` now: F_max / m with a mass model."""
+        th = self._thrusters[idx]
+        if th.mass_kg is None:
+            return th.accel_max_mps2
+        return th.accel_max_mps2 * th.mass_kg / self.ledgers[self.names[idx]].mass_kg
 
     def set_schedule(self, deputy: str, burns: list[tuple[float, float, NDArray]]) -> int:
         """Replace a deputy's scheduled burns (t_start, duration, accel ECI). Returns how many
@@ -93,7 +125,7 @@ class Simulator:
         self.commands[idx] = _Command(float(t_s), self._saturate(idx, a))
 
     def _saturate(self, idx: int, a: NDArray) -> NDArray:
-        limit = self._accel_max[idx]
+        limit = self.accel_limit(idx)
         mag = float(np.linalg.norm(a))
         if mag > limit:
             self.ledgers[self.names[idx]].saturated += 1
@@ -109,23 +141,83 @@ class Simulator:
                 if hi > lo:
                     out.append(Burn(b.index, lo, hi - lo, b.accel_eci_mps2))
         for idx, cmd in self.commands.items():
-            if t0 - cmd.t_s > self.settings.cmd_timeout_s:
+            # Held from its stamp (or t0) until the timeout, exactly: the propagator splits there.
+            lo, hi = max(t0, cmd.t_s), min(t1, cmd.t_s + self.settings.cmd_timeout_s)
+            if hi < t1 and not cmd.expired:
+                cmd.expired = True
                 self.ledgers[self.names[idx]].stale += 1
-                continue
-            if np.any(cmd.accel_eci_mps2 != 0.0):
-                out.append(Burn(idx, t0, t1 - t0, tuple(cmd.accel_eci_mps2)))
+            if hi > lo and np.any(cmd.accel_eci_mps2 != 0.0):
+                out.append(Burn(idx, lo, hi - lo, tuple(cmd.accel_eci_mps2)))
         return out
 
     def step(self, dt_s: float | None = None) -> NDArray:
-        """Advance by one step (default settings.step_s); returns the new (1 + N, 6) states."""
+        """Advance by one step (default settings.step_s); returns the new (1 + N, 6) states.
+
+        Raises PropagationError (state unchanged) when the new state is not finite.
+        """
         dt = self.settings.step_s if dt_s is None else dt_s
         t1 = self.t_s + dt
         burns = self.burns_for(self.t_s, t1)
         traj = propagate(
             self.states, self.t_s, t1, self.scenario.gravity, burns, self.settings.integrator
         )
+        if not np.all(np.isfinite(traj.final)):
+            raise PropagationError(f"state became non-finite between t={self.t_s}s and {t1}s")
         for b in burns:
-            self.ledgers[self.names[b.index]].dv_used_mps += b.dv_mps
+            led = self.ledgers[self.names[b.index]]
+            led.dv_used_mps += b.dv_mps
+            isp = self._thrusters[b.index].isp_s
+            if isp is not None:
+                m1 = led.mass_kg * math.exp(-b.dv_mps / (isp * G0_MPS2))
+                led.propellant_used_kg += led.mass_kg - m1
+                led.mass_kg = m1
         self.states = traj.final
         self.t_s = t1
         return self.states
+
+
+@dataclass(frozen=True)
+class NavigationError:
+    """Seeded Gaussian navigation error on published states (scenario ``navigation``).
+
+    The error of spacecraft k at time t is drawn from a generator seeded by (navigation_seed,
+    k, t in ns), so it does not depend on how often or in which order states are published.
+    """
+
+    seed: int
+    sigmas: NDArray  # (1 + N, 6): per spacecraft, sigma of each of r_eci (m), v_eci (m/s)
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> NavigationError:
+        rows = []
+        for name in scenario.spacecraft_names:
+            nav = scenario.navigation(name)
+            rows.append([nav.pos_sigma_m] * 3 + [nav.vel_sigma_mps] * 3)
+        return cls(scenario.navigation_seed, np.array(rows, dtype=float))
+
+    @property
+    def active(self) -> bool:
+        return bool(np.any(self.sigmas > 0))
+
+    def measure(self, t_s: float, states: NDArray) -> NDArray:
+        """Navigation states (1 + N, 6): true states plus this time's error."""
+        out = np.array(states, dtype=float, copy=True)
+        ns = round(t_s * 1e9)
+        for k, sig in enumerate(self.sigmas):
+            if np.any(sig > 0):
+                rng = np.random.default_rng([self.seed, k, ns])
+                out[k] += sig * rng.standard_normal(6)
+        return out
+
+
+@dataclass
+class RealTimePacer:
+    """Wall-clock deadlines of sim times at a real-time factor (sim s per wall s)."""
+
+    factor: float
+    wall0_s: float
+    sim0_s: float
+
+    def deadline(self, t_sim_s: float) -> float:
+        """Wall time (same clock as wall0_s) at which sim time t_sim_s is due."""
+        return self.wall0_s + (t_sim_s - self.sim0_s) / self.factor

@@ -17,6 +17,7 @@ from geometry_msgs.msg import Transform, Twist, Vector3, Vector3Stamped
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from msgs_py.topics import ECI_FRAME
@@ -80,10 +81,20 @@ class StampedState:
 
 
 def odometry_from_state(
-    t_s: float, name: str, r_m: NDArray, v_mps: NDArray, frame_id: str = ECI_FRAME
+    t_s: float,
+    name: str,
+    r_m: NDArray,
+    v_mps: NDArray,
+    frame_id: str = ECI_FRAME,
+    sigmas: tuple[float, float] | None = None,
 ) -> Odometry:
-    """Odometry of a position and velocity, both expressed in ``frame_id`` axes."""
+    """Odometry of a position and velocity, both expressed in ``frame_id`` axes; ``sigmas``
+    (m, m/s) fill the position and velocity variances on the covariance diagonals."""
     msg = Odometry()
+    if sigmas is not None:
+        pv, vv = float(sigmas[0]) ** 2, float(sigmas[1]) ** 2
+        msg.pose.covariance = [pv if k in (0, 7, 14) else 0.0 for k in range(36)]
+        msg.twist.covariance = [vv if k in (0, 7, 14) else 0.0 for k in range(36)]
     msg.header.stamp = time_from_seconds(t_s)
     msg.header.frame_id = frame_id
     msg.child_frame_id = name
@@ -103,6 +114,16 @@ def state_from_odometry(msg: Odometry) -> StampedState:
         np.array([p.x, p.y, p.z]),
         _arr(msg.twist.twist.linear),
     )
+
+
+def ack_from_time(t_s: float, node_id: str) -> Header:
+    """Lockstep ack: node ``node_id`` has finished with sim time t_s (topics.LOCKSTEP_ACK)."""
+    return Header(stamp=time_from_seconds(t_s), frame_id=node_id)
+
+
+def time_from_ack(msg: Header) -> tuple[float, str]:
+    """(sim time s, node id) of a lockstep ack; the inverse of ``ack_from_time``."""
+    return seconds_from_time(msg.stamp), msg.frame_id
 
 
 def accel_cmd_from_vector(

@@ -6,10 +6,15 @@ States, relative states and /clock are published once per sim step (``step_s`` s
 - ``/clock`` (rosgraph_msgs/msg/Clock, sim): sim time, s since the scenario epoch.
 - ``/<sc>/state`` (nav_msgs/msg/Odometry, sim): header.frame_id ``eci``, child_frame_id the
   spacecraft name; pose.position = r_eci (m) and twist.twist.linear = v_eci (m/s), both in
-  ECI axes (not body axes); orientation identity, covariances zero.
+  ECI axes (not body axes); orientation identity. This is the navigation state: with the
+  scenario's ``navigation`` sigmas it carries seeded Gaussian error, and then the diagonal
+  of pose.covariance / twist.covariance holds the position / velocity variances (m^2,
+  m^2/s^2; the rotation terms stay 0); without it equals the truth, covariances zero.
+- ``/<sc>/state_truth`` (nav_msgs/msg/Odometry, sim): the true state, same layout, always
+  published (and recorded) beside ``/<sc>/state``.
 - ``/<dep>/relative_state`` (nav_msgs/msg/Odometry, sim): frame ``<chief>_lvlh`` (x radial,
   y along-track, z orbit normal); position (m) and the rate seen in the rotating frame (m/s),
-  Sengupta 2003 Eqs 3.3-3.4.
+  Sengupta 2003 Eqs 3.3-3.4; computed from the navigation states (``/<sc>/state``).
 - ``/<dep>/accel_cmd`` (geometry_msgs/msg/Vector3Stamped, guidance): commanded thrust
   acceleration (m/s^2) in header.frame_id ``eci`` or ``<chief>_lvlh``; the sim holds it
   (zero-order), saturates it at accel_max_mps2 and zeroes it after its timeout.
@@ -17,7 +22,16 @@ States, relative states and /clock are published once per sim step (``step_s`` s
   the plan as piecewise-constant ECI thrust acceleration (``msgs_py.convert``), executed by
   the sim at exact sim times; an empty schedule cancels.
 - ``/diagnostics`` (diagnostic_msgs/msg/DiagnosticArray, sim and guidance): level, message
-  and key/values (progress, dv, predicted and achieved errors).
+  and key/values (progress, dv, mass, predicted and achieved errors). The sim's status is
+  named ``formation_sim``; level ERROR when it stops on a failure (propagation produced a
+  non-finite state, a lockstep node did not answer: the message names it, a hold timed out).
+- ``/lockstep/ack`` (std_msgs/msg/Header, any node taking part in lockstep): header.stamp =
+  the sim time the node has finished with, header.frame_id = the node's lockstep id. In
+  lockstep mode (sim parameter ``lockstep``) the sim publishes /clock and the states of t,
+  then waits until every id in its ``lockstep_nodes`` parameter has acked t (or later)
+  before it steps; a node publishes its commands for t before its ack. No answer within
+  ``lockstep_timeout_s`` (wall) stops the sim with an ERROR naming the missing ids
+  (formation_sim/lockstep.py).
 
 Visualization (published by ``formation-viz``, formation_guidance/viz_node.py, from the
 topics above; for Foxglove, docs/foxglove_layout.json, and RViz; latched):
@@ -44,6 +58,14 @@ ECI_FRAME = "eci"
 def state_topic(spacecraft: str) -> str:
     """ECI state of one spacecraft."""
     return f"/{spacecraft}/state"
+
+
+def state_truth_topic(spacecraft: str) -> str:
+    """True ECI state of one spacecraft (the navigation state is ``state_topic``)."""
+    return f"/{spacecraft}/state_truth"
+
+
+LOCKSTEP_ACK = "/lockstep/ack"
 
 
 def relative_state_topic(deputy: str) -> str:
@@ -114,11 +136,14 @@ def topic_table(chief: str, deputies: list[str] | tuple[str, ...]) -> list[Topic
     rows = [
         TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", STREAM_QOS),
         TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", STREAM_QOS),
+        TopicSpec(LOCKSTEP_ACK, "std_msgs/msg/Header", COMMAND_QOS),
         TopicSpec(state_topic(chief), "nav_msgs/msg/Odometry", STREAM_QOS),
+        TopicSpec(state_truth_topic(chief), "nav_msgs/msg/Odometry", STREAM_QOS),
     ]
     for dep in deputies:
         rows += [
             TopicSpec(state_topic(dep), "nav_msgs/msg/Odometry", STREAM_QOS),
+            TopicSpec(state_truth_topic(dep), "nav_msgs/msg/Odometry", STREAM_QOS),
             TopicSpec(relative_state_topic(dep), "nav_msgs/msg/Odometry", STREAM_QOS),
             TopicSpec(accel_cmd_topic(dep), "geometry_msgs/msg/Vector3Stamped", COMMAND_QOS),
             TopicSpec(

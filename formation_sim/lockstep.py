@@ -1,0 +1,42 @@
+"""Lockstep barrier (no ROS): the sim steps from t only once every registered node answered t.
+
+Protocol (topic ``/lockstep/ack``, std_msgs/msg/Header, documented in msgs_py.topics):
+the sim publishes /clock and every state stamped t; each registered node reads them, does
+its work for t, publishes what it commands for t (accel_cmd stamped t, schedules) and then
+an ack, header.stamp = t and header.frame_id = its lockstep id (formation-guidance uses
+``formation_guidance/<deputy>``, the name of its diagnostics status). The sim waits for the
+acks of all ids in its ``lockstep_nodes`` parameter, takes every message already received,
+and only then steps t -> t + step_s. An ack for a later time also answers t (a node that
+acts only every few steps may ack ahead); an ack from an unregistered id is ignored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class LockstepBarrier:
+    """Which registered nodes have answered which sim time."""
+
+    expected: tuple[str, ...]
+    _latest: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if len(set(self.expected)) != len(self.expected):
+            raise ValueError(f"parameter lockstep_nodes: repeated id in {list(self.expected)}")
+
+    def ack(self, node_id: str, t_s: float) -> bool:
+        """Record an ack; returns False (ignored) for an unregistered id."""
+        if node_id not in self.expected:
+            return False
+        self._latest[node_id] = max(t_s, self._latest.get(node_id, -float("inf")))
+        return True
+
+    def missing(self, t_s: float) -> list[str]:
+        """Registered ids that have not answered sim time t_s yet, in registration order."""
+        # Stamps travel as integer ns (convert.time_from_seconds): compare at that resolution.
+        return [n for n in self.expected if self._latest.get(n, -float("inf")) < t_s - 5e-10]
+
+    def last_answered(self, node_id: str) -> float | None:
+        return self._latest.get(node_id)
