@@ -271,6 +271,7 @@ class ContinuousRun:
     rel_deputy_lvlh: NDArray  # (K, 6) deputy in the chief's LVLH
     rel_desired_lvlh: NDArray  # (K, 6) desired state in the chief's LVLH
     dv_used_mps: float
+    states_eci: NDArray | None = None  # (K, 1 + N, 6) true ECI states of every spacecraft
 
     def series(self, key: str) -> NDArray:
         return np.array([float(v.get(key, np.nan)) for v in self.values])
@@ -293,9 +294,10 @@ def fly_continuous(
     sim = Simulator(scenario, SimSettings(step_s=dt, cmd_timeout_s=2 * dt))
     idx = scenario.deputy_index(dep)
     t_end = scenario.t_final_s if t_end_s is None else t_end_s
-    ts, us, vals, rel_d, rel_s = [], [], [], [], []
+    ts, us, vals, rel_d, rel_s, xs = [], [], [], [], [], []
     while True:
         s = sim.states
+        xs.append(s.copy())
         ex.on_state(scenario.chief_name, sim.t_s, s[0])
         ex.on_state(dep, sim.t_s, s[idx])
         out = ex.step(sim.t_s)
@@ -322,4 +324,5 @@ def fly_continuous(
         np.array(rel_d),
         np.array(rel_s),
         sim.ledgers[dep].dv_used_mps,
+        np.array(xs),
     )

@@ -260,7 +260,7 @@ def _make_node():
             )
             self.publish_all()
             pacer = RealTimePacer(self.cfg.real_time_factor, time.monotonic(), self.sim.t_s)
-            t_start = self.sim.t_s
+            t_start = self._t_start = self.sim.t_s
             next_report = 0.1
             while rclpy.ok() and self.sim.t_s < self.t_end - 1e-9:
                 if self.barrier is not None and not self._await_acks():
@@ -306,11 +306,18 @@ def _make_node():
             import rclpy
 
             t = self.sim.t_s
-            deadline = time.monotonic() + self.cfg.lockstep_timeout_s
+            now = time.monotonic()
+            deadline = now + self.cfg.lockstep_timeout_s
+            last_pub = now
             while rclpy.ok():
                 missing = self.barrier.missing(t)
                 if not missing:
                     break
+                if t == self._t_start and time.monotonic() - last_pub > 0.5:
+                    # At start a node's subscriptions may not all be matched yet (volatile
+                    # QoS): offer the first states again until everyone has answered them.
+                    self.publish_all()
+                    last_pub = time.monotonic()
                 if time.monotonic() > deadline:
                     names = ", ".join(missing)
                     msg = (

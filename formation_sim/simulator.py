@@ -126,7 +126,9 @@ class Simulator:
 
     def _saturate(self, idx: int, a: NDArray) -> NDArray:
         limit = self.accel_limit(idx)
-        mag = float(np.linalg.norm(a))
+        big = float(np.max(np.abs(a)))
+        # Scaled so that huge components do not overflow the norm to inf (and clip to 0).
+        mag = big * float(np.linalg.norm(a / big)) if big > 0 else 0.0
         if mag > limit:
             self.ledgers[self.names[idx]].saturated += 1
             return a * (limit / mag)

@@ -130,6 +130,53 @@ BAD = [
         _set("deputies[0].initial.separation_m", math.inf),
         "deputies[0].initial.separation_m",
     ),
+    (
+        "NaN in a nested option",
+        _set("maneuver.gains", {"c1_sqrt_c2": float("nan")}),
+        "maneuver.gains.c1_sqrt_c2",
+    ),
+    (
+        "NaN in a vector",
+        _set("deputies[0].initial", {"type": "lvlh", "r_m": [0, math.nan, 0], "v_mps": [0] * 3}),
+        "deputies[0].initial.r_m[1]",
+    ),
+    (
+        "negative position sigma",
+        _set("deputies[0].navigation", {"pos_sigma_m": -1.0}),
+        "deputies[0].navigation.pos_sigma_m",
+    ),
+    (
+        "unknown navigation key",
+        _set("chief.navigation", {"pos_sigma": 1.0}),
+        "chief.navigation.pos_sigma",
+    ),
+    ("negative seed", _set("navigation_seed", -1), "navigation_seed"),
+    (
+        "isp without mass",
+        _set("deputies[0].thruster", {"accel_max_mps2": 1e-3, "isp_s": 70.0}),
+        "deputies[0].thruster.isp_s",
+    ),
+    (
+        "negative mass",
+        _set("deputies[0].thruster", {"accel_max_mps2": 1e-3, "mass_kg": -6.0}),
+        "deputies[0].thruster.mass_kg",
+    ),
+    (
+        "hyperbolic deputy",
+        _set(
+            "deputies[0].initial",
+            {"type": "eci", "r_eci_m": [7e6, 0, 0], "v_eci_mps": [0, 11e3, 0]},
+        ),
+        "deputies[0].initial",
+    ),
+    (
+        "deputy perigee below 100 km",
+        _set(
+            "deputies[0].initial",
+            {"type": "eci", "r_eci_m": [6.9e6, 0, 0], "v_eci_mps": [0, 7.0e3, 0]},
+        ),
+        "deputies[0].initial",
+    ),
     ("unknown top-level key", _set("bogus", 1), "scenario.bogus"),
     ("unknown chief key", _set("chief.colour", "red"), "chief.colour"),
     ("missing chief", _set("chief", ...), "chief"),
