@@ -96,12 +96,11 @@ def _make_node():
             self._lock = threading.Lock()
 
         def _synced_time(self) -> float | None:
-            """The sim time of which both states are in and not yet acked (lockstep)."""
+            """The sim time of which both states are in (lockstep), or None."""
             ts = {self._state_t.get(n) for n in (self.scenario.chief_name, self.core.deputy)}
             if len(ts) != 1 or None in ts:
                 return None
-            t = ts.pop()
-            return t if t > self._acked_t else None
+            return ts.pop()
 
         def _ack(self, t: float) -> None:
             self.ack_pub.publish(convert.ack_from_time(t, self.status_name))
@@ -134,7 +133,11 @@ def _make_node():
                 with self._lock:
                     self.core.on_state(s.name, s.t_s, s.vector)
             t = self._synced_time()
-            if t is None:
+            if t is None or t < self._acked_t:
+                return
+            if t == self._acked_t:
+                # The sim offers its first states again until answered: the ack was lost.
+                self._ack(t)
                 return
             if self.continuous:
                 if t - self._last_cmd_t >= self.ccore.config.control_period_s - 1e-6:
