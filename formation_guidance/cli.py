@@ -99,7 +99,14 @@ def _cmd_elements(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from formation_guidance.demo import run_demo
 
-    return run_demo(args.scenario, args.bag, args.sim_step, not args.no_plots)
+    return run_demo(
+        args.scenario,
+        args.bag,
+        args.sim_step,
+        not args.no_plots,
+        lockstep=args.lockstep,
+        real_time_factor=args.rtf,
+    )
 
 
 def _cmd_bag(args: argparse.Namespace) -> int:
@@ -118,6 +125,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--sim-step", type=float, default=10.0, help="sim step (s), default 10")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="the sim steps only when every guidance node answered (deterministic)",
+    )
+    p.add_argument(
+        "--rtf", type=float, default=0.0, help="real-time factor, e.g. 1 ... 1000 (0: AFAP)"
+    )
     p.set_defaults(func=_cmd_demo)
     p = sub.add_parser("plan", help="plan a scenario offline (no ROS), write plan JSON")
     p.add_argument("scenario", help="built-in name or path")

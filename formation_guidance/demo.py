@@ -113,22 +113,28 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
     from formation_guidance.planning import relative_state
     from msgs_py.bag import read_messages
 
-    wanted = {topics.DIAGNOSTICS, topics.state_topic(scenario.chief_name)}
+    wanted = {topics.DIAGNOSTICS}
+    for name in scenario.spacecraft_names:
+        wanted |= {topics.state_topic(name), topics.state_truth_topic(name)}
     for d in scenario.deputies:
-        wanted |= {topics.state_topic(d.name), topics.burn_schedule_topic(d.name)}
+        wanted.add(topics.burn_schedule_topic(d.name))
     last_state: dict[str, tuple[float, np.ndarray]] = {}
+    last_truth: dict[str, tuple[float, np.ndarray]] = {}
     schedules: dict[str, object] = {}
     statuses: dict[str, dict] = {}
     for topic, _type, _t, _tp, msg in read_messages(bag, topics=sorted(wanted)):
-        if topic.endswith("/state"):
+        if topic.endswith(("/state", "/state_truth")):
             stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
             p, v = msg.pose.pose.position, msg.twist.twist.linear
-            last_state[msg.child_frame_id] = (stamp, np.array([p.x, p.y, p.z, v.x, v.y, v.z]))
+            into = last_truth if topic.endswith("/state_truth") else last_state
+            into[msg.child_frame_id] = (stamp, np.array([p.x, p.y, p.z, v.x, v.y, v.z]))
         elif topic.endswith("/burn_schedule"):
             schedules[topic.split("/")[1]] = msg
         elif topic == topics.DIAGNOSTICS:
             for s in msg.status:
                 statuses[s.name] = {kv.key: kv.value for kv in s.values} | {"message": s.message}
+    # Judge the truth; bags recorded before /<sc>/state_truth existed have only the states.
+    last_state = last_truth or last_state
     out = []
     tc, xc = last_state[scenario.chief_name]
     for d in scenario.deputies:
@@ -172,11 +178,23 @@ def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 15.
 
 
 def run_demo(
-    scenario_name: str, bag: str | None, sim_step_s: float = SIM_STEP_S, plots: bool = True
+    scenario_name: str,
+    bag: str | None,
+    sim_step_s: float = SIM_STEP_S,
+    plots: bool = True,
+    lockstep: bool = False,
+    real_time_factor: float = 0.0,
 ) -> int:
-    """Fly a scenario over DDS; exit code 0 only when every manoeuvre met its constraints."""
+    """Fly a scenario over DDS; exit code 0 only when every manoeuvre met its constraints.
+
+    ``lockstep``: the sim waits for every guidance node's ack each step (deterministic);
+    otherwise it runs as fast as possible or at ``real_time_factor``.
+    """
     if not sim_step_s > 0:
         print(f"error: --sim-step must be > 0, got {sim_step_s}", file=sys.stderr)
+        return 2
+    if not real_time_factor >= 0 or (lockstep and real_time_factor > 0):
+        print("error: --rtf must be >= 0, and 0 with --lockstep", file=sys.stderr)
         return 2
     ensure_localhost_discovery()
     scenario = load_scenario(scenario_name)
@@ -217,7 +235,7 @@ def run_demo(
             start(
                 f"guidance_{dep}",
                 "formation_guidance.guidance_node",
-                {"scenario": scen_arg, "deputy": dep},
+                {"scenario": scen_arg, "deputy": dep, "lockstep": lockstep},
             )
         start("viz", "formation_guidance.viz_node", {"scenario": scen_arg})
         start(
@@ -230,6 +248,9 @@ def run_demo(
                 "min_subscribers": 2 + len(guided),
                 "hold_until_schedule": bool(guided),
                 "exit_at_end": True,
+                "real_time_factor": real_time_factor,
+                # lockstep ids default to formation_guidance/<deputy> of each guided deputy
+                "lockstep": lockstep and bool(guided),
             },
         )
         with _ClockWatcher(scenario.t_final_s) as watch:

@@ -131,6 +131,7 @@ def _markers(i: int) -> MarkerArray:
 
 
 BUILDERS = {
+    "std_msgs/msg/Header": lambda i: _header(i, f"formation_guidance/deputy{i}"),
     "nav_msgs/msg/Path": _path,
     "visualization_msgs/msg/MarkerArray": _markers,
     "rosgraph_msgs/msg/Clock": _clock,

@@ -82,7 +82,7 @@ def test_bag_has_every_topic_with_its_type(flown) -> None:
     expected = {s.name: s.type_name for s in topic_table("chief", ["deputy1"])}
     with AnyReader([bag]) as reader:
         seen = {c.topic: c.msgtype for c in reader.connections}
-    assert seen.keys() >= expected.keys() - {"/deputy1/accel_cmd"}
+    assert seen.keys() >= expected.keys() - {"/deputy1/accel_cmd", "/lockstep/ack"}
     for topic, type_name in seen.items():
         assert expected[topic] == type_name
 
@@ -98,11 +98,18 @@ def test_bag_counts_and_monotonic_stamps(flown) -> None:
             log_times.append(t_log)
             if conn.topic == "/clock":
                 stamps.setdefault(conn.topic, []).append(msg.clock.sec + msg.clock.nanosec * 1e-9)
-            elif conn.topic.endswith("state"):
+            elif conn.topic.endswith(("state", "state_truth")):
                 h = msg.header.stamp
                 stamps.setdefault(conn.topic, []).append(h.sec + h.nanosec * 1e-9)
     assert log_times == sorted(log_times)
-    for topic in ("/clock", "/chief/state", "/deputy1/state", "/deputy1/relative_state"):
+    for topic in (
+        "/clock",
+        "/chief/state",
+        "/deputy1/state",
+        "/chief/state_truth",
+        "/deputy1/state_truth",
+        "/deputy1/relative_state",
+    ):
         ts = stamps[topic]
         # The sim publishes t = 0 while it holds for the plan, then once per step.
         running = [t for t in ts if t > 0]

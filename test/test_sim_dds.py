@@ -8,6 +8,7 @@ import copy
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -371,3 +372,43 @@ def test_nan_in_propagation_stops_with_error_status_and_a_clean_bag(tmp_path) ->
             errors += [s for s in convert.status_from_diagnostics(msg) if s["level"] == 2]
     assert states and all(t == 0.0 and np.all(np.isfinite(x)) for t, x in states)
     assert [e["message"] for e in errors] == [err["message"]]
+
+
+@pytest.mark.slow
+def test_real_time_factor_paces_the_sim(tmp_path) -> None:
+    """At 100x, 300 s of sim time cannot pass in less than 3 s of wall time (a lower bound
+    only: how much longer it takes depends on the machine)."""
+    from rosgraph_msgs.msg import Clock
+
+    listener = Listener(["chief", "deputy1"])
+    arrivals: list[tuple[float, float]] = []
+    clk = next(s for s in topics.topic_table("chief", []) if s.name == topics.CLOCK)
+    listener.node.create_subscription(
+        Clock,
+        topics.CLOCK,
+        lambda m: arrivals.append((convert.seconds_from_clock(m), time.monotonic())),
+        topics.rclpy_qos(clk.qos),
+    )
+    sim = None
+    log = tmp_path / "sim.log"
+    try:
+        sim = _start(
+            "formation_sim.sim_node",
+            {
+                "scenario": "canx45_ato1000_ato500",
+                "real_time_factor": 100.0,
+                "t_end_s": 300.0,
+                "min_subscribers": 1,
+            },
+            log,
+        )
+        listener.spin_until(lambda: sim.poll() is not None, 60, log.read_text)
+        listener.spin_until(lambda: arrivals and arrivals[-1][0] == 300.0, 5, "no last clock")
+    finally:
+        _stop(sim)
+        listener.close()
+    assert sim.returncode == 0, log.read_text()
+    running = [(t, w) for t, w in arrivals if t > 0]
+    assert [t for t, _ in running] == [10.0 * k for k in range(1, 31)]
+    (t0, w0), (t1, w1) = running[0], running[-1]
+    assert w1 - w0 >= 0.95 * (t1 - t0) / 100.0
