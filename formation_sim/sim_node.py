@@ -330,12 +330,14 @@ def _make_node():
                     self._drain()
                     return False
                 rclpy.spin_once(self, timeout_sec=0.05)
-            # Take whatever else already arrived (commands published before the acks).
-            while rclpy.ok():
+            # Take whatever else already arrived (commands published before the acks). A wait
+            # can report a subscription whose take then yields nothing, so stop only after a
+            # few idle spins in a row.
+            idle = 0
+            while rclpy.ok() and idle < 3:
                 before = self._callbacks_run
                 rclpy.spin_once(self, timeout_sec=0.0)
-                if self._callbacks_run == before:
-                    break
+                idle = idle + 1 if self._callbacks_run == before else 0
             return rclpy.ok()
 
     return SimNode()

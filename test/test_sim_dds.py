@@ -249,6 +249,7 @@ def test_lyapunov_guidance_answers_in_lockstep_bit_for_bit(tmp_path) -> None:
                 "step_s": step,
                 "lockstep": True,
                 "lockstep_nodes": ["formation_guidance/deputy1", DRIVER_ID],
+                "lockstep_timeout_s": 90.0,  # the guidance may still be starting up
             },
             tmp_path / "sim.log",
         )
@@ -262,18 +263,21 @@ def test_lyapunov_guidance_answers_in_lockstep_bit_for_bit(tmp_path) -> None:
         )
         assert procs["sim"].returncode == 0, (tmp_path / "sim.log").read_text()[-3000:]
         listener.spin_until(lambda: listener.has_all(names, t_end), 10, "last states missing")
+        listener.spin_until(
+            lambda: any(s["message"] == "finished" for s in listener.statuses), 10, "no finish"
+        )
     finally:
         for p in procs.values():
             _stop(p)
         listener.close()
+    sim_log = (tmp_path / "sim.log").read_text()[-3000:]
+    assert listener.statuses[-1]["values"]["late_commands"] == "0", sim_log
     run = fly_continuous(sc, t_end_s=t_end)
     assert len(run.t_s) == int(t_end / step) + 1
     for j, t in enumerate(run.t_s):
         for k, name in enumerate(names):
-            assert np.array_equal(listener.states[(name, "truth")][t], run.states_eci[j, k]), (
-                name,
-                t,
-            )
+            got = listener.states[(name, "truth")][t]
+            assert np.array_equal(got, run.states_eci[j, k]), (name, t, got - run.states_eci[j, k])
     assert run.dv_used_mps > 0  # the guidance did thrust, so equality says something
 
 
@@ -289,6 +293,7 @@ def test_lockstep_timeout_names_the_node_that_did_not_answer(tmp_path) -> None:
                 "lockstep": True,
                 "lockstep_nodes": [DRIVER_ID, "ghost/deputy1"],
                 "lockstep_timeout_s": 3.0,
+                "min_subscribers": 1,  # this test: the timeout starts once it listens
             },
             log,
         )
