@@ -241,6 +241,7 @@ def _make_node():
                         f"hold timed out after {self.cfg.hold_timeout_s}s: {why}"
                     )
                     self.exit_code = 3
+                    self._drain()
                     return
                 if time.monotonic() - last_hold_pub > 0.1:
                     self.publish_all()

@@ -125,3 +125,26 @@ def test_bag_schedule_decodes_with_mcap_ros2(flown) -> None:
     msg = schedules[0].message
     assert msg.joint_names == ["deputy1"]
     assert len(msg.points) == 4  # two burns, each a start and an end point
+
+
+@pytest.mark.slow
+def test_demo_in_lockstep_meets_constraints_and_acks_every_step(tmp_path) -> None:
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text(yaml.safe_dump(SHORT_SCENARIO))
+    bag = tmp_path / "bag"
+    cmd = [sys.executable, "-m", "formation_guidance.cli", "demo", "--scenario", str(scenario)]
+    proc = subprocess.run(
+        [*cmd, "--bag", str(bag), "--lockstep", "--no-plots"],
+        env=ros_test_env(),
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "result            OK" in proc.stdout
+    acks = [m.message for m in read_messages(bag, topics=["/lockstep/ack"])]
+    stamps = sorted({a.stamp.sec + a.stamp.nanosec * 1e-9 for a in acks})
+    # The guidance answered every step's time, from the plan epoch to the end.
+    assert stamps == pytest.approx([STEP_S * k for k in range(int(DURATION_S / STEP_S) + 1)])
+    assert {a.frame_id for a in acks} == {"formation_guidance/deputy1"}
