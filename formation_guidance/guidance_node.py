@@ -139,6 +139,11 @@ def _make_node():
                 # The sim offers its first states again until answered: the ack was lost.
                 self._ack(t)
                 return
+            out = self.cmd_pub if self.continuous else self.schedule_pub
+            if out.get_subscription_count() < 1 or self.ack_pub.get_subscription_count() < 1:
+                # Discovery is per topic: a command sent before the sim's subscription matched
+                # would be lost while its ack arrived. Wait; the sim offers these states again.
+                return
             if self.continuous:
                 if t - self._last_cmd_t >= self.ccore.config.control_period_s - 1e-6:
                     self._control(t)
