@@ -166,6 +166,38 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
     return out
 
 
+def final_truth(bag: Path, scenario: Scenario) -> dict[str, tuple[float, np.ndarray]]:
+    """Last true ECI state (t, [r, v]) of every spacecraft in the bag."""
+    from msgs_py.bag import read_messages
+
+    wanted = [topics.state_truth_topic(n) for n in scenario.spacecraft_names]
+    last: dict[str, tuple[float, np.ndarray]] = {}
+    for _topic, _type, _t, _tp, msg in read_messages(bag, topics=wanted):
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        p, v = msg.pose.pose.position, msg.twist.twist.linear
+        last[msg.child_frame_id] = (stamp, np.array([p.x, p.y, p.z, v.x, v.y, v.z]))
+    return last
+
+
+def _coast_report(bag: Path, scenario: Scenario) -> tuple[bool, float]:
+    """Method none: every spacecraft reached the end; prints each deputy's final range."""
+    from formation_guidance.planning import relative_state
+
+    last = final_truth(bag, scenario)
+    t_end = scenario.t_final_s
+    ok = all(n in last and abs(last[n][0] - t_end) < 1e-6 for n in scenario.spacecraft_names)
+    if scenario.chief_name in last:
+        xc = last[scenario.chief_name][1]
+        for d in scenario.deputies:
+            if d.name in last:
+                rel = relative_state(xc, last[d.name][1], scenario.gravity)
+                print(f"  {d.name:16s}  coasted, final range {np.linalg.norm(rel[:3]):.3f} m")
+    print(
+        f"  coast             {len(last)}/{len(scenario.spacecraft_names)} spacecraft at the end"
+    )
+    return ok, max((t for t, _ in last.values()), default=0.0)
+
+
 def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
     if proc.poll() is None:
         proc.send_signal(sig)
@@ -282,6 +314,9 @@ def run_demo(
     ok = not failed and bool(summaries) and all(s.met for s in summaries)
     print()
     print(f"  scenario          {scenario.name}")
+    if scenario.maneuver.method == "none":
+        coast_ok, t_last = _coast_report(bag_path, scenario)
+        ok = not failed and coast_ok
     m = scenario.maneuver
     for s in summaries:
         pe, ve = s.pos_err_m, s.vel_err_mps
@@ -303,7 +338,10 @@ def run_demo(
         )
         print(summary_table(result, PAPER_FIGURES.get(scenario.name)))
         print()
-    print(f"  sim time          {summaries[0].t_final_s if summaries else 0.0:.1f} s")
+    t_sim = summaries[0].t_final_s if summaries else 0.0
+    if scenario.maneuver.method == "none":
+        t_sim = t_last
+    print(f"  sim time          {t_sim:.1f} s")
     print(f"  wall time         {wall:.1f} s")
     print(f"  bag               {bag_path}")
     plots = _write_plots(bag_path, scenario) if plots else []

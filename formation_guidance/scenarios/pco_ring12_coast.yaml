@@ -2,7 +2,9 @@
 # 30 deg apart (phase_deg is a0 of Sengupta 2003 Eq. 3.12), coasting (method none): a load
 # test for the sim with N deputies, each with its own thruster. Odd deputies carry a mass
 # model (6 kg, Isp 70 s: cold gas like CanX-4&5's CNAPS); deputies 1 and 2 publish their
-# states with navigation error (the truth stays on /<name>/state_truth).
+# states with navigation error (the truth stays on /<name>/state_truth). The initial states
+# are HCW PCO states, not rate-matched: with e = 0.025 and J2-J6 the ring deforms (ranges
+# 0.73 ... 1.53 km after one orbit in `formation demo --scenario pco_ring12_coast`).
 name: pco_ring12_coast
 chief: {perigee_alt_m: 550000, e: 0.025, i_deg: 97.6, raan_deg: 99.56, argp_deg: 0, M_deg: 0}
 navigation_seed: 7
