@@ -143,8 +143,15 @@ def test_demo_in_lockstep_meets_constraints_and_acks_every_step(tmp_path) -> Non
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "result            OK" in proc.stdout
+    sim_log = (tmp_path / "bag_logs" / "sim.log").read_text()
+    # The sim ran in lockstep with the guidance to the end: each step waited for its ack.
+    assert "lockstep with formation_guidance/deputy1" in sim_log
+    assert f"finished at t={DURATION_S:.1f}s" in sim_log
+    assert "arrived late" not in sim_log
+    # The recorder keeps the acks it heard (how early it matched the guidance's ack
+    # publisher depends on discovery): each on the step grid, from the guidance.
     acks = [m.message for m in read_messages(bag, topics=["/lockstep/ack"])]
-    stamps = sorted({a.stamp.sec + a.stamp.nanosec * 1e-9 for a in acks})
-    # The guidance answered every step's time, from the plan epoch to the end.
-    assert stamps == pytest.approx([STEP_S * k for k in range(int(DURATION_S / STEP_S) + 1)])
-    assert {a.frame_id for a in acks} == {"formation_guidance/deputy1"}
+    grid = {STEP_S * k for k in range(int(DURATION_S / STEP_S) + 1)}
+    for a in acks:
+        assert round(a.stamp.sec + a.stamp.nanosec * 1e-9, 6) in grid
+        assert a.frame_id == "formation_guidance/deputy1"
