@@ -121,7 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_demo)
     p = sub.add_parser("plan", help="plan a scenario offline (no ROS), write plan JSON")
     p.add_argument("scenario", help="built-in name or path")
-    p.add_argument("--method", default=None, help="stm | stm_corrected (default: the scenario's)")
+    p.add_argument(
+        "--method", default=None, help="stm | stm_corrected | baseline (default: the scenario's)"
+    )
     p.add_argument("-o", "--output", default=None, help="plan JSON path (default stdout)")
     p.set_defaults(func=_cmd_plan)
     p = sub.add_parser("simulate", help="fly a scenario offline in the J2-J6 truth model")

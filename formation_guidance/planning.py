@@ -7,6 +7,7 @@ T_on = |dv| / U_max (Eq. 6); the burns are evaluated with the project's propagat
 
 from __future__ import annotations
 
+import itertools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,50 +17,29 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.errors import PlanningError
-from formation_guidance.frames import dcm_lvlh_eci, lvlh_from_eci
-from formation_guidance.gravity import GravityModel, gravity_accel
-from formation_guidance.hcw import solve_two_impulse
+from formation_guidance.gravity import GravityModel
 from formation_guidance.scenario import Scenario
-from formation_sim.propagator import Burn, IntegratorSettings, propagate
+from formation_guidance.two_impulse import (
+    PLAN_INTEGRATOR,
+    SEARCH_INTEGRATOR,
+    Evaluation,
+    PlannedBurn,
+    TwoImpulseProblem,
+    relative_state,
+)
+from formation_sim.propagator import Burn, IntegratorSettings
 
-PLAN_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
-
-
-@dataclass(frozen=True)
-class PlannedBurn:
-    """One burn of a plan: constant ECI acceleration over [t_start, t_start + duration]."""
-
-    t_start_s: float
-    duration_s: float
-    accel_eci_mps2: NDArray
-    dv_lvlh_mps: NDArray
-
-    @property
-    def dv_mps(self) -> float:
-        return float(np.linalg.norm(self.accel_eci_mps2)) * self.duration_s
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """Nonlinear outcome of a plan at t_final: relative state, errors vs target, dv."""
-
-    rel_final: NDArray  # (6,) LVLH [r_m, v_mps]
-    pos_err_m: NDArray
-    vel_err_mps: NDArray
-    dv_total_mps: float
-    rhs_evals: int = 0
-
-    @property
-    def Ex_m(self) -> float:
-        """Position overshoot error, Eyer & Damaren 2009 Eq. 7."""
-        return float(np.linalg.norm(self.pos_err_m))
-
-    def meets(self, pos_tol_m: float, vel_tol_mps: float) -> bool:
-        """Every LVLH component within its tolerance (Eyer & Damaren 2009 Section 4)."""
-        return bool(
-            np.all(np.abs(self.pos_err_m) <= pos_tol_m)
-            and np.all(np.abs(self.vel_err_mps) <= vel_tol_mps)
-        )
+__all__ = [
+    "PLAN_INTEGRATOR",
+    "Evaluation",
+    "Plan",
+    "PlannedBurn",
+    "correct_two_impulse",
+    "plan_from_dict",
+    "plan_maneuver",
+    "plan_two_impulse",
+    "relative_state",
+]
 
 
 @dataclass
@@ -81,9 +61,7 @@ class Plan:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def propagator_burns(self, index: int = 1) -> list[Burn]:
-        return [
-            Burn(index, b.t_start_s, b.duration_s, tuple(b.accel_eci_mps2)) for b in self.burns
-        ]
+        return [b.propagator_burn(index) for b in self.burns]
 
     def to_dict(self) -> dict[str, Any]:
         p = self.predicted
@@ -170,58 +148,63 @@ def plan_from_dict(d: dict[str, Any]) -> Plan:
     )
 
 
-def relative_state(chief: NDArray, deputy: NDArray, model: GravityModel) -> NDArray:
-    """Deputy LVLH state [r_m, v_mps] (6,) from ECI states, Sengupta 2003 Eqs 3.3-3.4."""
-    a_c = gravity_accel(chief[:3], model)
-    rho, rho_dot = lvlh_from_eci(chief[:3], chief[3:], deputy[:3], deputy[3:], a_c)
-    return np.concatenate([rho, rho_dot])
+def _problem_from_plan(plan: Plan, scenario: Scenario, settings: IntegratorSettings):
+    spec = scenario.deputy(plan.deputy)
+    return TwoImpulseProblem(
+        chief0=plan.chief0,
+        deputy0=plan.deputy0,
+        x0_lvlh=relative_state(plan.chief0, plan.deputy0, plan.model),
+        x_target=plan.target_lvlh_final,
+        t0_s=plan.t0_s,
+        tf_s=plan.t_final_s,
+        n=float(plan.extra["hcw_rate_radps"]),
+        accel_max_mps2=spec.thruster.accel_max_mps2,
+        model=plan.model,
+        pos_tol_m=scenario.maneuver.pos_tol_m,
+        vel_tol_mps=scenario.maneuver.vel_tol_mps,
+        settings=settings,
+    )
 
 
-def impulses_to_burns(
-    chief0: NDArray,
-    t0_s: float,
+def plan_from_impulses(
+    problem: TwoImpulseProblem,
+    scenario: Scenario,
+    deputy: str,
+    method: str,
     impulses: list[tuple[float, NDArray]],
-    accel_max_mps2: float,
-    model: GravityModel,
-    settings: IntegratorSettings = PLAN_INTEGRATOR,
-) -> list[PlannedBurn]:
-    """Finite burns for LVLH impulses (t_i, dv_i): T_on = |dv| / U_max (Eyer & Damaren Eq. 6).
-
-    The thrust direction is fixed in ECI from the chief's LVLH frame at the burn start.
-    """
-    times = np.array(sorted({t for t, _ in impulses}))
-    chief_at = propagate(chief0, t0_s, float(times[-1]), model, (), settings, t_eval=times)
-    lookup = {float(t): s[0] for t, s in zip(chief_at.t_s, chief_at.states, strict=True)}
-    burns = []
-    for t_i, dv in impulses:
-        dv = np.asarray(dv, dtype=float)
-        mag = float(np.linalg.norm(dv))
-        if mag == 0.0:
-            continue
-        c = lookup[float(t_i)]
-        C = dcm_lvlh_eci(c[:3], c[3:])
-        accel = accel_max_mps2 * (C.T @ (dv / mag))
-        burns.append(PlannedBurn(float(t_i), mag / accel_max_mps2, accel, dv))
-    return burns
-
-
-def evaluate_burns(
-    chief0: NDArray,
-    deputy0: NDArray,
-    t0_s: float,
-    tf_s: float,
-    burns: list[PlannedBurn],
-    target_lvlh: NDArray,
-    model: GravityModel,
-    settings: IntegratorSettings = PLAN_INTEGRATOR,
-) -> Evaluation:
-    """Fly the burns in the nonlinear model and compare the final LVLH state with the target."""
-    prop_burns = [Burn(1, b.t_start_s, b.duration_s, tuple(b.accel_eci_mps2)) for b in burns]
-    traj = propagate(np.array([chief0, deputy0]), t0_s, tf_s, model, prop_burns, settings)
-    rel = relative_state(traj.final[0], traj.final[1], model)
-    err = rel - target_lvlh
-    dv = float(sum(b.dv_mps for b in burns))
-    return Evaluation(rel, err[:3], err[3:], dv, traj.rhs_evals)
+    extra: dict[str, Any],
+    *,
+    check_timing: bool = True,
+) -> Plan:
+    """A plan flying LVLH impulses (absolute t, dv) as finite burns, predicted with
+    PLAN_INTEGRATOR (Eyer & Damaren 2009 Eq. 6 burns, Eq. 7 overshoot)."""
+    burns = problem.burns(impulses)
+    tf = problem.tf_s
+    if check_timing:
+        if burns and burns[-1].t_end_s > tf + 1e-9:
+            raise PlanningError(
+                f"the last burn ends at {burns[-1].t_end_s - problem.t0_s:.2f}s, after the "
+                f"manoeuvre end {problem.duration_s:.2f}s"
+            )
+        for b0, b1 in itertools.pairwise(burns):
+            if b0.t_end_s > b1.t_start_s + 1e-9:
+                raise PlanningError("two burns overlap")
+    ev = problem.evaluate([burns], PLAN_INTEGRATOR)[0]
+    return Plan(
+        scenario=scenario.name,
+        method=method,
+        deputy=deputy,
+        t0_s=problem.t0_s,
+        t_final_s=tf,
+        chief0=problem.chief0,
+        deputy0=problem.deputy0,
+        burns=burns,
+        target_lvlh_final=problem.x_target,
+        predicted=ev,
+        model=problem.model,
+        integrator=PLAN_INTEGRATOR,
+        extra={**extra, "hcw_rate_radps": problem.n},
+    )
 
 
 def plan_two_impulse(
@@ -234,60 +217,32 @@ def plan_two_impulse(
     t0_s: float = 0.0,
     method: str = "stm",
     settings: IntegratorSettings = PLAN_INTEGRATOR,
+    extra: dict[str, Any] | None = None,
 ) -> Plan:
     """HCW two-impulse plan for given impulse times (relative to t0), flown as finite burns.
 
     Eyer & Damaren 2009 Eq. 14 with the HCW rate n = sqrt(mu / a^3) of the chief at t0.
     ``states0`` is the (1 + N, 6) ECI stack at t0 (default: the scenario's initial states).
     """
-    spec = scenario.deputy(deputy)
-    if spec.target is None:
-        raise PlanningError(f"deputy '{deputy}' has no target")
-    states0 = scenario.initial_states() if states0 is None else np.asarray(states0, dtype=float)
-    idx = scenario.deputy_index(deputy)
-    chief0, deputy0 = states0[0], states0[idx]
-    from formation_guidance.elements import elements_from_eci
-
-    n = elements_from_eci(chief0[:3], chief0[3:], scenario.gravity.mu).mean_motion(
-        scenario.gravity.mu
+    problem = TwoImpulseProblem.from_scenario(
+        scenario, deputy, states0=states0, t0_s=t0_s, settings=settings
     )
-    duration = scenario.t_final_s
-    tf = t0_s + duration
+    duration = problem.duration_s
     if not 0.0 <= t1_s < t2_s <= duration:
         raise PlanningError(f"need 0 <= t1 < t2 <= {duration:.2f}s, got t1={t1_s}, t2={t2_s}")
-    x0 = relative_state(chief0, deputy0, scenario.gravity)
-    x_target = spec.target.lvlh_state(n, tf)
-    dv1, dv2 = solve_two_impulse(n, x0, x_target, t0_s, t0_s + t1_s, t0_s + t2_s, tf)
-    burns = impulses_to_burns(
-        chief0,
-        t0_s,
+    from formation_guidance.hcw import solve_two_impulse
+
+    dv1, dv2 = solve_two_impulse(
+        problem.n, problem.x0_lvlh, problem.x_target, t0_s, t0_s + t1_s, t0_s + t2_s,
+        problem.tf_s,
+    )  # fmt: skip
+    return plan_from_impulses(
+        problem,
+        scenario,
+        deputy,
+        method,
         [(t0_s + t1_s, dv1), (t0_s + t2_s, dv2)],
-        spec.thruster.accel_max_mps2,
-        scenario.gravity,
-        settings,
-    )
-    if burns and burns[-1].t_start_s + burns[-1].duration_s > tf + 1e-9:
-        raise PlanningError(
-            f"the second burn ends at {burns[-1].t_start_s + burns[-1].duration_s - t0_s:.2f}s, "
-            f"after the manoeuvre end {duration:.2f}s"
-        )
-    if len(burns) == 2 and burns[0].t_start_s + burns[0].duration_s > burns[1].t_start_s:
-        raise PlanningError("the two burns overlap")
-    ev = evaluate_burns(chief0, deputy0, t0_s, tf, burns, x_target, scenario.gravity, settings)
-    return Plan(
-        scenario=scenario.name,
-        method=method,
-        deputy=deputy,
-        t0_s=t0_s,
-        t_final_s=tf,
-        chief0=chief0,
-        deputy0=deputy0,
-        burns=burns,
-        target_lvlh_final=x_target,
-        predicted=ev,
-        model=scenario.gravity,
-        integrator=settings,
-        extra={"t1_s": t1_s, "t2_s": t2_s, "hcw_rate_radps": n},
+        {"t1_s": t1_s, "t2_s": t2_s, **(extra or {})},
     )
 
 
@@ -299,73 +254,35 @@ def correct_two_impulse(
     max_iter: int = 8,
     settings: IntegratorSettings = PLAN_INTEGRATOR,
 ) -> Plan:
-    """Chord correction of the six impulse components against the nonlinear finite-burn model.
+    """Chord correction of the six impulse components against the nonlinear finite-burn model
+    at the plan's burn times (beyond Eyer & Damaren 2009; ``stm_optimizer.correct_impulses``),
+    until Ex < tol_m or max_iter iterations."""
+    from formation_guidance.stm_optimizer import correct_impulses
 
-    Beyond Eyer & Damaren 2009: u <- u - [B1 B2]^-1 (x(tf; u) - x_T), reusing the HCW
-    [B1 B2] of Eq. 14 as a fixed Jacobian, until Ex < tol_m (or max_iter propagations).
-    """
-    from formation_guidance.hcw import hcw_stm
-
-    spec = scenario.deputy(plan.deputy)
-    n = float(plan.extra["hcw_rate_radps"])
-    t_imp = [b.t_start_s for b in plan.burns]
-    if len(t_imp) != 2:
+    if len(plan.burns) != 2:
         raise PlanningError("the chord correction needs a plan of exactly two burns")
-    tf = plan.t_final_s
-    B = np.hstack([hcw_stm(n, tf - t)[:, 3:] for t in t_imp])
-    u = np.concatenate([b.dv_lvlh_mps for b in plan.burns])
-    ev = plan.predicted
-    history = [ev.Ex_m]
-    burns = plan.burns
-    for _ in range(max_iter):
-        if ev.Ex_m < tol_m:
-            break
-        err = np.concatenate([ev.pos_err_m, ev.vel_err_mps])
-        u = u - np.linalg.solve(B, err)
-        burns = impulses_to_burns(
-            plan.chief0,
-            plan.t0_s,
-            [(t_imp[0], u[:3]), (t_imp[1], u[3:])],
-            spec.thruster.accel_max_mps2,
-            plan.model,
-            settings,
-        )
-        ev = evaluate_burns(
-            plan.chief0,
-            plan.deputy0,
-            plan.t0_s,
-            tf,
-            burns,
-            plan.target_lvlh_final,
-            plan.model,
-            settings,
-        )
-        history.append(ev.Ex_m)
-    if burns[-1].t_start_s + burns[-1].duration_s > tf + 1e-9:
-        raise PlanningError("the corrected second burn ends after the manoeuvre end")
+    problem = _problem_from_plan(plan, scenario, settings)
+    t_imp = (plan.burns[0].t_start_s, plan.burns[1].t_start_s)
+    u0 = np.concatenate([b.dv_lvlh_mps for b in plan.burns])
+    corr = correct_impulses(
+        problem, t_imp, u0=u0, tol_m=tol_m, vel_tol_mps=np.inf, max_iter=max_iter
+    )
     extra = dict(
-        plan.extra, correction={"Ex_history_m": history, "propagations": len(history) - 1}
+        plan.extra,
+        correction={"Ex_history_m": corr.Ex_history_m, "propagations": corr.propagations},
     )
-    return Plan(
-        scenario=plan.scenario,
-        method=plan.method + "_corrected"
-        if not plan.method.endswith("_corrected")
-        else plan.method,
-        deputy=plan.deputy,
-        t0_s=plan.t0_s,
-        t_final_s=tf,
-        chief0=plan.chief0,
-        deputy0=plan.deputy0,
-        burns=burns,
-        target_lvlh_final=plan.target_lvlh_final,
-        predicted=ev,
-        model=plan.model,
-        integrator=settings,
-        extra=extra,
-    )
+    method = plan.method if plan.method.endswith("_corrected") else plan.method + "_corrected"
+    impulses = [(t_imp[0], corr.u[:3]), (t_imp[1], corr.u[3:])]
+    return plan_from_impulses(problem, scenario, plan.deputy, method, impulses, extra)
 
 
-DEFAULT_IMPULSE_FRACTIONS = (0.001, 0.8)  # (t1, t2) as fractions of the manoeuvre time
+def _fixed_times(scenario: Scenario) -> tuple[float, float] | None:
+    opts = scenario.maneuver.options
+    if ("t1_s" in opts) != ("t2_s" in opts):
+        raise PlanningError("maneuver.t1_s and maneuver.t2_s: give both or neither")
+    if "t1_s" not in opts:
+        return None
+    return float(opts["t1_s"]), float(opts["t2_s"])
 
 
 def plan_maneuver(
@@ -378,18 +295,70 @@ def plan_maneuver(
 ) -> Plan:
     """Plan one deputy's manoeuvre with the scenario's method (or ``method``).
 
-    ``stm``: Eyer & Damaren 2009 Eq. 14 at the scenario's impulse times (maneuver keys
-    ``t1_s``, ``t2_s``, relative to t0); ``stm_corrected``: the same, then the chord
-    correction of the impulses against the nonlinear model.
+    ``stm``: Eyer & Damaren 2009 Sections 4-5, the HCW impulses of Eq. 14 with (t1, t2)
+    optimised by SQP against the nonlinear finite-burn model. ``stm_corrected``: the impulses
+    corrected against the nonlinear model and (t1, t2) re-optimised with that correction
+    (beyond the paper). ``baseline``: Table 1. With maneuver keys ``t1_s`` and ``t2_s``
+    (relative to t0) stm and stm_corrected use those times instead of optimising them.
     """
     method = method or scenario.maneuver.method
-    opts = scenario.maneuver.options
-    T = scenario.t_final_s
-    t1 = float(opts.get("t1_s", DEFAULT_IMPULSE_FRACTIONS[0] * T))
-    t2 = float(opts.get("t2_s", DEFAULT_IMPULSE_FRACTIONS[1] * T))
+    fixed = _fixed_times(scenario) if method in ("stm", "stm_corrected") else None
+    if fixed is not None:
+        plan = plan_two_impulse(
+            scenario, deputy, fixed[0], fixed[1], states0=states0, t0_s=t0_s, method="stm"
+        )
+        return correct_two_impulse(plan, scenario) if method == "stm_corrected" else plan
     if method == "stm":
-        return plan_two_impulse(scenario, deputy, t1, t2, states0=states0, t0_s=t0_s)
+        from formation_guidance.stm_optimizer import optimize_stm
+
+        problem = TwoImpulseProblem.from_scenario(
+            scenario, deputy, states0=states0, t0_s=t0_s, settings=SEARCH_INTEGRATOR
+        )
+        sol = optimize_stm(problem)
+        info = {
+            "optimizer": {
+                "feasible": sol.feasible,
+                "propagations": sol.propagations,
+                "wall_s": sol.wall_s,
+                "starts_s": sol.starts,
+            }
+        }
+        return plan_two_impulse(
+            scenario, deputy, sol.t1_s, sol.t2_s, states0=states0, t0_s=t0_s, extra=info
+        )
     if method == "stm_corrected":
-        plan = plan_two_impulse(scenario, deputy, t1, t2, states0=states0, t0_s=t0_s)
-        return correct_two_impulse(plan, scenario)
-    raise PlanningError(f"method '{method}' has no planner (known: stm, stm_corrected)")
+        from formation_guidance.stm_optimizer import optimize_corrected
+
+        problem = TwoImpulseProblem.from_scenario(
+            scenario, deputy, states0=states0, t0_s=t0_s, settings=SEARCH_INTEGRATOR
+        )
+        sol = optimize_corrected(problem)
+        t1, t2 = sol.correction.t_imp
+        info = {
+            "t1_s": sol.t1_s,
+            "t2_s": sol.t2_s,
+            "optimizer": {
+                "propagations": sol.propagations,
+                "wall_s": sol.wall_s,
+                "outer_iterations": sol.outer_iterations,
+            },
+        }
+        impulses = [(t1, sol.u[:3]), (t2, sol.u[3:])]
+        return plan_from_impulses(problem, scenario, deputy, method, impulses, info)
+    if method == "baseline":
+        from formation_guidance.baseline import baseline_maneuver, finite_burn_times
+
+        problem = TwoImpulseProblem.from_scenario(
+            scenario, deputy, states0=states0, t0_s=t0_s, settings=PLAN_INTEGRATOR
+        )
+        spec = scenario.deputy(deputy)
+        periods = problem.duration_s * problem.n / (2 * np.pi)
+        bl = baseline_maneuver(
+            spec, problem.n, problem.x0_lvlh, problem.t0_s, problem.tf_s, periods
+        )
+        # The baseline is judged against where its impulses land in the HCW model.
+        problem.x_target = bl.hcw_final
+        impulses = finite_burn_times(bl.impulses, spec.thruster.accel_max_mps2, problem.tf_s)
+        info = {"baseline": {"kind": bl.kind, "impulse_times_s": [t for t, _ in bl.impulses]}}
+        return plan_from_impulses(problem, scenario, deputy, method, impulses, info)
+    raise PlanningError(f"method '{method}' has no planner (known: stm, stm_corrected, baseline)")

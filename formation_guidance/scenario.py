@@ -23,7 +23,7 @@ from formation_guidance.frames import eci_from_lvlh
 from formation_guidance.gravity import SUPPORTED_DEGREES, GravityModel, gravity_accel
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
-METHODS = ("stm", "stm_corrected", "none", "lyapunov", "mean_oe_feedback")
+METHODS = ("stm", "stm_corrected", "baseline", "none", "lyapunov", "mean_oe_feedback")
 CONTINUOUS_METHODS = ("lyapunov", "mean_oe_feedback")
 FORMATION_TYPES = ("ato", "pco", "lvlh", "eci", "elements_delta", "pco_elements")
 MIN_PERIGEE_ALT_M = 100e3

@@ -1,15 +1,20 @@
-"""STM-optimised two-impulse reconfiguration (Eyer & Damaren 2009 Sections 4-6).
+"""STM-optimised two-impulse reconfiguration (Eyer & Damaren 2009 Sections 4-8) and beyond.
 
-The impulses come from the HCW solve of Eq. 14 for given start times (t1, t2); the times are
-chosen against the nonlinear J2-J6 finite-burn model: a design-space grid (Figs 2-5) flown
-with the ensemble propagator finds the feasible islands, then SLSQP from every island
-minimises the total delta-v subject to |x~_i| <= pos_tol, |v~_i| <= vel_tol, t0 <= t1 < t2,
-burns not overlapping and the second ending by t_f.
+Paper method: the impulses come from the HCW solve of Eq. 14 for start times (t1, t2); the
+times are chosen against the nonlinear J2-J6 finite-burn model. A design-space grid
+(Figs 2-5) flown with the ensemble propagator finds the feasible islands, then SLSQP from
+every island minimises the total delta-v subject to |x~_i| <= pos_tol, |v~_i| <= vel_tol,
+t0 <= t1, burns not overlapping and the second ending by t_f.
+
+Beyond the paper: the six impulse components are corrected against the nonlinear model
+(chord iteration with the HCW [B1 B2] as a fixed Jacobian, or Newton with a finite-difference
+Jacobian), and (t1, t2) are re-optimised with that correction inside.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,15 +22,15 @@ from numpy.typing import NDArray
 from scipy import ndimage, optimize
 
 from formation_guidance.errors import PlanningError
-from formation_guidance.two_impulse import TwoImpulseProblem, dv_total
+from formation_guidance.two_impulse import TwoImpulseProblem, dv_total, rotation_about
 
 
 @dataclass(frozen=True)
 class DesignSpace:
-    """Grid over start times (relative to t0): linear dv, nonlinear overshoot, feasibility.
+    """Grid over start times (relative to t0): linear dv and nonlinear overshoot (Figs 2-5).
 
-    Arrays are (n1, n2) over ``t1_s`` x ``t2_s``; NaN where the timing is invalid (t1 >= t2,
-    burns overlapping or ending after t_f, or [B1 B2] singular).
+    Arrays are (n1, n2) over ``t1_s`` x ``t2_s``; ``valid`` is False (dv, err NaN) where the
+    timing is invalid (t1 >= t2, burns overlapping or ending after t_f, [B1 B2] singular).
     """
 
     t1_s: NDArray
@@ -33,52 +38,81 @@ class DesignSpace:
     dv_mps: NDArray
     err: NDArray  # (n1, n2, 6) [x~, v~]
     valid: NDArray
-    feasible: NDArray
+    propagations: int
+    wall_s: float
 
-    def islands(self) -> list[tuple[float, float]]:
-        """Start times of the least-dv grid point of every connected feasible island."""
-        labels, count = ndimage.label(self.feasible)
-        starts = []
+    def violation(self, problem: TwoImpulseProblem) -> NDArray:
+        """(n1, n2) largest constraint excess at the problem's tolerances, inf where invalid."""
+        v = np.full(self.valid.shape, np.inf)
+        v[self.valid] = problem.violation(self.err[self.valid])
+        return v
+
+    def starts(
+        self, problem: TwoImpulseProblem, max_starts: int = 3, near: float = 2.0
+    ) -> list[tuple[float, float]]:
+        """SQP start points (relative s), cheapest first: the least-dv point of each feasible
+        island and each local minimum of the violation within ``near`` (scaled: x~ up to
+        (1 + near) tol). Islands narrower than the grid show up as such near-feasible minima.
+        Without any: the least-violating valid point.
+        """
+        v = self.violation(problem)
+        labels, count = ndimage.label(v <= 0.0)
+        cands = []
         for k in range(1, count + 1):
             dv = np.where(labels == k, self.dv_mps, np.inf)
             i, j = np.unravel_index(np.argmin(dv), dv.shape)
-            starts.append((float(self.t1_s[i]), float(self.t2_s[j])))
-        return starts
+            cands.append((float(dv[i, j]), i, j))
+        local = (v == ndimage.minimum_filter(v, size=3, mode="constant", cval=np.inf)) & (
+            (v > 0.0) & (v <= near)
+        )
+        cands += [
+            (float(self.dv_mps[i, j]), i, j) for i, j in zip(*np.nonzero(local), strict=True)
+        ]
+        if not cands and np.isfinite(v).any():
+            i, j = np.unravel_index(np.argmin(v), v.shape)
+            cands = [(float(self.dv_mps[i, j]), i, j)]
+        cands.sort()
+        return [(float(self.t1_s[i]), float(self.t2_s[j])) for _, i, j in cands[:max_starts]]
+
+
+def default_grid(problem: TwoImpulseProblem, n1: int = 9, n2: int = 17) -> tuple[NDArray, NDArray]:
+    """Start-time grids (relative s): t1 over the first half, t2 over the whole manoeuvre."""
+    D = problem.duration_s
+    return np.linspace(0.0, 0.5 * D, n1), np.linspace(0.0, D, n2)
 
 
 def explore(problem: TwoImpulseProblem, t1_s: NDArray, t2_s: NDArray) -> DesignSpace:
-    """Fly Eq. 14's impulses for every valid grid pair (one ensemble); Figs 2-5."""
+    """Fly Eq. 14's impulses for every valid grid pair in one ensemble (Figs 2-5)."""
+    start, props0 = time.perf_counter(), problem.propagations
     T1, T2 = np.meshgrid(np.asarray(t1_s, float), np.asarray(t2_s, float), indexing="ij")
     a1, a2 = problem.t0_s + T1.ravel(), problem.t0_s + T2.ravel()
     u = problem.linear_impulses_grid(a1, a2)
     valid = (a1 < a2) & np.all(np.isfinite(u), axis=1)
-    margins = problem.burn_margins(np.stack([a1, a2], axis=1), np.nan_to_num(u))
+    margins = problem.timing_margins(np.stack([a1, a2], axis=1), np.nan_to_num(u))
     valid &= np.all(margins >= 0.0, axis=1)
     idx = np.flatnonzero(valid)
     err = np.full((a1.size, 6), np.nan)
     err[idx] = problem.overshoot([((a1[k], a2[k]), u[k]) for k in idx])
     dv = np.where(valid, dv_total(np.nan_to_num(u)), np.nan)
-    feasible = np.zeros(a1.size, bool)
-    feasible[idx] = problem.violation(err[idx]) <= 0.0
-    shape = T1.shape
     return DesignSpace(
         np.asarray(t1_s, float),
         np.asarray(t2_s, float),
-        dv.reshape(shape),
-        err.reshape(*shape, 6),
-        valid.reshape(shape),
-        feasible.reshape(shape),
+        dv.reshape(T1.shape),
+        err.reshape(*T1.shape, 6),
+        valid.reshape(T1.shape),
+        problem.propagations - props0,
+        time.perf_counter() - start,
     )
 
 
 @dataclass
 class StmSolution:
-    """Result of the paper's method: start times (relative to t0), impulses, outcome, cost."""
+    """A two-impulse solution: start times (relative to t0), LVLH impulses, outcome, cost."""
 
     t1_s: float
     t2_s: float
     u: NDArray  # [dv1; dv2] LVLH m/s
-    err: NDArray  # [x~, v~] in the search integrator
+    err: NDArray  # [x~, v~] with the search integrator
     dv_mps: float
     feasible: bool
     propagations: int
@@ -86,115 +120,392 @@ class StmSolution:
     starts: list[tuple[float, float]] = field(default_factory=list)
     history: list[dict] = field(default_factory=list)
 
+    @property
+    def Ex_m(self) -> float:
+        return float(np.linalg.norm(self.err[:3]))
 
-class _Evaluator:
-    """Cached Eq. 14 + nonlinear overshoot at (t1, t2) (relative s), with batched FD gradients."""
 
-    def __init__(self, problem: TwoImpulseProblem, step_s: float) -> None:
+class _Sqp:
+    """Trust-region SQP over (t1, t2) (relative s) with one propagation per iteration.
+
+    The objective (HCW dv of Eq. 14) and the timing margins are analytic and used exactly;
+    the overshoot x~(t1, t2) is linearised, its Jacobian taken by forward differences at the
+    start (two propagations, one ensemble) and then updated by Broyden's rule from each new
+    flight. Each quadratic subproblem is solved on those models by SLSQP (no propagation).
+    """
+
+    def __init__(self, problem: TwoImpulseProblem, fd_step_s: float) -> None:
         self.p = problem
-        self.h = step_s
-        self.cache: dict[tuple[float, float], tuple[NDArray, NDArray]] = {}
+        self.h = fd_step_s
+        tol = np.r_[np.full(3, problem.pos_tol_m), np.full(3, problem.vel_tol_mps)]
+        self.tol = tol
+        self.debug = False
 
-    def _key(self, x: NDArray) -> tuple[float, float]:
-        return (round(float(x[0]), 9), round(float(x[1]), 9))
-
-    def batch(self, points: list[NDArray]) -> list[tuple[NDArray, NDArray]]:
-        todo = []
-        for x in points:
-            k = self._key(x)
-            if k not in self.cache and k not in [self._key(y) for y in todo]:
-                todo.append(np.asarray(x, float))
-        cases, keys = [], []
-        for x in todo:
-            a = self.p.t0_s + x
-            u = self.p.linear_impulses(a[0], a[1])
-            if not np.all(np.isfinite(u)):
-                self.cache[self._key(x)] = (u, np.full(6, 1e3))
-                continue
-            cases.append(((a[0], a[1]), u))
-            keys.append(self._key(x))
-        for k, (t, u), e in zip(keys, cases, self.p.overshoot(cases), strict=True):
-            self.cache[k] = (u, e)
-        return [self.cache[self._key(x)] for x in points]
-
-    def at(self, x: NDArray) -> tuple[NDArray, NDArray]:
-        return self.batch([x])[0]
-
-    def constraints(self, x: NDArray) -> NDArray:
-        """SLSQP inequality values (>= 0 feasible): overshoot bounds and burn timing."""
-        u, e = self.at(x)
+    def lin(self, x: NDArray) -> NDArray:
         p = self.p
-        tol = np.r_[np.full(3, p.pos_tol_m), np.full(3, p.vel_tol_mps)]
-        scale = np.r_[np.full(3, p.pos_tol_m), np.full(3, p.vel_tol_mps)]
-        margins = p.burn_margins(p.t0_s + np.asarray(x)[None, :], np.nan_to_num(u)[None, :])[0]
-        return np.r_[(tol - e) / scale, (tol + e) / scale, margins / 100.0]
-
-    def constraint_jac(self, x: NDArray) -> NDArray:
-        x = np.asarray(x, float)
-        pts = [x, x + [self.h, 0.0], x + [0.0, self.h]]
-        self.batch(pts)
-        c0 = self.constraints(pts[0])
-        return np.stack([(self.constraints(pts[1]) - c0) / self.h, (self.constraints(pts[2]) - c0) / self.h], axis=1)
+        return p.linear_impulses(p.t0_s + x[0], p.t0_s + x[1])
 
     def dv(self, x: NDArray) -> float:
-        a = self.p.t0_s + np.asarray(x, float)
-        u = self.p.linear_impulses(a[0], a[1])
+        u = self.lin(x)
         return float(dv_total(u)) if np.all(np.isfinite(u)) else 1e3
 
+    def margins(self, x: NDArray) -> NDArray:
+        u = self.lin(x)
+        if not np.all(np.isfinite(u)):
+            return np.full(3, -1e3)
+        return self.p.timing_margins(self.p.t0_s + x[None, :], u[None, :])[0]
 
-def default_grid(problem: TwoImpulseProblem, n1: int = 24, n2: int = 48) -> tuple[NDArray, NDArray]:
-    """Start-time grids (relative s): t1 over the first half, t2 over the whole manoeuvre."""
-    D = problem.duration_s
-    return np.linspace(0.0, 0.5 * D, n1), np.linspace(0.0, D, n2)
+    def fly(self, xs: Sequence[NDArray]) -> NDArray:
+        p = self.p
+        return p.overshoot([(tuple(p.t0_s + x), self.lin(x)) for x in xs])
+
+    def violation(self, e: NDArray) -> float:
+        return float(self.p.violation(e)[0])
+
+    def run(self, x0: NDArray, max_iter: int, radius_s: float) -> tuple[NDArray, NDArray, int]:
+        x = np.asarray(x0, float)
+        if np.any(self.margins(x) < 0):
+            raise PlanningError(f"SQP start {x} has invalid burn timing")
+        ex, ey = np.array([self.h, 0.0]), np.array([0.0, self.h])
+        pts = [x, x + ex, x + ey]
+        if np.any(self.margins(pts[1]) < 0):
+            pts[1] = x - ex
+        if np.any(self.margins(pts[2]) < 0):
+            pts[2] = x - ey
+        e3 = self.fly(pts)
+        e = e3[0]
+        J = np.stack([(e3[k] - e) / (pts[k] - x)[k - 1] for k in (1, 2)], axis=1)
+        it = 0
+        for it in range(1, max_iter + 1):
+            d = self._subproblem(x, e, J, radius_s)
+            if d is None:
+                break
+            for _ in range(10):  # SLSQP honours the timing bounds only to its tolerance
+                if np.all(self.margins(x + d) >= 0.0):
+                    break
+                d = 0.5 * d
+            else:
+                break
+            x_new = x + d
+            if self.debug:
+                print("sqp", it, x, self.violation(e), self.dv(x), d, radius_s)
+            e_new = self.fly([x_new])[0]
+            pred = e + J @ d
+            J = J + np.outer(e_new - pred, d) / float(d @ d)
+            v_old, v_new = self.violation(e), self.violation(e_new)
+            better = (v_new <= 0 and (v_old > 0 or self.dv(x_new) <= self.dv(x))) or (
+                v_old > 0 and v_new < v_old
+            )
+            model_ok = self.violation(e_new - pred) < -0.5  # model error below tol / 2
+            if better:
+                x, e = x_new, e_new
+            radius_s = radius_s * (2.0 if model_ok and better else 0.5 if not better else 1.0)
+            if np.max(np.abs(d)) < 0.01 and (better or radius_s < 0.01):
+                break
+            if radius_s < 1e-3:
+                break
+        return x, e, it
+
+    def _subproblem(self, x, e, J, radius) -> NDArray | None:
+        """Step d minimising dv(x + d) s.t. |e + J d| <= tol, margins(x + d) >= 0, |d| <= r.
+
+        When the linearised overshoot cannot be met inside the trust region, the step
+        minimises the linearised violation instead (feasibility restoration).
+        """
+        tol = self.tol
+        lin_c = [
+            {"type": "ineq", "fun": lambda d: (tol - (e + J @ d)) / tol},
+            {"type": "ineq", "fun": lambda d: (tol + (e + J @ d)) / tol},
+            {"type": "ineq", "fun": lambda d: self.margins(x + d) / 100.0},
+        ]
+        bounds = [(-radius, radius)] * 2
+        res = optimize.minimize(
+            lambda d: self.dv(x + d), np.zeros(2), method="SLSQP", constraints=lin_c,
+            bounds=bounds, options={"maxiter": 50, "ftol": 1e-10},
+        )  # fmt: skip
+        if res.success and all(np.all(c["fun"](res.x) >= -1e-6) for c in lin_c):
+            return res.x
+        # Restoration: least linearised violation (scaled), timing kept valid.
+        res = optimize.minimize(
+            lambda d: float(np.max(np.abs(e + J @ d) / tol)), np.zeros(2), method="SLSQP",
+            constraints=lin_c[2:], bounds=bounds, options={"maxiter": 50},
+        )  # fmt: skip
+        if np.all(self.margins(x + res.x) >= 0) and np.linalg.norm(res.x) > 0:
+            return res.x
+        return None
 
 
 def optimize_stm(
     problem: TwoImpulseProblem,
     *,
-    grid: tuple[NDArray, NDArray] | None = None,
     space: DesignSpace | None = None,
-    fd_step_s: float = 0.5,
-    max_iter: int = 30,
+    grid: tuple[NDArray, NDArray] | None = None,
+    fd_step_s: float = 1.0,
+    max_iter: int = 15,
+    max_starts: int = 3,
+    radius_s: float = 200.0,
 ) -> StmSolution:
-    """Eyer & Damaren 2009 Section 4: SLSQP over (t1, t2) from every feasible island, keep the best.
+    """Eyer & Damaren 2009 Section 4: SQP over (t1, t2) from the feasible islands.
 
-    Without a feasible grid point, starts from the three least-violating grid points.
+    ``space`` (from ``explore``) is reused when given (a Pareto sweep explores once); its
+    cost is counted only when it is explored here. Returns the best feasible solution, or
+    the least-violating one with ``feasible`` False.
     """
-    t_start = time.perf_counter()
-    props0 = problem.propagations
+    t_start, props0 = time.perf_counter(), problem.propagations
     if space is None:
         space = explore(problem, *(grid or default_grid(problem)))
-    starts = space.islands()
+    starts = space.starts(problem, max_starts)
     if not starts:
-        viol = np.where(space.valid, problem.violation(space.err.reshape(-1, 6)).reshape(space.valid.shape), np.inf)
-        order = np.argsort(viol, axis=None)[:3]
-        starts = [
-            (float(space.t1_s[i]), float(space.t2_s[j]))
-            for i, j in zip(*np.unravel_index(order, viol.shape), strict=True)
-            if np.isfinite(viol[i, j])
-        ]
-    ev = _Evaluator(problem, fd_step_s)
+        raise PlanningError("the design space has no valid impulse timing")
+    sqp = _Sqp(problem, fd_step_s)
     best: tuple | None = None
     history = []
     for s in starts:
-        res = optimize.minimize(
-            ev.dv,
-            np.array(s),
-            method="SLSQP",
-            constraints=[{"type": "ineq", "fun": ev.constraints, "jac": ev.constraint_jac}],
-            options={"maxiter": max_iter, "ftol": 1e-9},
-        )
-        x = res.x
-        u, e = ev.at(x)
-        feas = bool(np.all(np.isfinite(u)) and np.all(ev.constraints(x) >= -1e-9))
+        props = problem.propagations
+        x, e, nit = sqp.run(np.array(s), max_iter, radius_s)
+        u = sqp.lin(x)
+        viol = sqp.violation(e)
+        feas = viol <= 1e-9 and bool(np.all(sqp.margins(x) >= -1e-9))
         dv = float(dv_total(u))
-        history.append({"start_s": s, "t_s": (float(x[0]), float(x[1])), "dv_mps": dv, "feasible": feas, "nit": int(res.nit)})
-        if best is None or (feas, -dv) > (best[0], -best[1]):
-            best = (feas, dv, x, u, e)
-    if best is None:
-        raise PlanningError("the design space has no valid impulse timing")
-    feas, dv, x, u, e = best
+        history.append(
+            {"start_s": s, "t_s": (float(x[0]), float(x[1])), "dv_mps": dv, "feasible": feas,
+             "iterations": nit, "propagations": problem.propagations - props}
+        )  # fmt: skip
+        key = (feas, -dv if feas else -viol)
+        if best is None or key > best[0]:
+            best = (key, x, u, e, feas, dv)
+    _, x, u, e, feas, dv = best
     return StmSolution(
-        float(x[0]), float(x[1]), u, e, dv, feas, problem.propagations - props0,
-        time.perf_counter() - t_start, starts, history,
+        float(x[0]),
+        float(x[1]),
+        u,
+        e,
+        dv,
+        feas,
+        problem.propagations - props0,
+        time.perf_counter() - t_start,
+        starts,
+        history,
+    )
+
+
+# --- beyond the paper: corrected impulses ------------------------------------------------
+
+
+@dataclass
+class Correction:
+    """Impulses corrected against the nonlinear model at fixed start times (absolute s)."""
+
+    t_imp: tuple[float, float]
+    u: NDArray
+    err: NDArray
+    target_shift: NDArray  # the HCW solve aims at x_T + shift (chord form)
+    Ex_history_m: list[float]
+    propagations: int
+
+    @property
+    def Ex_m(self) -> float:
+        return float(np.linalg.norm(self.err[:3]))
+
+    @property
+    def dv_mps(self) -> float:
+        return float(dv_total(self.u))
+
+
+def correct_impulses(
+    problem: TwoImpulseProblem,
+    t_imp: tuple[float, float],
+    *,
+    u0: NDArray | None = None,
+    target_shift: NDArray | None = None,
+    method: str = "chord",
+    tol_m: float = 1e-4,
+    vel_tol_mps: float = 1e-6,
+    max_iter: int = 8,
+    fd_step_mps: float = 1e-5,
+) -> Correction:
+    """Correct [dv1; dv2] at fixed absolute times so the finite-burn flight hits x_T.
+
+    ``chord``: u <- u - [B1 B2]^-1 x~(u), the HCW inputs of Eq. 14 as a fixed Jacobian (one
+    propagation per iteration; cheap enough for a flight computer). ``newton``: the Jacobian
+    of x~ by forward differences (six more propagations per iteration, one ensemble).
+    Stops when Ex < tol_m and |v~| < vel_tol_mps, or after max_iter iterations.
+    """
+    if method not in ("chord", "newton"):
+        raise PlanningError(f"correction method must be chord or newton, got {method!r}")
+    props0 = problem.propagations
+    B = problem.hcw_inputs(t_imp)
+    shift = np.zeros(6) if target_shift is None else np.array(target_shift, float)
+    u = problem.linear_impulses(*t_imp, target_shift=shift) if u0 is None else np.array(u0)
+    if not np.all(np.isfinite(u)):
+        raise PlanningError(f"[B1 B2] is singular at t = {t_imp}")
+    err = problem.overshoot([(t_imp, u)])[0]
+    hist = [float(np.linalg.norm(err[:3]))]
+    for _ in range(max_iter):
+        if hist[-1] < tol_m and np.linalg.norm(err[3:]) < vel_tol_mps:
+            break
+        if method == "chord":
+            step = np.linalg.solve(B, err)
+        else:
+            pert = [u + fd_step_mps * np.eye(6)[k] for k in range(6)]
+            errs = problem.overshoot([(t_imp, q) for q in pert])
+            J = (errs - err).T / fd_step_mps
+            step = np.linalg.solve(J, err)
+        u = u - step
+        shift = shift - B @ step
+        err = problem.overshoot([(t_imp, u)])[0]
+        hist.append(float(np.linalg.norm(err[:3])))
+    return Correction(tuple(t_imp), u, err, shift, hist, problem.propagations - props0)
+
+
+def _linear_optimum(
+    problem: TwoImpulseProblem, shift: NDArray, x0: NDArray | None, n1: int = 40, n2: int = 80
+) -> NDArray:
+    """Least-dv (t1, t2) (relative s) of the HCW solve aimed at x_T + shift, burns valid.
+
+    No propagation: the linear dv is analytic. A grid finds the basin (or ``x0`` is used),
+    then SLSQP polishes it with the timing margins as constraints.
+    """
+    p = problem
+    if x0 is None:
+        D = p.duration_s
+        T1, T2 = np.meshgrid(np.linspace(0, 0.6 * D, n1), np.linspace(0, D, n2), indexing="ij")
+        a = np.stack([T1.ravel(), T2.ravel()], axis=1)
+        u = p.linear_impulses_grid(p.t0_s + a[:, 0], p.t0_s + a[:, 1], shift)
+        ok = np.all(np.isfinite(u), 1) & (a[:, 0] < a[:, 1])
+        ok &= np.all(p.timing_margins(p.t0_s + a, np.nan_to_num(u)) >= 0, axis=1)
+        if not ok.any():
+            raise PlanningError("no valid impulse timing in the linear model")
+        dv = np.where(ok, dv_total(np.nan_to_num(u)), np.inf)
+        x0 = a[int(np.argmin(dv))]
+
+    def lin(x):
+        return p.linear_impulses(p.t0_s + x[0], p.t0_s + x[1], shift)
+
+    def f(x):
+        u = lin(x)
+        return float(dv_total(u)) if np.all(np.isfinite(u)) else 1e3
+
+    def g(x):
+        u = lin(x)
+        return p.timing_margins(p.t0_s + x[None, :], np.nan_to_num(u)[None, :])[0] / 100.0
+
+    res = optimize.minimize(
+        f, np.asarray(x0, float), method="SLSQP", constraints=[{"type": "ineq", "fun": g}],
+        options={"maxiter": 100, "ftol": 1e-12},
     )  # fmt: skip
+    x = res.x if np.all(g(res.x) >= -1e-9) else np.asarray(x0, float)
+    return x
+
+
+@dataclass
+class CorrectedSolution:
+    """Re-optimised start times with corrected impulses, and what it cost."""
+
+    correction: Correction
+    t1_s: float  # relative to t0
+    t2_s: float
+    propagations: int
+    wall_s: float
+    outer_iterations: int
+
+    @property
+    def u(self) -> NDArray:
+        return self.correction.u
+
+    @property
+    def dv_mps(self) -> float:
+        return self.correction.dv_mps
+
+    @property
+    def Ex_m(self) -> float:
+        return self.correction.Ex_m
+
+
+def optimize_corrected(
+    problem: TwoImpulseProblem, *, max_outer: int = 8, time_tol_s: float = 0.05
+) -> CorrectedSolution:
+    """Re-optimise (t1, t2) with the impulse correction inside (beyond Eyer & Damaren 2009).
+
+    Fixed point on the target shift s of the chord form: (t1, t2) minimise the HCW dv aimed
+    at x_T + s (analytic, no propagation), then the impulses are chord-corrected at those
+    times, warm-started from s, which updates s. The shift changes slowly with the times, so
+    a few outer iterations converge; every iterate ends with a corrected, flown solution.
+    """
+    t_start, props0 = time.perf_counter(), problem.propagations
+    shift = np.zeros(6)
+    x = None
+    best: tuple[float, NDArray, Correction] | None = None
+    outer = 0
+    for outer in range(1, max_outer + 1):  # noqa: B007 (reported after the loop)
+        x_new = _linear_optimum(problem, shift, x)
+        corr = correct_impulses(problem, tuple(problem.t0_s + x_new), target_shift=shift)
+        shift = corr.target_shift
+        ok = corr.Ex_m < 1e-3 and np.all(
+            problem.timing_margins(problem.t0_s + x_new[None, :], corr.u[None, :]) >= -1e-6
+        )
+        if ok and (best is None or corr.dv_mps < best[0]):
+            best = (corr.dv_mps, x_new, corr)
+        moved = np.inf if x is None else float(np.max(np.abs(x_new - x)))
+        x = x_new
+        if moved < time_tol_s:
+            break
+    if best is None:
+        raise PlanningError("the corrected re-optimisation found no converged solution")
+    _, xb, corr = best
+    return CorrectedSolution(
+        corr, float(xb[0]), float(xb[1]), problem.propagations - props0,
+        time.perf_counter() - t_start, outer,
+    )  # fmt: skip
+
+
+# --- studies: Pareto frontier, timing and thrust errors -----------------------------------
+
+
+def pareto_front(
+    problem: TwoImpulseProblem, pos_tols_m: Sequence[float], space: DesignSpace
+) -> list[StmSolution]:
+    """Eyer & Damaren 2009 Figs 6-8: the paper method for each position tolerance."""
+    saved = problem.pos_tol_m
+    out = []
+    try:
+        for tol in pos_tols_m:
+            problem.pos_tol_m = float(tol)
+            out.append(optimize_stm(problem, space=space))
+    finally:
+        problem.pos_tol_m = saved
+    return out
+
+
+def timing_sensitivity(
+    problem: TwoImpulseProblem, t_imp: tuple[float, float], u: NDArray, shifts_s=(-10, 0, 10)
+) -> NDArray:
+    """Eyer & Damaren 2009 Table 6: Ex (len, len) with rows dt2, columns dt1; same impulses."""
+    cases = [((t_imp[0] + d1, t_imp[1] + d2), u) for d2 in shifts_s for d1 in shifts_s]
+    err = problem.overshoot(cases)
+    return np.linalg.norm(err[:, :3], axis=1).reshape(len(shifts_s), len(shifts_s))
+
+
+def thrust_error_sensitivity(
+    problem: TwoImpulseProblem,
+    t_imp: tuple[float, float],
+    u: NDArray,
+    mag_error: float = 0.01,
+    pointing_deg: float = 0.1,
+) -> dict[str, float]:
+    """Ex under a thrust-magnitude error (both signs) and a pointing error (about each LVLH
+    axis, both signs, the same rotation on both burns): worst case of each, and nominal."""
+    mags = [1.0 + mag_error, 1.0 - mag_error]
+    rots = [
+        rotation_about(np.eye(3)[k], s * np.radians(pointing_deg))
+        for k in range(3)
+        for s in (1, -1)
+    ]
+    e_mag = [problem.overshoot([(t_imp, u)], accel_scale=m)[0] for m in mags]
+    e_rot = [problem.overshoot([(t_imp, u)], rot=r)[0] for r in rots]
+    nominal = problem.overshoot([(t_imp, u)])[0]
+    return {
+        "nominal_Ex_m": float(np.linalg.norm(nominal[:3])),
+        "magnitude_Ex_m": max(float(np.linalg.norm(e[:3])) for e in e_mag),
+        "pointing_Ex_m": max(float(np.linalg.norm(e[:3])) for e in e_rot),
+    }

@@ -1,10 +1,12 @@
-"""Batched nonlinear evaluation of two-impulse manoeuvres: the layer the optimisers share.
+"""Impulses -> finite burns -> nonlinear overshoot: the one layer every two-impulse planner uses.
 
-Eyer & Damaren 2009 Sections 2-3: LVLH impulses (t_i, dv_i) become finite burns of
-T_on = |dv| / U_max (Eq. 6) along dv, fixed in ECI from the chief's LVLH frame at the burn
-start, flown in the project's one propagator (J2-J6); the outcome is the position and
-velocity overshoot x~, v~ (LVLH, 3 components each) at t_f. Many cases are flown in one
-``propagate_ensemble`` call; the chief, unaffected by the deputy's burns, is propagated once.
+Eyer & Damaren 2009 Sections 2-3: an LVLH impulse dv at t_i becomes a burn of constant
+acceleration U_max along dv, fixed in ECI from the chief's LVLH frame at t_i, lasting
+T_on = |dv| / U_max (Eq. 6), flown in the project's one propagator (J2-J6); the outcome is
+the position and velocity overshoot x~, v~ (LVLH, 3 components each) at t_f (Eq. 7). Many
+cases are flown in one ``propagate_ensemble`` call. Chief and deputy are integrated together
+so both see the same adaptive steps: their integration errors cancel in the relative state,
+which is why the search integrator can be loose (checked in test_two_impulse.py).
 """
 
 from __future__ import annotations
@@ -17,20 +19,89 @@ from numpy.typing import NDArray
 
 from formation_guidance.elements import elements_from_eci
 from formation_guidance.errors import PlanningError
-from formation_guidance.frames import dcm_lvlh_eci
+from formation_guidance.frames import dcm_lvlh_eci, lvlh_from_eci
 from formation_guidance.gravity import GravityModel, gravity_accel
 from formation_guidance.hcw import SINGULAR_CONDITION, hcw_stm
 from formation_guidance.scenario import Scenario
 from formation_sim.propagator import Burn, IntegratorSettings, propagate, propagate_ensemble
 
-# Exploration and SQP use this; every returned plan is re-flown with planning.PLAN_INTEGRATOR.
-SEARCH_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-10, atol=1e-4)
-# eci_at_start: the thrust direction is fixed in ECI from the chief's LVLH at the burn start
-# (the project's convention); lvlh: it follows the rotating LVLH frame (flown as constant-ECI
-# segments of at most LVLH_SEGMENT_S), which is how Eyer & Damaren's Eq. 5 C_hi(t) reads.
-POINTINGS = ("eci_at_start", "lvlh")
-LVLH_SEGMENT_S = 1.0
+# Every returned plan is flown with PLAN_INTEGRATOR; searches use SEARCH_INTEGRATOR (its
+# relative-state error is ~1e-6 m against PLAN_INTEGRATOR for the CanX-4&5 cases).
+PLAN_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
+SEARCH_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-9, atol=1e-3)
 EPHEMERIS_STEP_S = 1.0
+
+
+@dataclass(frozen=True)
+class PlannedBurn:
+    """One burn of a plan: constant ECI acceleration over [t_start, t_start + duration]."""
+
+    t_start_s: float
+    duration_s: float
+    accel_eci_mps2: NDArray
+    dv_lvlh_mps: NDArray
+
+    @property
+    def t_end_s(self) -> float:
+        return self.t_start_s + self.duration_s
+
+    @property
+    def dv_mps(self) -> float:
+        return float(np.linalg.norm(self.accel_eci_mps2)) * self.duration_s
+
+    def propagator_burn(self, index: int) -> Burn:
+        return Burn(index, self.t_start_s, self.duration_s, tuple(self.accel_eci_mps2))
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Nonlinear outcome of a plan at t_final: relative state, errors vs target, dv."""
+
+    rel_final: NDArray  # (6,) LVLH [r_m, v_mps]
+    pos_err_m: NDArray
+    vel_err_mps: NDArray
+    dv_total_mps: float
+
+    @property
+    def err(self) -> NDArray:
+        return np.concatenate([self.pos_err_m, self.vel_err_mps])
+
+    @property
+    def Ex_m(self) -> float:
+        """Position overshoot error, Eyer & Damaren 2009 Eq. 7."""
+        return float(np.linalg.norm(self.pos_err_m))
+
+    @property
+    def Ev_mps(self) -> float:
+        """Velocity overshoot error (Eyer & Damaren 2009 note 1)."""
+        return float(np.linalg.norm(self.vel_err_mps))
+
+    def meets(self, pos_tol_m: float, vel_tol_mps: float) -> bool:
+        """Every LVLH component within its tolerance (Eyer & Damaren 2009 Section 4)."""
+        return bool(
+            np.all(np.abs(self.pos_err_m) <= pos_tol_m)
+            and np.all(np.abs(self.vel_err_mps) <= vel_tol_mps)
+        )
+
+
+def relative_state(chief: NDArray, deputy: NDArray, model: GravityModel) -> NDArray:
+    """Deputy LVLH state [r_m, v_mps] (6,) from ECI states, Sengupta 2003 Eqs 3.3-3.4."""
+    a_c = gravity_accel(chief[:3], model)
+    rho, rho_dot = lvlh_from_eci(chief[:3], chief[3:], deputy[:3], deputy[3:], a_c)
+    return np.concatenate([rho, rho_dot])
+
+
+def dv_total(u: NDArray) -> NDArray:
+    """|dv1| + |dv2| for u = [dv1; dv2] (..., 6)."""
+    u = np.asarray(u)
+    return np.linalg.norm(u[..., :3], axis=-1) + np.linalg.norm(u[..., 3:], axis=-1)
+
+
+def rotation_about(axis: NDArray, angle_rad: float) -> NDArray:
+    """Rotation matrix by angle about a unit axis (Rodrigues); models a pointing error."""
+    k = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle_rad) * K + (1 - np.cos(angle_rad)) * K @ K
 
 
 @dataclass
@@ -38,7 +109,7 @@ class TwoImpulseProblem:
     """One deputy's reconfiguration from (chief0, deputy0) at t0 to x_target at tf.
 
     ``n`` is the HCW rate sqrt(mu / a^3) of the chief's osculating a at t0 (Eyer & Damaren
-    2009 Eq. 1). ``propagations`` counts nonlinear deputy propagations flown so far.
+    2009 Eq. 1). ``propagations`` counts the nonlinear two-spacecraft propagations flown.
     """
 
     chief0: NDArray
@@ -53,9 +124,8 @@ class TwoImpulseProblem:
     pos_tol_m: float = 2.5
     vel_tol_mps: float = 0.1
     settings: IntegratorSettings = SEARCH_INTEGRATOR
-    pointing: str = "eci_at_start"
     propagations: int = 0
-    _chief: tuple | None = field(default=None, repr=False)
+    _ephemeris: tuple | None = field(default=None, repr=False)
 
     @classmethod
     def from_scenario(
@@ -66,10 +136,8 @@ class TwoImpulseProblem:
         states0: NDArray | None = None,
         t0_s: float = 0.0,
         settings: IntegratorSettings = SEARCH_INTEGRATOR,
-        pointing: str | None = None,
     ) -> TwoImpulseProblem:
-        from formation_guidance.planning import relative_state
-
+        """The problem of a scenario's deputy from ``states0`` ((1 + N, 6) ECI) at t0."""
         spec = scenario.deputy(deputy)
         if spec.target is None:
             raise PlanningError(f"deputy '{deputy}' has no target")
@@ -91,14 +159,7 @@ class TwoImpulseProblem:
             pos_tol_m=scenario.maneuver.pos_tol_m,
             vel_tol_mps=scenario.maneuver.vel_tol_mps,
             settings=settings,
-            pointing=pointing or scenario.maneuver.options.get("pointing", "eci_at_start"),
         )
-
-    def __post_init__(self) -> None:
-        if self.pointing not in POINTINGS:
-            raise PlanningError(
-                f"pointing: must be one of {', '.join(POINTINGS)}, got {self.pointing!r}"
-            )
 
     @property
     def duration_s(self) -> float:
@@ -110,116 +171,137 @@ class TwoImpulseProblem:
         """[B1 B2] (6, 6): final-state response to unit impulses at absolute times t_imp."""
         return np.hstack([hcw_stm(self.n, self.tf_s - t)[:, 3:] for t in t_imp])
 
-    def linear_impulses(self, t1_s: float, t2_s: float) -> NDArray:
-        """[dv1; dv2] (6,) LVLH at absolute t1, t2 (Eyer & Damaren 2009 Eq. 14), NaN if singular."""
-        B = self.hcw_inputs((t1_s, t2_s))
-        if np.linalg.cond(B) > SINGULAR_CONDITION:
-            return np.full(6, np.nan)
-        rhs = self.x_target - hcw_stm(self.n, self.duration_s) @ self.x0_lvlh
-        return np.linalg.solve(B, rhs)
+    def free_response(self) -> NDArray:
+        """x_T - Phi(tf, t0) x0: what the impulses must add (Eq. 14 right-hand side)."""
+        return self.x_target - hcw_stm(self.n, self.duration_s) @ self.x0_lvlh
 
-    def linear_impulses_grid(self, t1_s: NDArray, t2_s: NDArray) -> NDArray:
-        """Eq. 14 for many (t1, t2) pairs at once: (M, 6), rows NaN where singular."""
+    def linear_impulses(self, t1_s: float, t2_s: float, target_shift: NDArray | None = None):
+        """[dv1; dv2] (6,) LVLH at absolute t1, t2 (Eq. 14); NaN where [B1 B2] is singular.
+
+        ``target_shift`` is added to the target (the corrected method aims the HCW solve at
+        a shifted target so that the nonlinear flight hits the true one).
+        """
+        return self.linear_impulses_grid([t1_s], [t2_s], target_shift)[0]
+
+    def linear_impulses_grid(
+        self, t1_s: Sequence[float], t2_s: Sequence[float], target_shift: NDArray | None = None
+    ) -> NDArray:
+        """Eq. 14 for many (t1, t2) pairs (absolute s) at once: (M, 6), NaN where singular."""
         t1_s, t2_s = np.asarray(t1_s, float), np.asarray(t2_s, float)
         out = np.full((t1_s.size, 6), np.nan)
-        rhs = self.x_target - hcw_stm(self.n, self.duration_s) @ self.x0_lvlh
+        rhs = self.free_response()
+        if target_shift is not None:
+            rhs = rhs + target_shift
         B = np.array([self.hcw_inputs((a, b)) for a, b in zip(t1_s, t2_s, strict=True)])
         ok = np.linalg.cond(B) < SINGULAR_CONDITION
         if ok.any():
-            out[ok] = np.linalg.solve(B[ok], np.broadcast_to(rhs, (int(ok.sum()), 6))[..., None])[
-                ..., 0
-            ]
+            rhs_b = np.broadcast_to(rhs, (int(ok.sum()), 6))[..., None]
+            out[ok] = np.linalg.solve(B[ok], rhs_b)[..., 0]
         return out
 
     # --- finite burns -----------------------------------------------------------------
 
-    def dcms(self, times_s: Sequence[float]) -> list[NDArray]:
-        """ECI -> LVLH rotations of the chief at absolute times in [t0, tf].
+    def dcms(self, times_s: Sequence[float]) -> NDArray:
+        """ECI -> LVLH rotations (K, 3, 3) of the chief at absolute times in [t0, tf].
 
-        The chief is propagated once on a 1 s grid (it does not feel the deputy's burns) and
-        interpolated by cubic Hermite in (r, v) and (v, a): errors ~1e-9 rad.
+        The chief is propagated once (PLAN_INTEGRATOR) on a 1 s grid and interpolated by
+        cubic Hermite in (r, v) and (v, a): direction errors ~1e-10 rad (test_two_impulse).
         """
-        if self._chief is None:
+        if self._ephemeris is None:
             grid = np.unique(np.r_[np.arange(self.t0_s, self.tf_s, EPHEMERIS_STEP_S), self.tf_s])
             traj = propagate(
-                self.chief0, self.t0_s, self.tf_s, self.model, (), self.settings, t_eval=grid
+                self.chief0, self.t0_s, self.tf_s, self.model, (), PLAN_INTEGRATOR, t_eval=grid
             )
             x = traj.states[:, 0]
-            self._chief = (grid, x, gravity_accel(x[:, :3], self.model))
-        grid, x, acc = self._chief
-        t = np.asarray(times_s, float)
+            self._ephemeris = (grid, x, gravity_accel(x[:, :3], self.model))
+        grid, x, acc = self._ephemeris
+        t = np.atleast_1d(np.asarray(times_s, float))
+        if np.any(t < self.t0_s - 1e-9) or np.any(t > self.tf_s + 1e-9):
+            raise PlanningError(f"burn time outside [{self.t0_s:.2f}, {self.tf_s:.2f}] s")
         k = np.clip(np.searchsorted(grid, t, side="right") - 1, 0, grid.size - 2)
-        h = grid[k + 1] - grid[k]
-        s = ((t - grid[k]) / h)[:, None]
+        h = (grid[k + 1] - grid[k])[:, None]
+        s = (t[:, None] - grid[k][:, None]) / h
         h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
         h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
-        dh = h[:, None]
-        r = h00 * x[k, :3] + h10 * dh * x[k, 3:] + h01 * x[k + 1, :3] + h11 * dh * x[k + 1, 3:]
-        v = h00 * x[k, 3:] + h10 * dh * acc[k] + h01 * x[k + 1, 3:] + h11 * dh * acc[k + 1]
-        return [dcm_lvlh_eci(ri, vi) for ri, vi in zip(r, v, strict=True)]
+        r = h00 * x[k, :3] + h10 * h * x[k, 3:] + h01 * x[k + 1, :3] + h11 * h * x[k + 1, 3:]
+        v = h00 * x[k, 3:] + h10 * h * acc[k] + h01 * x[k + 1, 3:] + h11 * h * acc[k + 1]
+        return np.array([dcm_lvlh_eci(ri, vi) for ri, vi in zip(r, v, strict=True)])
 
     def burns(
-        self, t_imp: Sequence[float], u: NDArray, *, accel_scale: float = 1.0, rot: NDArray | None = None
-    ) -> list[Burn]:
-        """Finite burns (deputy index 1) for impulses u = [dv1; dv2] at absolute times t_imp.
+        self,
+        impulses: Sequence[tuple[float, NDArray]],
+        *,
+        accel_scale: float = 1.0,
+        rot: NDArray | None = None,
+    ) -> list[PlannedBurn]:
+        """Finite burns for LVLH impulses (t_i absolute, dv_i): Eyer & Damaren 2009 Eq. 6.
 
-        T_on = |dv| / U_max; ``accel_scale`` and ``rot`` (an LVLH rotation applied to the
-        thrust direction) model thruster magnitude and pointing errors for robustness studies.
+        T_on = |dv| / U_max along dv, fixed in ECI from the chief's LVLH at the burn start.
+        ``accel_scale`` and ``rot`` (an LVLH rotation of the thrust direction) model thruster
+        magnitude and pointing errors; T_on stays the commanded |dv| / U_max.
         """
+        imps = [(float(t), np.asarray(dv, float)) for t, dv in impulses]
+        imps = [(t, dv) for t, dv in imps if np.linalg.norm(dv) > 0.0]
+        if not imps:
+            return []
         out = []
-        for t, C, dv in zip(t_imp, self.dcms(t_imp), np.reshape(u, (-1, 3)), strict=True):
+        for (t, dv), C in zip(imps, self.dcms([t for t, _ in imps]), strict=True):
             mag = float(np.linalg.norm(dv))
-            if mag == 0.0:
-                continue
             d = dv / mag if rot is None else rot @ (dv / mag)
-            a = accel_scale * self.accel_max_mps2
-            t_on = mag / self.accel_max_mps2
-            if self.pointing == "eci_at_start":
-                out.append(Burn(1, float(t), t_on, tuple(a * (C.T @ d))))
-                continue
-            k = max(1, int(np.ceil(t_on / LVLH_SEGMENT_S)))
-            starts = [float(t) + i * t_on / k for i in range(k)]
-            mids = [s + 0.5 * t_on / k for s in starts]
-            for s, Cm in zip(starts, self.dcms(mids), strict=True):
-                out.append(Burn(1, s, t_on / k, tuple(a * (Cm.T @ d))))
+            accel = accel_scale * self.accel_max_mps2 * (C.T @ d)
+            out.append(PlannedBurn(t, mag / self.accel_max_mps2, accel, dv))
         return out
 
-    def burn_margins(self, t_imp: NDArray, u: NDArray) -> NDArray:
-        """[t1 - t0, t2 - (t1 + T_on1), tf - (t2 + T_on2)] (s): all >= 0 when the timing is valid."""
-        t_imp = np.atleast_2d(t_imp)
-        u = np.atleast_2d(u)
+    def timing_margins(self, t_imp: NDArray, u: NDArray) -> NDArray:
+        """[t1 - t0, t2 - (t1 + T_on1), tf - (t2 + T_on2)] (M, 3) s: all >= 0 when valid."""
+        t_imp, u = np.atleast_2d(t_imp), np.atleast_2d(u)
         ton1 = np.linalg.norm(u[:, :3], axis=1) / self.accel_max_mps2
         ton2 = np.linalg.norm(u[:, 3:], axis=1) / self.accel_max_mps2
         return np.stack(
-            [t_imp[:, 0] - self.t0_s, t_imp[:, 1] - t_imp[:, 0] - ton1, self.tf_s - t_imp[:, 1] - ton2],
+            [
+                t_imp[:, 0] - self.t0_s,
+                t_imp[:, 1] - t_imp[:, 0] - ton1,
+                self.tf_s - t_imp[:, 1] - ton2,
+            ],
             axis=1,
-        )  # fmt: skip
+        )
 
     # --- nonlinear evaluation ---------------------------------------------------------
 
-    def overshoot(self, cases: Sequence[tuple[Sequence[float], NDArray]], **burn_kw) -> NDArray:
-        """[x~, v~] (M, 6) at tf for M cases (t_imp, u) flown as finite burns, one ensemble."""
-        from formation_guidance.planning import relative_state
+    def evaluate(
+        self,
+        burn_sets: Sequence[Sequence[PlannedBurn]],
+        settings: IntegratorSettings | None = None,
+    ) -> list[Evaluation]:
+        """Fly each burn set from (chief0, deputy0) to tf, one ensemble: outcome vs target."""
+        if not burn_sets:
+            return []
+        states0 = np.broadcast_to(np.array([self.chief0, self.deputy0]), (len(burn_sets), 2, 6))
+        prop = [[b.propagator_burn(1) for b in bs] for bs in burn_sets]
+        final = propagate_ensemble(
+            states0, self.t0_s, self.tf_s, self.model, prop, settings or self.settings
+        )
+        self.propagations += len(burn_sets)
+        out = []
+        for f, bs in zip(final, burn_sets, strict=True):
+            rel = relative_state(f[0], f[1], self.model)
+            err = rel - self.x_target
+            out.append(Evaluation(rel, err[:3], err[3:], float(sum(b.dv_mps for b in bs))))
+        return out
 
+    def overshoot(self, cases: Sequence[tuple[Sequence[float], NDArray]], **burn_kw) -> NDArray:
+        """[x~, v~] (M, 6) at tf for M cases (t_imp, u = [dv1; dv2]) flown as finite burns."""
         if not cases:
             return np.zeros((0, 6))
-        burns = [self.burns(t, u, **burn_kw) for t, u in cases]
-        states0 = np.broadcast_to(np.array([self.chief0, self.deputy0]), (len(cases), 2, 6))
-        final = propagate_ensemble(states0, self.t0_s, self.tf_s, self.model, burns, self.settings)
-        self.propagations += len(cases)
-        rel = np.array([relative_state(f[0], f[1], self.model) for f in final])
-        return rel - self.x_target
+        sets = [
+            self.burns(list(zip(t, np.reshape(u, (-1, 3)), strict=True)), **burn_kw)
+            for t, u in cases
+        ]
+        return np.array([e.err for e in self.evaluate(sets)])
 
     def violation(self, err: NDArray) -> NDArray:
-        """Largest constraint excess max(|x~_i| - tol_x, |v~_i| - tol_v) per case (<= 0: met)."""
+        """Largest scaled constraint excess max_i(|x~_i| / tol_x, |v~_i| / tol_v) - 1 per case
+        (<= 0: every component within its tolerance, Eyer & Damaren 2009 Section 4)."""
         err = np.atleast_2d(err)
-        return np.maximum(
-            np.abs(err[:, :3]).max(axis=1) - self.pos_tol_m,
-            np.abs(err[:, 3:]).max(axis=1) - self.vel_tol_mps,
-        )
-
-
-def dv_total(u: NDArray) -> NDArray:
-    """|dv1| + |dv2| for u = [dv1; dv2] (..., 6)."""
-    u = np.asarray(u)
-    return np.linalg.norm(u[..., :3], axis=-1) + np.linalg.norm(u[..., 3:], axis=-1)
+        tol = np.r_[np.full(3, self.pos_tol_m), np.full(3, self.vel_tol_mps)]
+        return np.max(np.abs(err) / tol, axis=1) - 1.0
