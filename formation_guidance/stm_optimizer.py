@@ -81,8 +81,14 @@ def default_grid(problem: TwoImpulseProblem, n1: int = 9, n2: int = 17) -> tuple
     return np.linspace(0.0, 0.5 * D, n1), np.linspace(0.0, D, n2)
 
 
-def explore(problem: TwoImpulseProblem, t1_s: NDArray, t2_s: NDArray) -> DesignSpace:
-    """Fly Eq. 14's impulses for every valid grid pair in one ensemble (Figs 2-5)."""
+def explore(
+    problem: TwoImpulseProblem, t1_s: NDArray, t2_s: NDArray, dv_cap: float | None = 3.0
+) -> DesignSpace:
+    """Fly Eq. 14's impulses for every valid grid pair in one ensemble (Figs 2-5).
+
+    The HCW dv is analytic, so pairs costing more than ``dv_cap`` times the cheapest valid
+    pair (the slopes of the singular ridge of Fig. 2) are not flown and count as invalid.
+    """
     start, props0 = time.perf_counter(), problem.propagations
     T1, T2 = np.meshgrid(np.asarray(t1_s, float), np.asarray(t2_s, float), indexing="ij")
     a1, a2 = problem.t0_s + T1.ravel(), problem.t0_s + T2.ravel()
@@ -90,6 +96,9 @@ def explore(problem: TwoImpulseProblem, t1_s: NDArray, t2_s: NDArray) -> DesignS
     valid = (a1 < a2) & np.all(np.isfinite(u), axis=1)
     margins = problem.timing_margins(np.stack([a1, a2], axis=1), np.nan_to_num(u))
     valid &= np.all(margins >= 0.0, axis=1)
+    if dv_cap is not None and valid.any():
+        dv_all = dv_total(np.nan_to_num(u))
+        valid &= dv_all <= dv_cap * dv_all[valid].min()
     idx = np.flatnonzero(valid)
     err = np.full((a1.size, 6), np.nan)
     err[idx] = problem.overshoot([((a1[k], a2[k]), u[k]) for k in idx])
@@ -479,11 +488,21 @@ def pareto_front(
 
 def timing_sensitivity(
     problem: TwoImpulseProblem, t_imp: tuple[float, float], u: NDArray, shifts_s=(-10, 0, 10)
-) -> NDArray:
-    """Eyer & Damaren 2009 Table 6: Ex (len, len) with rows dt2, columns dt1; same impulses."""
-    cases = [((t_imp[0] + d1, t_imp[1] + d2), u) for d2 in shifts_s for d1 in shifts_s]
+) -> tuple[NDArray, NDArray]:
+    """Eyer & Damaren 2009 Table 6: Ex (len, len), rows dt2 and columns dt1, same impulses.
+
+    A shifted start before t0 is held at t0 (the flight starts there); the second array
+    marks those cells.
+    """
+    cases, clipped = [], []
+    for d2 in shifts_s:
+        for d1 in shifts_s:
+            t1 = t_imp[0] + d1
+            clipped.append(t1 < problem.t0_s)
+            cases.append(((max(t1, problem.t0_s), t_imp[1] + d2), u))
     err = problem.overshoot(cases)
-    return np.linalg.norm(err[:, :3], axis=1).reshape(len(shifts_s), len(shifts_s))
+    shape = (len(shifts_s), len(shifts_s))
+    return np.linalg.norm(err[:, :3], axis=1).reshape(shape), np.array(clipped).reshape(shape)
 
 
 def thrust_error_sensitivity(

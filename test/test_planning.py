@@ -175,10 +175,16 @@ def test_cli_plan_and_simulate(tmp_path, capsys):
     assert result["dv_used_mps"]["deputy1"] == pytest.approx(plan["predicted"]["dv_total_mps"])
 
 
-def test_cli_plan_with_method_to_stdout(capsys):
-    assert cli.main(["plan", BUILTIN, "--method", "stm"]) == 0
+def test_cli_plan_with_method_to_stdout(capsys, tmp_path):
+    # Fixed impulse times (maneuver.t1_s, t2_s) skip the optimisation: cheap.
+    data = yaml.safe_load(builtin_scenarios()[BUILTIN].read_text())
+    data["maneuver"].update(t1_s=T1, t2_s=T2)
+    path = tmp_path / "fixed.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert cli.main(["plan", str(path), "--method", "stm"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["method"] == "stm"
+    assert out["extra"]["t1_s"] == T1 and out["extra"]["t2_s"] == T2
     assert out["predicted"]["Ex_m"] > 0.1  # uncorrected
 
 

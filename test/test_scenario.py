@@ -45,7 +45,9 @@ def test_builtin_loads_with_paper_values():
     assert math.degrees(el.raan_rad) == pytest.approx(99.56, abs=1e-10)
     assert sc.t_final_s == pytest.approx(2 * math.pi * math.sqrt(el.a_m**3 / MU_EARTH))
     assert sc.deputies[0].thruster.accel_max_mps2 == 0.0008475
-    assert sc.maneuver.options == {"t1_s": 4.35, "t2_s": 4768.73}
+    # No fixed impulse times: stm and stm_corrected choose them (Eyer & Damaren 2009 Sec. 4).
+    assert sc.maneuver.options == {}
+    assert sc.maneuver.method == "stm_corrected"
 
 
 def test_builtin_deputy_starts_on_the_1000m_ato():
