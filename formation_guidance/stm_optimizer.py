@@ -75,10 +75,12 @@ class DesignSpace:
         return [(float(self.t1_s[i]), float(self.t2_s[j])) for _, i, j in cands[:max_starts]]
 
 
-def default_grid(problem: TwoImpulseProblem, n1: int = 9, n2: int = 17) -> tuple[NDArray, NDArray]:
-    """Start-time grids (relative s): t1 over the first half, t2 over the whole manoeuvre."""
+def default_grid(problem: TwoImpulseProblem, per_period: int = 16) -> tuple[NDArray, NDArray]:
+    """Start-time grids (relative s), ``per_period`` steps per orbit: t1 over the first half
+    of the manoeuvre, t2 over all of it (9 x 17 points for one orbit)."""
     D = problem.duration_s
-    return np.linspace(0.0, 0.5 * D, n1), np.linspace(0.0, D, n2)
+    steps = max(4, round(per_period * D * problem.n / (2 * np.pi)))
+    return np.linspace(0.0, 0.5 * D, steps // 2 + 1), np.linspace(0.0, D, steps + 1)
 
 
 def explore(
@@ -200,6 +202,8 @@ class _Sqp:
                 print("sqp", it, x, self.violation(e), self.dv(x), d, radius_s)
             e_new = self.fly([x_new])[0]
             pred = e + J @ d
+            if float(d @ d) == 0.0:
+                break
             J = J + np.outer(e_new - pred, d) / float(d @ d)
             v_old, v_new = self.violation(e), self.violation(e_new)
             better = (v_new <= 0 and (v_old > 0 or self.dv(x_new) <= self.dv(x))) or (
@@ -253,6 +257,7 @@ def optimize_stm(
     max_iter: int = 15,
     max_starts: int = 3,
     radius_s: float = 200.0,
+    extra_starts: Sequence[tuple[float, float]] = (),
 ) -> StmSolution:
     """Eyer & Damaren 2009 Section 4: SQP over (t1, t2) from the feasible islands.
 
@@ -263,7 +268,7 @@ def optimize_stm(
     t_start, props0 = time.perf_counter(), problem.propagations
     if space is None:
         space = explore(problem, *(grid or default_grid(problem)))
-    starts = space.starts(problem, max_starts)
+    starts = space.starts(problem, max_starts) + [tuple(map(float, s)) for s in extra_starts]
     if not starts:
         raise PlanningError("the design space has no valid impulse timing")
     sqp = _Sqp(problem, fd_step_s)
@@ -332,6 +337,7 @@ def correct_impulses(
     vel_tol_mps: float = 1e-6,
     max_iter: int = 8,
     fd_step_mps: float = 1e-5,
+    midpoint: bool = True,
 ) -> Correction:
     """Correct [dv1; dv2] at fixed absolute times so the finite-burn flight hits x_T.
 
@@ -340,21 +346,30 @@ def correct_impulses(
     of x~ by forward differences (six more propagations per iteration, one ensemble).
     Stops when Ex < tol_m and |v~| < vel_tol_mps, or after max_iter iterations.
     """
-    if method not in ("chord", "newton"):
-        raise PlanningError(f"correction method must be chord or newton, got {method!r}")
+    if method not in ("chord", "broyden", "newton"):
+        raise PlanningError(f"correction method must be chord, broyden or newton, got {method!r}")
     props0 = problem.propagations
     B = problem.hcw_inputs(t_imp)
     shift = np.zeros(6) if target_shift is None else np.array(target_shift, float)
     u = problem.linear_impulses(*t_imp, target_shift=shift) if u0 is None else np.array(u0)
     if not np.all(np.isfinite(u)):
         raise PlanningError(f"[B1 B2] is singular at t = {t_imp}")
+    if midpoint:
+        # A finite burn acts like an impulse at its middle: the chord's Jacobian is the HCW
+        # [B1 B2] at t_i + T_on_i / 2 (still analytic, no propagation).
+        ton = np.linalg.norm(np.reshape(u, (2, 3)), axis=1) / problem.accel_max_mps2
+        J_chord = problem.hcw_inputs(np.asarray(t_imp) + 0.5 * ton)
+    else:
+        J_chord = B
     err = problem.overshoot([(t_imp, u)])[0]
     hist = [float(np.linalg.norm(err[:3]))]
     for _ in range(max_iter):
         if hist[-1] < tol_m and np.linalg.norm(err[3:]) < vel_tol_mps:
             break
         if method == "chord":
-            step = np.linalg.solve(B, err)
+            step = np.linalg.solve(J_chord, err)
+        elif method == "broyden":
+            step = np.linalg.solve(J_chord, err)
         else:
             pert = [u + fd_step_mps * np.eye(6)[k] for k in range(6)]
             errs = problem.overshoot([(t_imp, q) for q in pert])
@@ -362,7 +377,12 @@ def correct_impulses(
             step = np.linalg.solve(J, err)
         u = u - step
         shift = shift - B @ step
-        err = problem.overshoot([(t_imp, u)])[0]
+        err_new = problem.overshoot([(t_imp, u)])[0]
+        if method == "broyden":
+            # Good Broyden update of the chord Jacobian from the flight just flown (no extra
+            # propagation): J += (d_err - J d_u) d_u^T / |d_u|^2 with d_u = -step.
+            J_chord = J_chord + np.outer(err_new - err + J_chord @ step, -step) / (step @ step)
+        err = err_new
         hist.append(float(np.linalg.norm(err[:3])))
     return Correction(tuple(t_imp), u, err, shift, hist, problem.propagations - props0)
 
@@ -474,13 +494,17 @@ def optimize_corrected(
 def pareto_front(
     problem: TwoImpulseProblem, pos_tols_m: Sequence[float], space: DesignSpace
 ) -> list[StmSolution]:
-    """Eyer & Damaren 2009 Figs 6-8: the paper method for each position tolerance."""
+    """Eyer & Damaren 2009 Figs 6-8: the paper method for each position tolerance (sweep
+    them in increasing order so each can start from the tighter solutions)."""
     saved = problem.pos_tol_m
-    out = []
+    out: list[StmSolution] = []
     try:
         for tol in pos_tols_m:
             problem.pos_tol_m = float(tol)
-            out.append(optimize_stm(problem, space=space))
+            # Warm start from the solutions at the other tolerances seen so far: a point
+            # feasible at a tighter tolerance is feasible at a looser one.
+            warm = [(s.t1_s, s.t2_s) for s in out if s.feasible]
+            out.append(optimize_stm(problem, space=space, extra_starts=warm[-2:]))
     finally:
         problem.pos_tol_m = saved
     return out
@@ -489,14 +513,14 @@ def pareto_front(
 def timing_sensitivity(
     problem: TwoImpulseProblem, t_imp: tuple[float, float], u: NDArray, shifts_s=(-10, 0, 10)
 ) -> tuple[NDArray, NDArray]:
-    """Eyer & Damaren 2009 Table 6: Ex (len, len), rows dt2 and columns dt1, same impulses.
+    """Eyer & Damaren 2009 Table 6: Ex (len, len), rows dt1 and columns dt2, same impulses.
 
     A shifted start before t0 is held at t0 (the flight starts there); the second array
     marks those cells.
     """
     cases, clipped = [], []
-    for d2 in shifts_s:
-        for d1 in shifts_s:
+    for d1 in shifts_s:
+        for d2 in shifts_s:
             t1 = t_imp[0] + d1
             clipped.append(t1 < problem.t0_s)
             cases.append(((max(t1, problem.t0_s), t_imp[1] + d2), u))

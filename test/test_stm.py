@@ -190,8 +190,8 @@ def test_timing_and_thrust_sensitivity(pco_problem):
     p = pco_problem
     u = p.linear_impulses(*PCO_T)
     ex, clipped = timing_sensitivity(p, PCO_T, u)
-    # t1 = 0.57 s: 10 s earlier is before the manoeuvre starts, so that column is at t0.
-    assert clipped[:, 0].all() and not clipped[:, 1:].any()
+    # t1 = 0.57 s: 10 s earlier is before the manoeuvre starts, so that row is at t0.
+    assert clipped[0, :].all() and not clipped[1:, :].any()
     # With corrected impulses the unshifted cell hits the target; every 10 s shift misses
     # (a 10 s slip of a ~0.04 m/s burn moves the deputy by ~0.4 m, then HCW growth).
     corr = correct_impulses(p, (100.0, 1639.69), tol_m=1e-4)
