@@ -423,8 +423,9 @@ def _linear_optimum(
         f, np.asarray(x0, float), method="SLSQP", constraints=[{"type": "ineq", "fun": g}],
         options={"maxiter": 100, "ftol": 1e-12},
     )  # fmt: skip
-    x = res.x if np.all(g(res.x) >= -1e-9) else np.asarray(x0, float)
-    return x
+    # SLSQP meets the timing constraints only to its tolerance: put t1 back inside [0, D].
+    x = np.clip(res.x, 0.0, p.duration_s)
+    return x if np.all(g(x) >= 0.0) else np.asarray(x0, float)
 
 
 @dataclass
