@@ -24,6 +24,12 @@ PAPER_FIGURES = {
     "canx45_ato1000_ato500": PaperFigure(
         "Eyer & Damaren 2009, Table 4", "STM optimised (SQP)", 0.0880, 2.713
     ),
+    "canx45_ato500_pco50": PaperFigure(
+        "Eyer & Damaren 2009, Table 4", "STM optimised (SQP)", 0.1204, 3.297
+    ),
+    "canx45_pco50_pco100": PaperFigure(
+        "Eyer & Damaren 2009, Table 4", "STM optimised (SQP)", 0.0849, 3.491
+    ),
 }
 
 
