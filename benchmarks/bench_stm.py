@@ -53,7 +53,7 @@ def main() -> None:
         p = problem()
         u = p.linear_impulses(*t_paper)
         p.overshoot([(t_paper, u)])  # warm-up (ephemeris)
-        t_one, _ = _timed(lambda p=p, u=u: len(p.overshoot([(t_paper, u)])), args.repeat)
+        t_one, _ = _timed(lambda p=p, u=u, t=t_paper: len(p.overshoot([(t, u)])), args.repeat)
         t_stm, n_stm = _timed(lambda: optimize_stm(problem()).propagations, args.repeat)
         t_cor, n_cor = _timed(lambda: optimize_corrected(problem()).propagations, args.repeat)
         chord = correct_impulses(problem(), t_paper, tol_m=1e-3, vel_tol_mps=np.inf)
