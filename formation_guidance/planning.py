@@ -216,7 +216,6 @@ def plan_two_impulse(
     states0: NDArray | None = None,
     t0_s: float = 0.0,
     method: str = "stm",
-    settings: IntegratorSettings = PLAN_INTEGRATOR,
     extra: dict[str, Any] | None = None,
 ) -> Plan:
     """HCW two-impulse plan for given impulse times (relative to t0), flown as finite burns.
@@ -224,9 +223,7 @@ def plan_two_impulse(
     Eyer & Damaren 2009 Eq. 14 with the HCW rate n = sqrt(mu / a^3) of the chief at t0.
     ``states0`` is the (1 + N, 6) ECI stack at t0 (default: the scenario's initial states).
     """
-    problem = TwoImpulseProblem.from_scenario(
-        scenario, deputy, states0=states0, t0_s=t0_s, settings=settings
-    )
+    problem = TwoImpulseProblem.from_scenario(scenario, deputy, states0=states0, t0_s=t0_s)
     duration = problem.duration_s
     if not 0.0 <= t1_s < t2_s <= duration:
         raise PlanningError(f"need 0 <= t1 < t2 <= {duration:.2f}s, got t1={t1_s}, t2={t2_s}")
@@ -282,6 +279,10 @@ def _fixed_times(scenario: Scenario) -> tuple[float, float] | None:
         raise PlanningError("maneuver.t1_s and maneuver.t2_s: give both or neither")
     if "t1_s" not in opts:
         return None
+    for key in ("t1_s", "t2_s"):
+        v = opts[key]
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise PlanningError(f"maneuver.{key}: must be a number of seconds, got {v!r}")
     return float(opts["t1_s"]), float(opts["t2_s"])
 
 
@@ -320,7 +321,7 @@ def plan_maneuver(
                 "feasible": sol.feasible,
                 "propagations": sol.propagations,
                 "wall_s": sol.wall_s,
-                "starts_s": sol.starts,
+                "starts_s": [list(x) for x in sol.starts],
             }
         }
         return plan_two_impulse(

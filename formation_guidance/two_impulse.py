@@ -6,7 +6,7 @@ T_on = |dv| / U_max (Eq. 6), flown in the project's one propagator (J2-J6); the 
 the position and velocity overshoot x~, v~ (LVLH, 3 components each) at t_f (Eq. 7). Many
 cases are flown in one ``propagate_ensemble`` call. Chief and deputy are integrated together
 so both see the same adaptive steps: their integration errors cancel in the relative state,
-which is why the search integrator can be loose (checked in test_two_impulse.py).
+which is why the search integrator can be loose (checked in test/test_stm.py).
 """
 
 from __future__ import annotations
@@ -205,7 +205,7 @@ class TwoImpulseProblem:
         """ECI -> LVLH rotations (K, 3, 3) of the chief at absolute times in [t0, tf].
 
         The chief is propagated once (PLAN_INTEGRATOR) on a 1 s grid and interpolated by
-        cubic Hermite in (r, v) and (v, a): direction errors ~1e-10 rad (test_two_impulse).
+        cubic Hermite in (r, v) and (v, a): direction errors < 1e-9 rad (test/test_stm.py).
         """
         if self._ephemeris is None:
             grid = np.unique(np.r_[np.arange(self.t0_s, self.tf_s, EPHEMERIS_STEP_S), self.tf_s])

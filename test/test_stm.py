@@ -209,11 +209,14 @@ def test_timing_and_thrust_sensitivity(pco_problem):
     assert 0.01 < abs(s["magnitude_Ex_m"] - nominal) < 20.0
 
 
-def test_fixed_times_need_both_keys():
+def test_fixed_times_need_both_keys_as_numbers():
     data = copy.deepcopy(load_scenario(PCO_PCO).source)
     data["maneuver"]["t1_s"] = 1.0
     with pytest.raises(PlanningError, match="t2_s"):
         plan_maneuver(load_scenario(data), "deputy1", method="stm")
+    data["maneuver"]["t2_s"] = "late"
+    with pytest.raises(PlanningError, match=r"maneuver\.t2_s: must be a number"):
+        plan_maneuver(load_scenario(data), "deputy1", method="stm_corrected")
 
 
 # --- formation plan --method, re-simulated ------------------------------------------------
@@ -236,6 +239,7 @@ def test_cli_plan_burns_reproduce_predicted(cli_plans, method):
     sc = load_scenario(PCO_PCO)
     assert d["method"] == method and d["scenario"] == PCO_PCO
     plan = plan_from_dict(d)
+    assert json.loads(json.dumps(plan.to_dict())) == d  # the JSON round trip is exact
     result = simulate_scenario(sc, [plan])
     e = result["errors_vs_target"]["deputy1"]
     pr = d["predicted"]
