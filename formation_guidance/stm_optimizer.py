@@ -248,6 +248,46 @@ class _Sqp:
         return None
 
 
+def _slsqp(sqp: _Sqp, x0: NDArray, max_iter: int) -> tuple[NDArray, NDArray, int]:
+    """Plain scipy SLSQP on the nonlinear constraints, forward-difference gradients (the
+    three flights of a gradient in one ensemble); the comparison for the trust-region SQP."""
+    cache: dict[tuple[float, float], NDArray] = {}
+    h = sqp.h
+
+    def key(x):
+        return (round(float(x[0]), 9), round(float(x[1]), 9))
+
+    def flights(xs):
+        todo = [x for x in xs if key(x) not in cache]
+        ok = [x for x in todo if np.all(sqp.margins(x) >= 0.0)]
+        for x in todo:
+            cache[key(x)] = np.full(6, 1e3)  # invalid timing: not flown, far outside
+        for x, e in zip(ok, sqp.fly(ok) if ok else [], strict=True):
+            cache[key(x)] = e
+        return [cache[key(x)] for x in xs]
+
+    def cons(x):
+        e = flights([x])[0]
+        return np.r_[(sqp.tol - e) / sqp.tol, (sqp.tol + e) / sqp.tol, sqp.margins(x) / 100.0]
+
+    def cons_jac(x):
+        x = np.asarray(x, float)
+        pts = [x, x + np.array([h, 0.0]), x + np.array([0.0, h])]
+        flights(pts)
+        c0 = cons(x)
+        return np.stack([(cons(q) - c0) / h for q in pts[1:]], axis=1)
+
+    res = optimize.minimize(
+        sqp.dv, np.asarray(x0, float), method="SLSQP",
+        constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+        options={"maxiter": max_iter, "ftol": 1e-8},
+    )  # fmt: skip
+    x = res.x
+    if np.any(sqp.margins(x) < 0.0):
+        x = np.asarray(x0, float)
+    return x, flights([x])[0], int(res.nit)
+
+
 def optimize_stm(
     problem: TwoImpulseProblem,
     *,
@@ -258,8 +298,12 @@ def optimize_stm(
     max_starts: int = 3,
     radius_s: float = 200.0,
     extra_starts: Sequence[tuple[float, float]] = (),
+    solver: str = "trust",
 ) -> StmSolution:
     """Eyer & Damaren 2009 Section 4: SQP over (t1, t2) from the feasible islands.
+
+    ``solver``: ``trust`` (the trust-region SQP of ``_Sqp``, one propagation per iteration)
+    or ``slsqp`` (scipy SLSQP directly on the nonlinear constraints, three per gradient).
 
     ``space`` (from ``explore``) is reused when given (a Pareto sweep explores once); its
     cost is counted only when it is explored here. Returns the best feasible solution, or
@@ -271,12 +315,17 @@ def optimize_stm(
     starts = space.starts(problem, max_starts) + [tuple(map(float, s)) for s in extra_starts]
     if not starts:
         raise PlanningError("the design space has no valid impulse timing")
+    if solver not in ("trust", "slsqp"):
+        raise PlanningError(f"solver must be trust or slsqp, got {solver!r}")
     sqp = _Sqp(problem, fd_step_s)
     best: tuple | None = None
     history = []
     for s in starts:
         props = problem.propagations
-        x, e, nit = sqp.run(np.array(s), max_iter, radius_s)
+        if solver == "trust":
+            x, e, nit = sqp.run(np.array(s), max_iter, radius_s)
+        else:
+            x, e, nit = _slsqp(sqp, np.array(s), 3 * max_iter)
         u = sqp.lin(x)
         viol = sqp.violation(e)
         feas = viol <= 1e-9 and bool(np.all(sqp.margins(x) >= -1e-9))
@@ -337,12 +386,14 @@ def correct_impulses(
     vel_tol_mps: float = 1e-6,
     max_iter: int = 8,
     fd_step_mps: float = 1e-5,
-    midpoint: bool = True,
+    midpoint: bool = False,
 ) -> Correction:
     """Correct [dv1; dv2] at fixed absolute times so the finite-burn flight hits x_T.
 
     ``chord``: u <- u - [B1 B2]^-1 x~(u), the HCW inputs of Eq. 14 as a fixed Jacobian (one
-    propagation per iteration; cheap enough for a flight computer). ``newton``: the Jacobian
+    propagation per iteration; cheap enough for a flight computer); ``midpoint`` takes
+    [B1 B2] at the burn midpoints instead of the starts. ``broyden``: the chord Jacobian
+    updated from each flight (no extra propagation). ``newton``: the Jacobian
     of x~ by forward differences (six more propagations per iteration, one ensemble).
     Stops when Ex < tol_m and |v~| < vel_tol_mps, or after max_iter iterations.
     """

@@ -3,6 +3,7 @@ paper's numbers, then the corrected method (beyond the paper) and thrust-error s
 
     .venv/bin/python reports/eyer_damaren_report.py            # everything (~1-2 min)
     .venv/bin/python reports/eyer_damaren_report.py --no-pareto
+    .venv/bin/python reports/eyer_damaren_report.py --slsqp     # + plain SLSQP for comparison
 
 Every optimisation prints its wall time and the number of nonlinear two-spacecraft
 propagations it flew (the grid of the design space included).
@@ -180,6 +181,12 @@ def print_table4(res: dict) -> None:
             f"    cost: {r['wall']:.2f} s wall, {r['props']} propagations "
             f"(grid {r['space'].propagations}, SQP {s.propagations}; starts {len(s.starts)})"
         )
+        if "slsqp" in r:
+            q = r["slsqp"]
+            print(
+                f"    plain scipy SLSQP from the same starts: dv {q.dv_mps:.4f}, Ex {q.Ex_m:.3f}, "
+                f"feasible {q.feasible}, {q.propagations} SQP propagations, {q.wall_s:.2f} s"
+            )
         e = r["at_paper"]
         print(
             f"    the paper's (t1, t2) in our simulator: x~ {_vec(e[:3], '{:7.3f}')} m, "
@@ -299,6 +306,9 @@ def print_thrust_errors(res: dict, corrected: dict) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-pareto", action="store_true", help="skip the Pareto sweep")
+    ap.add_argument(
+        "--slsqp", action="store_true", help="also run plain scipy SLSQP (~1 min more)"
+    )
     args = ap.parse_args()
     p = _problem("canx45_ato1000_ato500")
     T = 2 * math.pi / p.n
@@ -310,6 +320,9 @@ def main() -> None:
     base = {name: baseline_rows(name) for name in CASES}
     print_table3(base)
     res = {name: paper_method(name) for name in CASES}
+    if args.slsqp:
+        for r in res.values():
+            r["slsqp"] = optimize_stm(r["problem"], space=r["space"], solver="slsqp")
     print_table4(res)
     print_table5(base, res)
     print_table6(res)

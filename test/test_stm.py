@@ -28,6 +28,7 @@ from formation_guidance.scenario import builtin_scenarios, load_scenario
 from formation_guidance.stm_optimizer import (
     DesignSpace,
     correct_impulses,
+    optimize_stm,
     thrust_error_sensitivity,
     timing_sensitivity,
 )
@@ -207,6 +208,15 @@ def test_timing_and_thrust_sensitivity(pco_problem):
     s = thrust_error_sensitivity(p, PCO_T, u)
     # A 1% dv error on ~0.085 m/s is ~1e-3 m/s: metres after half an orbit, not kilometres.
     assert 0.01 < abs(s["magnitude_Ex_m"] - nominal) < 20.0
+
+
+def test_unknown_solver_and_correction_are_refused(pco_problem):
+    space = DesignSpace(np.zeros(1), np.ones(1), np.ones((1, 1)), np.zeros((1, 1, 6)),
+                        np.ones((1, 1), bool), 0, 0.0)  # fmt: skip
+    with pytest.raises(PlanningError, match="solver"):
+        optimize_stm(pco_problem, space=space, solver="magic")
+    with pytest.raises(PlanningError, match="chord"):
+        correct_impulses(pco_problem, PCO_T, method="magic")
 
 
 def test_fixed_times_need_both_keys_as_numbers():
