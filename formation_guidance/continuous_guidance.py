@@ -107,6 +107,25 @@ class ContinuousConfig:
         )
 
 
+def desired_trajectory(
+    scenario: Scenario, deputy: str, config: ContinuousConfig, t0_s: float, chief_x0: NDArray
+) -> DesiredTrajectory:
+    """The desired deputy motion fixed from the chief's ECI state at t0_s: its Brouwer mean
+    elements plus the target's Table 3.2 differences, N orbits on (Sengupta 2003 Sec. 5.3.5)."""
+    g = scenario.gravity
+    target = scenario.deputy(deputy).target
+    mean0 = pco_mean_elements(
+        chief_x0[:3],
+        chief_x0[3:],
+        target.params,
+        g.mu,
+        g.zonals.get(2, 0.0),
+        g.re_m,
+        config.desired_at_orbits,
+    )
+    return DesiredTrajectory(mean0, t0_s, g, config.desired)
+
+
 @dataclass(frozen=True)
 class ControlStep:
     """One control decision: ECI command (m/s^2), status level/message, reported values."""
@@ -141,6 +160,10 @@ class ContinuousGuidanceExecutive:
         if name in self._names:
             self._states[name] = (float(t_s), np.asarray(x, dtype=float))
 
+    def synchronized(self, t_s: float) -> bool:
+        """Whether the latest chief and deputy states are both stamped t_s."""
+        return all(n in self._states and self._states[n][0] == t_s for n in self._names)
+
     def _hold(self, now_s: float, why: str, level: str = "warn") -> ControlStep:
         self._account(now_s, 0.0)
         return ControlStep(now_s, np.zeros(3), level, f"holding zero thrust: {why}")
@@ -163,19 +186,8 @@ class ContinuousGuidanceExecutive:
         (tc, xc), (td, xd) = self._states[self._names[0]], self._states[self._names[1]]
         if tc != td:
             return self._hold(now_s, f"chief and deputy states differ in time ({tc}, {td})")
-        g = self.scenario.gravity
         if self.desired is None:
-            target = self.scenario.deputy(self.deputy).target
-            mean0 = pco_mean_elements(
-                xc[:3],
-                xc[3:],
-                target.params,
-                g.mu,
-                self._j2,
-                g.re_m,
-                self.config.desired_at_orbits,
-            )
-            self.desired = DesiredTrajectory(mean0, tc, g, self.config.desired)
+            self.desired = desired_trajectory(self.scenario, self.deputy, self.config, tc, xc)
         x_des = self.desired.state(tc)
         if self.config.method == "lyapunov":
             u_eci, values = self._lyapunov(xd, x_des)

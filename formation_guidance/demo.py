@@ -19,12 +19,15 @@ from pathlib import Path
 import numpy as np
 
 from formation_guidance.report import PAPER_FIGURES, FlightResult, summary_table
-from formation_guidance.scenario import Scenario, load_scenario
+from formation_guidance.scenario import CONTINUOUS_METHODS, Scenario, load_scenario
 from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
 SIM_STEP_S = 10.0
 PROCESS_TIMEOUT_S = 600.0
+# Continuous methods close the loop over DDS every step: the sim is paced so each command
+# (computed from the step's states) arrives before the sim integrates the next step.
+CONTINUOUS_WALL_PER_STEP_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -131,16 +134,23 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
                 statuses[s.name] = {kv.key: kv.value for kv in s.values} | {"message": s.message}
     out = []
     tc, xc = last_state[scenario.chief_name]
+    continuous = scenario.maneuver.method in CONTINUOUS_METHODS
     for d in scenario.deputies:
         if d.target is None or d.name not in last_state:
             continue
         td, xd = last_state[d.name]
         rel = relative_state(xc, xd, scenario.gravity)
-        target = d.target.lvlh_state(scenario.mean_motion, td)
+        if continuous:
+            target = _desired_lvlh(scenario, d.name, xc, td)
+        else:
+            target = d.target.lvlh_state(scenario.mean_motion, td)
         err = rel - target
         dv = 0.0
         sched = schedules.get(d.name)
-        if sched is not None:
+        if continuous:
+            # The sim's ledger: the commands as it applied them (held, saturated, timed out).
+            dv = float(statuses.get("formation_sim", {}).get(f"{d.name}.dv_used_mps", "nan"))
+        elif sched is not None:
             pts = sched.points
             for a, b in itertools.pairwise(pts):
                 acc = a.accelerations[0].linear
@@ -158,6 +168,18 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
         status = statuses.get(f"formation_guidance/{d.name}", {})
         out.append(FlightSummary(d.name, dv, err[:3], err[3:], td, met, status))
     return out
+
+
+def _desired_lvlh(scenario: Scenario, deputy: str, chief_x: np.ndarray, t_s: float) -> np.ndarray:
+    """The desired relative state at t_s, built as the guidance node builds it (from the
+    scenario's initial chief state, the sim's start) and propagated in the truth model."""
+    from formation_guidance.continuous_guidance import ContinuousConfig, desired_trajectory
+    from formation_guidance.planning import relative_state
+
+    cfg = ContinuousConfig.from_scenario(scenario, deputy)
+    x0 = scenario.initial_states()[0]
+    x_des = desired_trajectory(scenario, deputy, cfg, 0.0, x0).state(t_s)
+    return relative_state(chief_x, x_des, scenario.gravity)
 
 
 def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
@@ -207,6 +229,7 @@ def run_demo(
         )
 
     guided = [d.name for d in scenario.deputies if d.target is not None]
+    continuous = scenario.maneuver.method in CONTINUOUS_METHODS
     try:
         start(
             "recorder",
@@ -228,7 +251,8 @@ def run_demo(
                 "step_s": sim_step_s,
                 # recorder, viz and each guidance node must hear the first state
                 "min_subscribers": 2 + len(guided),
-                "hold_until_schedule": bool(guided),
+                "hold_until_schedule": bool(guided) and not continuous,
+                "real_time_factor": sim_step_s / CONTINUOUS_WALL_PER_STEP_S if continuous else 0.0,
                 "exit_at_end": True,
             },
         )

@@ -35,7 +35,12 @@ def _make_node():
             )
             self.scenario = load_scenario(declare(self, "scenario", "canx45_ato1000_ato500"))
             deputy = declare(self, "deputy", self.scenario.deputies[0].name, "deputy to guide")
-            method = declare(self, "method", self.scenario.maneuver.method, "stm | stm_corrected")
+            method = declare(
+                self,
+                "method",
+                self.scenario.maneuver.method,
+                "stm | stm_corrected | lyapunov | mean_oe_feedback",
+            )
             self.autostart = bool(declare(self, "autostart", True, "plan on first states"))
             stale = float(declare(self, "stale_after_s", 60.0, "sim s before a state is stale"))
             self.scenario.deputy(deputy)  # raises with the name when unknown
@@ -87,8 +92,9 @@ def _make_node():
             s = convert.state_from_odometry(msg)
             if self.continuous:
                 self.ccore.on_state(s.name, s.t_s, s.vector)
+                # Control once both states of a step are in, whichever topic arrives last.
                 period = self.ccore.config.control_period_s
-                if s.name == self.core.deputy and s.t_s - self._last_cmd_t >= period - 1e-6:
+                if self.ccore.synchronized(s.t_s) and s.t_s - self._last_cmd_t >= period - 1e-6:
                     self._control(s.t_s)
                 return
             with self._lock:

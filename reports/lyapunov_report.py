@@ -16,23 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from formation_guidance.continuous_guidance import fly_continuous
+from formation_guidance.report import SENGUPTA_TWO_IMPULSE_MPS
 from formation_guidance.scenario import builtin_scenarios, load_scenario
-
-# Optimal two-impulse totals |dv1| + |dv2| from the thesis's tables (alpha0 0 -> alpha0_f).
-TWO_IMPULSE_MPS = {
-    ("lowe", 0): float(
-        np.hypot(np.hypot(0.265, 0.001), 0.543) + np.hypot(np.hypot(0.263, 0.001), 0.512)
-    ),
-    ("lowe", 90): float(
-        np.linalg.norm([0.595, 0.006, 1.186]) + np.linalg.norm([0.582, 0.001, 1.177])
-    ),
-    ("highe", 0): float(
-        np.linalg.norm([0.102, 0.240, 0.260]) + np.linalg.norm([0.021, 0.140, 0.171])
-    ),
-    ("highe", 90): float(
-        np.linalg.norm([0.206, 0.321, 1.017]) + np.linalg.norm([0.104, 0.041, 0.705])
-    ),
-}
 
 
 def run_case(name: str, accel_max: float | None, out: Path) -> None:
@@ -54,17 +39,26 @@ def run_case(name: str, accel_max: float | None, out: Path) -> None:
     tag = "lowe" if "lowe" in name else "highe"
     a0 = 90 if "_a90_" in name else 0
     print(f"\n{name}" + (f"  (accel_max {accel_max:g} m/s^2)" if accel_max else ""))
+    table = 1 if tag == "lowe" else 2
+    u_max = max(float(v.get("u_mps2", 0.0)) for v in run.values)
+    n_sat = sum(1 for v in run.values if v.get("saturated"))
     print(
-        f"  TCR = {run.dv_used_mps:.4f} m/s   optimal two-impulse "
-        f"(thesis Table 5.{1 if tag == 'lowe' else 2}): {TWO_IMPULSE_MPS[(tag, a0)]:.3f} m/s"
+        f"  TCR = {run.dv_used_mps:.4f} m/s   optimal two-impulse (thesis Table 5.{table}): "
+        f"{SENGUPTA_TWO_IMPULSE_MPS[(tag, a0)]:.3f} m/s"
     )
+    print(f"  max |u| = {u_max:.3g} m/s^2, saturated steps {n_sat} of {len(run.values)}")
     for k in (1, 2, 3):
         i = int(np.argmin(np.abs(run.t_s - k * T)))
         print(
             f"  after {k} orbit(s): pos err {pos[i]:.4g} m, vel err {vel[i]:.4g} m/s, "
             f"V {V[i]:.4g} m^2/s^2"
         )
-    print(f"  V: largest step increase {rises.max():+.3g} (relative), V(0) = {V[0]:.4g}")
+    k = int(np.argmax(rises))
+    print(
+        f"  V: largest step increase {rises[k]:+.3g} (relative) at t = {run.t_s[k + 1] / T:.2f}"
+        f" orbits where V = {V[k]:.3g}; V(0) = {V[0]:.4g}; steps with V rising: "
+        f"{int(np.sum(rises > 0))} of {len(rises)}"
+    )
     import matplotlib
 
     matplotlib.use("Agg")
