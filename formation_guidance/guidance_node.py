@@ -33,7 +33,9 @@ def _make_node():
                 NODE_NAME,
                 parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
             )
-            self.scenario = load_scenario(declare(self, "scenario", "canx45_ato1000_ato500"))
+            self.scenario = load_scenario(
+                declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
+            )
             deputy = declare(self, "deputy", self.scenario.deputies[0].name, "deputy to guide")
             method = declare(
                 self,
@@ -58,6 +60,7 @@ def _make_node():
                 cfg = dataclasses.replace(cfg, control_period_s=period)
                 self.ccore = ContinuousGuidanceExecutive(self.scenario, deputy, cfg)
                 self._last_cmd_t = -1e18
+                self._clock_t0: float | None = None  # first /clock: stale checks count from it
             self.core = GuidanceExecutive(self.scenario, deputy, method, stale)
             self.status_name = f"{NODE_NAME}/{deputy}"
             table = {s.name: s for s in topics.topic_table(self.scenario.chief_name, [deputy])}
@@ -161,8 +164,12 @@ def _make_node():
         def _on_clock(self, msg) -> None:
             now = convert.seconds_from_clock(msg)
             if self.continuous:
-                # States stop arriving or go stale: command zero thrust and say why.
-                if now - self._last_cmd_t > self.ccore.config.stale_after_s:
+                # States stop arriving or go stale: command zero thrust and say why (not at
+                # start-up, where /clock may come a moment before the first states).
+                if self._clock_t0 is None:
+                    self._clock_t0 = now
+                since = now - max(self._last_cmd_t, self._clock_t0)
+                if since > self.ccore.config.stale_after_s:
                     self._control(now)
                 return
             self._tick(now)

@@ -26,7 +26,9 @@ def _make_node():
     class VizNode(Node):
         def __init__(self) -> None:
             super().__init__(NODE_NAME)
-            self.scenario = load_scenario(declare(self, "scenario", "canx45_ato1000_ato500"))
+            self.scenario = load_scenario(
+                declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
+            )
             every = float(declare(self, "path_every_s", 0.0, "sim s between path samples"))
             max_points = int(declare(self, "path_max_points", 5000, "oldest dropped beyond"))
             self.publish_every_s = float(declare(self, "publish_every_s", 100.0, "sim s"))

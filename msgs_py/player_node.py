@@ -185,11 +185,21 @@ def _make_node() -> Any:
                 topics=[t for t in declare(self, "topics", [""], "topics to play") if t],
                 remap=[r for r in declare(self, "remap", [""], "'/from:=/to' pairs") if r],
                 clock=declare(self, "clock", "bag", "bag | log_time | none"),
-                wait_for_subscribers=int(declare(self, "wait_for_subscribers", 0, "")),
-                wait_timeout_s=float(declare(self, "wait_timeout_s", 30.0, "wall s")),
-                start_delay_s=float(declare(self, "start_delay_s", 0.0, "wall s")),
-                exit_at_end=bool(declare(self, "exit_at_end", True, "")),
-                ack_timeout_s=float(declare(self, "ack_timeout_s", 5.0, "wall s")),
+                wait_for_subscribers=int(
+                    declare(self, "wait_for_subscribers", 0, "subscribers each topic needs first")
+                ),
+                wait_timeout_s=float(
+                    declare(self, "wait_timeout_s", 30.0, "wall s to wait for subscribers")
+                ),
+                start_delay_s=float(
+                    declare(self, "start_delay_s", 0.0, "wall s to wait before playing")
+                ),
+                exit_at_end=bool(
+                    declare(self, "exit_at_end", True, "exit after the last message")
+                ),
+                ack_timeout_s=float(
+                    declare(self, "ack_timeout_s", 5.0, "wall s to wait for acks at the end")
+                ),
             )
             self.recorded = recorded_topics(self.config.bag)
             self.topics = selected_topics(self.config, self.recorded)

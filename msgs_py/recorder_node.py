@@ -39,7 +39,7 @@ from typing import Any
 # Importing msgs_py (this module's package) has already defaulted the discovery range to
 # LOCALHOST; main() makes sure again right before rclpy.init.
 import rclpy
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -140,16 +140,20 @@ class RecorderNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        self.declare_parameter("bag", "")
-        self.declare_parameter("scenario", "")
-        self.declare_parameter("chief", "chief")
-        self.declare_parameter("deputies", ["deputy1"])
+
+        def param(name: str, default: Any, description: str) -> None:
+            self.declare_parameter(name, default, ParameterDescriptor(description=description))
+
+        param("bag", "", "output bag folder; empty: bags/flight_<YYYYmmdd_HHMMSS>")
+        param("scenario", "", "built-in name or path; sets chief and deputies")
+        param("chief", "chief", "chief name (topic table), unless scenario is set")
+        param("deputies", ["deputy1"], "deputy names (topic table), unless scenario is set")
         # An empty list literal would be typed as a byte array; declare the type instead.
-        self.declare_parameter("topics", Parameter.Type.STRING_ARRAY)
-        self.declare_parameter("compression", "zstd")
-        self.declare_parameter("all_topics", False)
-        self.declare_parameter("discovery_period_s", 1.0)
-        self.declare_parameter("exclude", list(DEFAULT_EXCLUDE))
+        param("topics", Parameter.Type.STRING_ARRAY, "subset of the table; empty: all of it")
+        param("compression", "zstd", "MCAP chunk compression: zstd | none")
+        param("all_topics", False, "also record every topic discovered on the graph")
+        param("discovery_period_s", 1.0, "wall s between graph discoveries (all_topics)")
+        param("exclude", list(DEFAULT_EXCLUDE), "topics never recorded by discovery")
         chief, deputies = self._param("chief"), list(self._param("deputies") or [])
         if self._param("scenario"):
             chief, deputies = scenario_spacecraft(self._param("scenario"))
