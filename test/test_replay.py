@@ -8,10 +8,21 @@
 3. Live (slow): formation-player replays /clock and the two states into a running
    formation-guidance node; the schedule it publishes, recorded by formation-recorder, must
    match the golden one (``formation bag diff`` with the tolerances below).
+
+For the Lyapunov golden (continuous control, one command per sim step):
+
+4. Offline guidance: the recorded states of each command's time go through the core the node
+   runs (ContinuousGuidanceExecutive.step); the commands, written to a bag, must equal the
+   recorded /deputy1/accel_cmd by ``formation bag diff`` within the tolerances below, and V
+   must equal the recorded V of /diagnostics. A changed command is reported as the first
+   divergence, at its index.
+5. Offline sim: the recorded commands, held over each step by the sim core, must reproduce
+   every recorded state (every command reached the sim within its step).
 """
 
 from __future__ import annotations
 
+import itertools
 import signal
 import subprocess
 import sys
@@ -26,11 +37,19 @@ from formation_guidance.scenario import Scenario, load_scenario
 from formation_sim.simulator import SimSettings, Simulator
 from msgs_py.bag import read_messages
 from msgs_py.bag_tools import check_bag, diff_bags
-from msgs_py.topics import CLOCK, burn_schedule_topic, state_topic
+from msgs_py.topics import (
+    CLOCK,
+    DIAGNOSTICS,
+    accel_cmd_topic,
+    burn_schedule_topic,
+    state_topic,
+    topic_table,
+)
 
 REPO = Path(__file__).resolve().parent.parent
 BAGS = REPO / "bags"
 GOLDENS = ["canx45_stm_corrected", "canx45_stm"]
+LYAPUNOV = "sengupta_lyapunov"
 DEPUTY = "deputy1"
 
 # Tolerances (bags/README.md). The planner and the sim are deterministic, so on one machine
@@ -45,6 +64,10 @@ SCHEDULE_DIFF_ATOL = 1e-12
 # player's writers; messages in between would be lost (volatile). Not a speed assumption:
 # matching is local and quick, this is a margin for a loaded machine.
 MATCH_DELAY_S = 2.0
+# Lyapunov replay: same core, same inputs, so ~0 on one machine (bags/README.md).
+CMD_RTOL = 1e-9  # per ECI component, relative (formation bag diff)
+CMD_ATOL_MPS2 = 1e-15
+V_RTOL = 1e-8  # /diagnostics prints V with 9 significant digits
 
 
 def _scenario(name: str) -> Scenario:
@@ -84,7 +107,7 @@ def _assert_burns_match(planned: list[tuple], recorded: list[tuple]) -> None:
         np.testing.assert_allclose(acc, racc, rtol=0, atol=BURN_ACCEL_RTOL * np.linalg.norm(racc))
 
 
-@pytest.mark.parametrize("name", GOLDENS)
+@pytest.mark.parametrize("name", [*GOLDENS, LYAPUNOV])
 def test_golden_bag_is_valid(name: str) -> None:
     report = check_bag(BAGS / name)
     assert report.ok, report.problems
@@ -224,3 +247,114 @@ def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path
     )
     assert diff.equal, diff.first.describe() if diff.first else output()
     assert diff.compared == 1
+
+
+def _recorded_continuous(name: str) -> tuple[dict, list, dict]:
+    """(states by (spacecraft, t), commands [(t, accel ECI)], guidance status by t)."""
+    from msgs_py.convert import (
+        seconds_from_time,
+        state_from_odometry,
+        status_from_diagnostics,
+        vector_from_accel_cmd,
+    )
+
+    states: dict[tuple[str, float], np.ndarray] = {}
+    cmds: list[tuple[float, np.ndarray]] = []
+    status: dict[float, dict] = {}
+    for msg in read_messages(BAGS / name):
+        m = msg.message
+        if msg.topic.endswith("/state"):
+            s = state_from_odometry(m)
+            states[(s.name, s.t_s)] = s.vector
+        elif msg.topic == accel_cmd_topic(DEPUTY):
+            t, frame, a = vector_from_accel_cmd(m)
+            assert frame == "eci"
+            cmds.append((t, a))
+        elif msg.topic == DIAGNOSTICS:
+            for st in status_from_diagnostics(m):
+                if st["name"] == f"formation_guidance/{DEPUTY}":
+                    status[seconds_from_time(m.header.stamp)] = st
+    return states, cmds, status
+
+
+def _replay_continuous(name: str) -> tuple[list[tuple[float, np.ndarray]], list[tuple]]:
+    """Commands and (V, recorded V) the core gives from the recorded states."""
+    from formation_guidance.continuous_guidance import (
+        ContinuousConfig,
+        ContinuousGuidanceExecutive,
+    )
+
+    scenario = _scenario(name)
+    states, cmds, status = _recorded_continuous(name)
+    core = ContinuousGuidanceExecutive(
+        scenario, DEPUTY, ContinuousConfig.from_scenario(scenario, DEPUTY)
+    )
+    out, vs = [], []
+    for t, _ in cmds:
+        core.on_state(scenario.chief_name, t, states[(scenario.chief_name, t)])
+        core.on_state(DEPUTY, t, states[(DEPUTY, t)])
+        step = core.step(t)
+        assert not step.holding, step.message
+        assert status[t]["message"] == step.message
+        out.append((t, step.accel_eci_mps2))
+        vs.append((step.values["V"], float(status[t]["values"]["V"])))
+    return out, vs
+
+
+def _write_cmds(path: Path, cmds: list[tuple[float, np.ndarray]]) -> None:
+    from rclpy.serialization import serialize_message
+
+    from msgs_py.bag import BagWriter
+    from msgs_py.convert import accel_cmd_from_vector
+
+    spec = {s.name: s for s in topic_table("chief", [DEPUTY])}[accel_cmd_topic(DEPUTY)]
+    with BagWriter(path) as writer:
+        writer.add_topic(spec)
+        for k, (t, a) in enumerate(cmds):
+            writer.write(spec.name, serialize_message(accel_cmd_from_vector(t, a)), k + 1)
+
+
+def test_offline_continuous_guidance_reproduces_recorded_commands(tmp_path: Path) -> None:
+    replayed, vs = _replay_continuous(LYAPUNOV)
+    assert len(replayed) > 150  # one command per 30 s step over one orbit
+    V = np.array(vs)
+    np.testing.assert_allclose(V[:, 0], V[:, 1], rtol=V_RTOL, atol=0)
+    assert np.all(np.diff(V[:, 0]) < 0)  # and V decreased at every step of the flight
+    bag = tmp_path / "replayed"
+    _write_cmds(bag, replayed)
+    topic = accel_cmd_topic(DEPUTY)
+    diff = diff_bags(BAGS / LYAPUNOV, bag, topics=[topic], atol=CMD_ATOL_MPS2, rtol=CMD_RTOL)
+    assert diff.equal, diff.first.describe()
+    assert diff.compared == len(replayed)
+    # A guidance change that alters one command is reported there, as the first divergence.
+    k = len(replayed) // 2
+    t, a = replayed[k]
+    changed = [*replayed[:k], (t, a * (1 + 1e-06)), *replayed[k + 1 :]]
+    _write_cmds(tmp_path / "changed", changed)
+    diff = diff_bags(
+        BAGS / LYAPUNOV, tmp_path / "changed", topics=[topic], atol=CMD_ATOL_MPS2, rtol=CMD_RTOL
+    )
+    assert diff.first is not None and diff.first.index == k
+    assert diff.first.field.startswith("vector.")
+
+
+def test_offline_sim_flies_recorded_commands_to_recorded_states() -> None:
+    scenario = _scenario(LYAPUNOV)
+    states, cmds, _ = _recorded_continuous(LYAPUNOV)
+    step = cmds[1][0] - cmds[0][0]
+    sim = Simulator(scenario, SimSettings(step_s=step, cmd_timeout_s=2 * step))
+    np.testing.assert_allclose(states[(DEPUTY, 0.0)], sim.states[1], rtol=0, atol=1e-9)
+    worst_r = worst_v = 0.0
+    times = sorted({t for (_, t) in states})
+    by_t = dict(cmds)
+    for t0, t1 in itertools.pairwise(times):
+        assert sim.t_s == pytest.approx(t0, abs=1e-9)
+        if t0 in by_t:
+            sim.set_command(DEPUTY, t0, by_t[t0], "eci")
+        sim.step(t1 - t0)
+        for k, sc in enumerate((scenario.chief_name, DEPUTY)):
+            x_rec = states[(sc, t1)]
+            worst_r = max(worst_r, float(np.max(np.abs(x_rec[:3] - sim.states[k, :3]))))
+            worst_v = max(worst_v, float(np.max(np.abs(x_rec[3:] - sim.states[k, 3:]))))
+    assert worst_r <= STATE_POS_TOL_M and worst_v <= STATE_VEL_TOL_MPS, (worst_r, worst_v)
+    assert sim.t_s == pytest.approx(scenario.t_final_s, abs=1e-6)
