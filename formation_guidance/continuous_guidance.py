@@ -268,8 +268,10 @@ class ContinuousGuidanceExecutive:
         zh /= np.linalg.norm(zh)
         yh = np.cross(zh, xh)
         values: dict[str, float | str] = {"V": V}
-        for k, name in enumerate(("da_m", "de", "di", "draan", "dargp", "dM")):
+        for k, name in enumerate(("da_m", "dpsi", "di", "dq1", "dq2", "draan")):
             values[name] = float(d[k])
+        for c, uc in zip(("r", "theta", "h"), u, strict=True):
+            values[f"u_{c}_mps2"] = float(uc)
         return u[0] * xh + u[1] * yh + u[2] * zh, values
 
 

@@ -5,6 +5,7 @@ Prints per case TCR, position/velocity error against the desired relative orbit 
 (Tables 5.1, 5.2; quoted, not recomputed). Writes theta-h projections (Figs 5.8, 5.13) and
 control histories (Fig. 5.10) as PNG. Usage:
     python reports/lyapunov_report.py [--cases lowe|highe|all] [--accel-max A] [--out DIR]
+                                      [--method lyapunov|mean_oe_feedback]
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from formation_guidance.report import SENGUPTA_TWO_IMPULSE_MPS
 from formation_guidance.scenario import builtin_scenarios, load_scenario
 
 
-def run_case(name: str, accel_max: float | None, out: Path) -> None:
+def run_case(name: str, accel_max: float | None, out: Path, method: str | None = None) -> None:
     sc = load_scenario(name)
     if accel_max is not None:
         d = sc.deputies[0]
@@ -32,13 +33,16 @@ def run_case(name: str, accel_max: float | None, out: Path) -> None:
                 ),
             ),
         )
-    run = fly_continuous(sc)
+    run = fly_continuous(sc, method=method)
     T = sc.period_s
     V, pos, vel = run.series("V"), run.series("pos_err_m"), run.series("vel_err_mps")
     rises = np.diff(V) / V[:-1]
     tag = "lowe" if "lowe" in name else "highe"
     a0 = 90 if "_a90_" in name else 0
-    print(f"\n{name}" + (f"  (accel_max {accel_max:g} m/s^2)" if accel_max else ""))
+    print(
+        f"\n{name}  [{method or sc.maneuver.method}]"
+        + (f"  (accel_max {accel_max:g} m/s^2)" if accel_max else "")
+    )
     table = 1 if tag == "lowe" else 2
     u_max = max(float(v.get("u_mps2", 0.0)) for v in run.values)
     n_sat = sum(1 for v in run.values if v.get("saturated"))
@@ -83,7 +87,8 @@ def run_case(name: str, accel_max: float | None, out: Path) -> None:
     fig.suptitle(name)
     fig.tight_layout()
     out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out / f"{name}{'_sat' if accel_max else ''}.png", dpi=90)
+    tail = (f"_{method}" if method else "") + (f"_sat{accel_max:g}" if accel_max else "")
+    fig.savefig(out / f"{name}{tail}.png", dpi=90)
     plt.close(fig)
 
 
@@ -92,10 +97,16 @@ def main() -> None:
     p.add_argument("--cases", default="all", choices=("lowe", "highe", "all"))
     p.add_argument("--accel-max", type=float, default=None, help="saturate at this m/s^2")
     p.add_argument("--out", default="out/lyapunov_report")
+    p.add_argument(
+        "--method",
+        default=None,
+        choices=("lyapunov", "mean_oe_feedback"),
+        help="override the scenarios' method (mean_oe_feedback: Schaub et al. 2000)",
+    )
     args = p.parse_args()
     for name in builtin_scenarios():
         if name.startswith("sengupta_") and (args.cases == "all" or f"_{args.cases}_" in name):
-            run_case(name, args.accel_max, Path(args.out))
+            run_case(name, args.accel_max, Path(args.out), args.method)
 
 
 if __name__ == "__main__":

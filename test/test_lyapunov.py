@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from formation_guidance.constants import MU_EARTH
 from formation_guidance.continuous_guidance import (
     ContinuousConfig,
     ContinuousGuidanceExecutive,
@@ -290,3 +291,31 @@ def test_elements_cli_prints_osculating_and_mean(capsys):
     assert out["brouwer_mean"]["a_m"] == pytest.approx(LOW_E.a_m, abs=5.0)
     assert abs(out["osculating"]["a_m"] - LOW_E.a_m) > 1000.0
     assert main(["elements", "--eci", "0", "0", "0", "1", "2", "3"]) == 2
+
+
+def test_nonsingular_gauss_matrix_is_eq_2_21_in_nonsingular_elements():
+    """Chain rule of Eq. 2.21 into (a, argp + M, i, e cos argp, e sin argp, RAAN)."""
+    from formation_guidance.mean_oe_feedback import gauss_matrix, nonsingular_gauss_matrix
+
+    for el in (OrbitalElements(7.1e6, 0.3, 1.2, 0.4, 0.7, 2.1), LOW_E):
+        G = gauss_matrix(el, MU_EARTH)
+        e, w = el.e, el.argp_rad
+        J = np.zeros((6, 6))
+        J[0, 0] = J[2, 2] = J[5, 3] = 1.0
+        J[1, 4] = J[1, 5] = 1.0
+        J[3, 1], J[3, 4] = np.cos(w), -e * np.sin(w)
+        J[4, 1], J[4, 4] = np.sin(w), e * np.cos(w)
+        np.testing.assert_allclose(
+            nonsingular_gauss_matrix(el, MU_EARTH), J @ G, rtol=1e-9, atol=1e-14
+        )
+
+
+def test_mean_oe_feedback_decreases_v_unsaturated_at_low_eccentricity():
+    """Schaub et al. 2000 law at e = 0.005: V falls and the command stays far from the
+    thruster limit (classical elements saturated here: d_argp, d_M carry 1 / e)."""
+    sc = load_scenario("sengupta_lowe_pco1000_pco2000_a0_kepler")
+    run = fly_continuous(sc, t_end_s=0.5 * sc.period_s, method="mean_oe_feedback")
+    V = run.series("V")
+    assert V[-1] < 0.5 * V[0]
+    assert np.max(run.series("u_mps2")) < 0.01 * sc.deputies[0].thruster.accel_max_mps2
+    assert not any(v.get("saturated") for v in run.values)
