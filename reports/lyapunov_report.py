@@ -5,7 +5,7 @@ Prints per case TCR, position/velocity error against the desired relative orbit 
 (Tables 5.1, 5.2; quoted, not recomputed). Writes theta-h projections (Figs 5.8, 5.13) and
 control histories (Fig. 5.10) as PNG. Usage:
     python reports/lyapunov_report.py [--cases lowe|highe|all] [--accel-max A] [--out DIR]
-                                      [--method lyapunov|mean_oe_feedback]
+                                      [--method lyapunov|mean_oe_feedback] [--match TEXT]
 """
 
 from __future__ import annotations
@@ -97,6 +97,7 @@ def main() -> None:
     p.add_argument("--cases", default="all", choices=("lowe", "highe", "all"))
     p.add_argument("--accel-max", type=float, default=None, help="saturate at this m/s^2")
     p.add_argument("--out", default="out/lyapunov_report")
+    p.add_argument("--match", default="", help="only scenarios whose name contains this")
     p.add_argument(
         "--method",
         default=None,
@@ -105,7 +106,8 @@ def main() -> None:
     )
     args = p.parse_args()
     for name in builtin_scenarios():
-        if name.startswith("sengupta_") and (args.cases == "all" or f"_{args.cases}_" in name):
+        wanted = args.cases == "all" or f"_{args.cases}_" in name
+        if name.startswith("sengupta_") and wanted and args.match in name:
             run_case(name, args.accel_max, Path(args.out), args.method)
 
 
