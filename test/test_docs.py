@@ -4,6 +4,7 @@ pages and the colcon page exist and are linked from README.md."""
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 from msgs_py.topics import topic_table
@@ -15,6 +16,7 @@ DOCS = REPO / "docs"
 def _generator():
     spec = importlib.util.spec_from_file_location("gen_reference", DOCS / "gen_reference.py")
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up there
     spec.loader.exec_module(mod)
     return mod
 
