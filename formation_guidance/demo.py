@@ -237,11 +237,10 @@ def run_demo(
             {"bag": str(bag_path), "chief": scenario.chief_name, "deputies": deputies},
         )
         for dep in guided:
-            start(
-                f"guidance_{dep}",
-                "formation_guidance.guidance_node",
-                {"scenario": scen_arg, "deputy": dep},
-            )
+            params: dict[str, object] = {"scenario": scen_arg, "deputy": dep}
+            if continuous:
+                params["min_cmd_subscribers"] = 2  # the sim and the recorder
+            start(f"guidance_{dep}", "formation_guidance.guidance_node", params)
         start("viz", "formation_guidance.viz_node", {"scenario": scen_arg})
         start(
             "sim",
@@ -252,6 +251,7 @@ def run_demo(
                 # recorder, viz and each guidance node must hear the first state
                 "min_subscribers": 2 + len(guided),
                 "hold_until_schedule": bool(guided) and not continuous,
+                "hold_until_command": bool(guided) and continuous,
                 "real_time_factor": sim_step_s / CONTINUOUS_WALL_PER_STEP_S if continuous else 0.0,
                 "exit_at_end": True,
             },

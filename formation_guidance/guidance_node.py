@@ -58,6 +58,11 @@ def _make_node():
                 if not period > 0:
                     raise ValueError(f"parameter control_period_s: must be > 0, got {period}")
                 cfg = dataclasses.replace(cfg, control_period_s=period)
+                # The first command must not be lost to a subscriber still matching (the sim
+                # holding for it, a recorder): commands are volatile.
+                self.min_cmd_subscribers = int(
+                    declare(self, "min_cmd_subscribers", 1, "accel_cmd readers before the first")
+                )
                 self.ccore = ContinuousGuidanceExecutive(self.scenario, deputy, cfg)
                 self._last_cmd_t = -1e18
                 self._clock_t0: float | None = None  # first /clock: stale checks count from it
@@ -98,6 +103,10 @@ def _make_node():
                 # Control once both states of a step are in, whichever topic arrives last.
                 period = self.ccore.config.control_period_s
                 if self.ccore.synchronized(s.t_s) and s.t_s - self._last_cmd_t >= period - 1e-6:
+                    if self._last_cmd_t < -1e17 and (
+                        self.cmd_pub.get_subscription_count() < self.min_cmd_subscribers
+                    ):
+                        return  # the sim holds at t0 and republishes the states: retry then
                     self._control(s.t_s)
                 return
             with self._lock:

@@ -28,6 +28,7 @@ class SimNodeConfig:
     cmd_timeout_s: float
     min_subscribers: int
     hold_until_schedule: bool
+    hold_until_command: bool
     hold_timeout_s: float
     exit_at_end: bool
 
@@ -48,6 +49,11 @@ def _make_node():
                 cmd_timeout_s=float(declare(self, "cmd_timeout_s", -1.0, "<0: 2 steps")),
                 min_subscribers=int(declare(self, "min_subscribers", 0, "hold until")),
                 hold_until_schedule=bool(declare(self, "hold_until_schedule", False, "")),
+                hold_until_command=bool(
+                    declare(
+                        self, "hold_until_command", False, "hold for each deputy's first accel_cmd"
+                    )
+                ),
                 hold_timeout_s=float(declare(self, "hold_timeout_s", 60.0, "wall s")),
                 exit_at_end=bool(declare(self, "exit_at_end", True, "")),
             )
@@ -67,6 +73,7 @@ def _make_node():
             self._pubs = {}
             self._deputies = [d.name for d in self.scenario.deputies]
             self._scheduled: set[str] = set()
+            self._commanded: set[str] = set()
             for spec in topics.topic_table(self.scenario.chief_name, self._deputies):
                 if spec.name in (topics.CLOCK, topics.DIAGNOSTICS) or spec.name.endswith(
                     ("/state", "/relative_state")
@@ -97,6 +104,7 @@ def _make_node():
                 self.get_logger().warn(f"{deputy}: non-finite acceleration command ignored")
                 return
             self.sim.set_command(deputy, t, a, "eci" if frame == topics.ECI_FRAME else "lvlh")
+            self._commanded.add(deputy)
 
         def _on_schedule(self, deputy: str, msg) -> None:
             _, _, burns = convert.burns_from_schedule(msg)
@@ -148,6 +156,14 @@ def _make_node():
                 ]
                 if missing:
                     return f"waiting for burn schedules of {', '.join(missing)}"
+            if self.cfg.hold_until_command:
+                missing = [
+                    d.name
+                    for d in self.scenario.deputies
+                    if d.target is not None and d.name not in self._commanded
+                ]
+                if missing:
+                    return f"waiting for the first acceleration commands of {', '.join(missing)}"
             return None
 
         def spin(self) -> None:

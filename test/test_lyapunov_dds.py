@@ -125,3 +125,45 @@ def test_lyapunov_mode_over_dds(scenario_file, tmp_path) -> None:
     assert np.all(np.diff(V) <= 1e-9 * V[0])  # a missed control period would show here
     assert pos[0] > 900 and pos[-1] < pos[0]
     assert len(cmds) >= 20
+
+
+@pytest.mark.slow
+def test_demo_flies_lyapunov_and_judges_against_the_desired_orbit(scenario_file, tmp_path) -> None:
+    """``formation demo`` with a continuous method: paced sim, a command per step, errors
+    against the desired orbit, dv from the sim's ledger (0.1 orbit, loose tolerance)."""
+    from msgs_py.bag import read_messages
+
+    data = yaml.safe_load(scenario_file.read_text())
+    data["maneuver"]["pos_tol_m"] = 1500.0  # 0.1 orbit only starts the reconfiguration
+    data["maneuver"]["vel_tol_mps"] = 2.0
+    scenario = tmp_path / "demo.yaml"
+    scenario.write_text(yaml.safe_dump(data))
+    bag = tmp_path / "bag"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "formation_guidance.cli",
+            "demo",
+            "--scenario",
+            str(scenario),
+            "--bag",
+            str(bag),
+            "--no-plots",
+        ],
+        env=ros_test_env(),
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out
+    assert "(method lyapunov)" in out and "Sengupta 2003, Table 5.1" in out
+    cmds = list(read_messages(bag, topics=["/deputy1/accel_cmd"]))
+    stamps = [m.message.header.stamp.sec for m in cmds]
+    assert stamps == list(range(0, int(DURATION_S) + 1, 10)), stamps
+    dv = float(next(ln for ln in out.splitlines() if "dv used" in ln).split()[2])
+    assert 0 < dv < 1.0  # the sim's ledger; the whole 3-orbit flight costs 1.54 m/s
+    ex = float(out.split("(Ex = ")[1].split()[0])
+    assert ex < 1000.0  # started 1000 m from the desired 2 km orbit
