@@ -315,13 +315,32 @@ def run_demo(
     print(f"  result            {'OK' if ok else 'FAILED'}")
     print()
     print("  next:")
-    print(f"    formation bag info {bag_path}")
-    print(f"    formation-player --ros-args -p bag:={bag_path} -p rate:=10.0   # replay on DDS")
+    print(f"    {_exe('formation')} bag info {bag_path}")
+    print(
+        f"    {_exe('formation-player')} --ros-args -p bag:={bag_path} -p rate:=10.0"
+        "   # replay on DDS"
+    )
     print(
         f"    Foxglove: open {next(iter(bag_path.glob('*.mcap')), bag_path)} "
         "and import the layout docs/foxglove_layout.json"
     )
     return 0 if ok else 1
+
+
+def _exe(name: str) -> str:
+    """How the user runs one of our executables: by name when it is on PATH, else by the
+    path beside this Python (the venv's bin/ when not activated)."""
+    import shutil
+
+    if shutil.which(name):
+        return name
+    path = Path(sys.executable).parent / name
+    if not path.exists():
+        return name
+    try:
+        return os.path.relpath(path)
+    except ValueError:
+        return str(path)
 
 
 def _write_plots(bag_path: Path, scenario: Scenario) -> list[Path]:
