@@ -17,7 +17,8 @@ States, relative states and /clock are published once per sim step (``step_s`` s
   the plan as piecewise-constant ECI thrust acceleration (``msgs_py.convert``), executed by
   the sim at exact sim times; an empty schedule cancels.
 - ``/diagnostics`` (diagnostic_msgs/msg/DiagnosticArray, sim and guidance): level, message
-  and key/values (progress, dv, predicted and achieved errors).
+  and key/values (progress, dv, predicted and achieved errors; for lyapunov and
+  mean_oe_feedback, per command V, its terms and the error states).
 
 Visualization (published by ``formation-viz``, formation_guidance/viz_node.py, from the
 topics above; for Foxglove, docs/foxglove_layout.json, and RViz; latched):
