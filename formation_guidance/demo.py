@@ -19,12 +19,15 @@ from pathlib import Path
 import numpy as np
 
 from formation_guidance.report import PAPER_FIGURES, FlightResult, summary_table
-from formation_guidance.scenario import Scenario, load_scenario
+from formation_guidance.scenario import CONTINUOUS_METHODS, Scenario, load_scenario
 from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
 SIM_STEP_S = 10.0
 PROCESS_TIMEOUT_S = 600.0
+# Continuous methods close the loop over DDS every step: the sim is paced so each command
+# (computed from the step's states) arrives before the sim integrates the next step.
+CONTINUOUS_WALL_PER_STEP_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -137,16 +140,23 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
     last_state = last_truth or last_state
     out = []
     tc, xc = last_state[scenario.chief_name]
+    continuous = scenario.maneuver.method in CONTINUOUS_METHODS
     for d in scenario.deputies:
         if d.target is None or d.name not in last_state:
             continue
         td, xd = last_state[d.name]
         rel = relative_state(xc, xd, scenario.gravity)
-        target = d.target.lvlh_state(scenario.mean_motion, td)
+        if continuous:
+            target = _desired_lvlh(scenario, d.name, xc, td)
+        else:
+            target = d.target.lvlh_state(scenario.mean_motion, td)
         err = rel - target
         dv = 0.0
         sched = schedules.get(d.name)
-        if sched is not None:
+        if continuous:
+            # The sim's ledger: the commands as it applied them (held, saturated, timed out).
+            dv = float(statuses.get("formation_sim", {}).get(f"{d.name}.dv_used_mps", "nan"))
+        elif sched is not None:
             pts = sched.points
             for a, b in itertools.pairwise(pts):
                 acc = a.accelerations[0].linear
@@ -196,6 +206,18 @@ def _coast_report(bag: Path, scenario: Scenario) -> tuple[bool, float]:
         f"  coast             {len(last)}/{len(scenario.spacecraft_names)} spacecraft at the end"
     )
     return ok, max((t for t, _ in last.values()), default=0.0)
+
+
+def _desired_lvlh(scenario: Scenario, deputy: str, chief_x: np.ndarray, t_s: float) -> np.ndarray:
+    """The desired relative state at t_s, built as the guidance node builds it (from the
+    scenario's initial chief state, the sim's start) and propagated in the truth model."""
+    from formation_guidance.continuous_guidance import ContinuousConfig, desired_trajectory
+    from formation_guidance.planning import relative_state
+
+    cfg = ContinuousConfig.from_scenario(scenario, deputy)
+    x0 = scenario.initial_states()[0]
+    x_des = desired_trajectory(scenario, deputy, cfg, 0.0, x0).state(t_s)
+    return relative_state(chief_x, x_des, scenario.gravity)
 
 
 def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
@@ -257,6 +279,12 @@ def run_demo(
         )
 
     guided = [d.name for d in scenario.deputies if d.target is not None]
+    continuous = scenario.maneuver.method in CONTINUOUS_METHODS
+    # Continuous control without lockstep is paced so each command lands in its own step.
+    if lockstep or real_time_factor > 0 or not continuous:
+        pacing = 0.0 if lockstep else real_time_factor
+    else:
+        pacing = sim_step_s / CONTINUOUS_WALL_PER_STEP_S
     try:
         start(
             "recorder",
@@ -264,11 +292,10 @@ def run_demo(
             {"bag": str(bag_path), "chief": scenario.chief_name, "deputies": deputies},
         )
         for dep in guided:
-            start(
-                f"guidance_{dep}",
-                "formation_guidance.guidance_node",
-                {"scenario": scen_arg, "deputy": dep, "lockstep": lockstep},
-            )
+            params: dict[str, object] = {"scenario": scen_arg, "deputy": dep, "lockstep": lockstep}
+            if continuous:
+                params["min_cmd_subscribers"] = 2  # the sim and the recorder
+            start(f"guidance_{dep}", "formation_guidance.guidance_node", params)
         start("viz", "formation_guidance.viz_node", {"scenario": scen_arg})
         start(
             "sim",
@@ -278,9 +305,10 @@ def run_demo(
                 "step_s": sim_step_s,
                 # recorder, viz and each guidance node must hear the first state
                 "min_subscribers": 2 + len(guided),
-                "hold_until_schedule": bool(guided),
+                "hold_until_schedule": bool(guided) and not continuous,
+                "hold_until_command": bool(guided) and continuous,
                 "exit_at_end": True,
-                "real_time_factor": real_time_factor,
+                "real_time_factor": pacing,
                 # lockstep ids default to formation_guidance/<deputy> of each guided deputy
                 "lockstep": lockstep and bool(guided),
             },
@@ -350,13 +378,32 @@ def run_demo(
     print(f"  result            {'OK' if ok else 'FAILED'}")
     print()
     print("  next:")
-    print(f"    formation bag info {bag_path}")
-    print(f"    formation-player --ros-args -p bag:={bag_path} -p rate:=10.0   # replay on DDS")
+    print(f"    {_exe('formation')} bag info {bag_path}")
+    print(
+        f"    {_exe('formation-player')} --ros-args -p bag:={bag_path} -p rate:=10.0"
+        "   # replay on DDS"
+    )
     print(
         f"    Foxglove: open {next(iter(bag_path.glob('*.mcap')), bag_path)} "
         "and import the layout docs/foxglove_layout.json"
     )
     return 0 if ok else 1
+
+
+def _exe(name: str) -> str:
+    """How the user runs one of our executables: by name when it is on PATH, else by the
+    path beside this Python (the venv's bin/ when not activated)."""
+    import shutil
+
+    if shutil.which(name):
+        return name
+    path = Path(sys.executable).parent / name
+    if not path.exists():
+        return name
+    try:
+        return os.path.relpath(path)
+    except ValueError:
+        return str(path)
 
 
 def _write_plots(bag_path: Path, scenario: Scenario) -> list[Path]:

@@ -38,9 +38,16 @@ def _make_node():
                 NODE_NAME,
                 parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
             )
-            self.scenario = load_scenario(declare(self, "scenario", "canx45_ato1000_ato500"))
+            self.scenario = load_scenario(
+                declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
+            )
             deputy = declare(self, "deputy", self.scenario.deputies[0].name, "deputy to guide")
-            method = declare(self, "method", self.scenario.maneuver.method, "stm | stm_corrected")
+            method = declare(
+                self,
+                "method",
+                self.scenario.maneuver.method,
+                "stm | stm_corrected | lyapunov | mean_oe_feedback",
+            )
             self.autostart = bool(declare(self, "autostart", True, "plan on first states"))
             stale = float(declare(self, "stale_after_s", 60.0, "sim s before a state is stale"))
             self.lockstep = bool(declare(self, "lockstep", False, "ack each sim step"))
@@ -57,8 +64,14 @@ def _make_node():
                 if not period > 0:
                     raise ValueError(f"parameter control_period_s: must be > 0, got {period}")
                 cfg = dataclasses.replace(cfg, control_period_s=period)
+                # The first command must not be lost to a subscriber still matching (the sim
+                # holding for it, a recorder): commands are volatile.
+                self.min_cmd_subscribers = int(
+                    declare(self, "min_cmd_subscribers", 1, "accel_cmd readers before the first")
+                )
                 self.ccore = ContinuousGuidanceExecutive(self.scenario, deputy, cfg)
                 self._last_cmd_t = -1e18
+                self._clock_t0: float | None = None  # first /clock: stale checks count from it
             self.core = GuidanceExecutive(self.scenario, deputy, method, stale)
             self.status_name = f"{NODE_NAME}/{deputy}"
             table = {s.name: s for s in topics.topic_table(self.scenario.chief_name, [deputy])}
@@ -113,8 +126,13 @@ def _make_node():
                 return
             if self.continuous:
                 self.ccore.on_state(s.name, s.t_s, s.vector)
+                # Control once both states of a step are in, whichever topic arrives last.
                 period = self.ccore.config.control_period_s
-                if s.name == self.core.deputy and s.t_s - self._last_cmd_t >= period - 1e-6:
+                if self.ccore.synchronized(s.t_s) and s.t_s - self._last_cmd_t >= period - 1e-6:
+                    if self._last_cmd_t < -1e17 and (
+                        self.cmd_pub.get_subscription_count() < self.min_cmd_subscribers
+                    ):
+                        return  # the sim holds at t0 and republishes the states: retry then
                     self._control(s.t_s)
                 return
             with self._lock:
@@ -219,8 +237,12 @@ def _make_node():
             if self.lockstep:
                 return  # lockstep acts on states only: the sim waits for them to be answered
             if self.continuous:
-                # States stop arriving or go stale: command zero thrust and say why.
-                if now - self._last_cmd_t > self.ccore.config.stale_after_s:
+                # States stop arriving or go stale: command zero thrust and say why (not at
+                # start-up, where /clock may come a moment before the first states).
+                if self._clock_t0 is None:
+                    self._clock_t0 = now
+                since = now - max(self._last_cmd_t, self._clock_t0)
+                if since > self.ccore.config.stale_after_s:
                     self._control(now)
                 return
             self._tick(now)

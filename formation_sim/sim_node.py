@@ -35,6 +35,7 @@ class SimNodeConfig:
     cmd_timeout_s: float
     min_subscribers: int
     hold_until_schedule: bool
+    hold_until_command: bool
     hold_timeout_s: float
     exit_at_end: bool
     lockstep: bool = False
@@ -65,6 +66,11 @@ def _make_node():
                 cmd_timeout_s=float(declare(self, "cmd_timeout_s", -1.0, "<0: 2 steps")),
                 min_subscribers=int(declare(self, "min_subscribers", 0, "hold until")),
                 hold_until_schedule=bool(declare(self, "hold_until_schedule", False, "")),
+                hold_until_command=bool(
+                    declare(
+                        self, "hold_until_command", False, "hold for each deputy's first accel_cmd"
+                    )
+                ),
                 hold_timeout_s=float(declare(self, "hold_timeout_s", 60.0, "wall s")),
                 exit_at_end=bool(declare(self, "exit_at_end", True, "")),
                 lockstep=bool(declare(self, "lockstep", False, "step only when all acked")),
@@ -109,6 +115,7 @@ def _make_node():
             self._scheduled: set[str] = set()
             self._late_cmds = 0
             self._callbacks_run = 0  # lets the lockstep drain see when nothing is left
+            self._commanded: set[str] = set()
             for spec in topics.topic_table(self.scenario.chief_name, self._deputies):
                 if spec.name in (topics.CLOCK, topics.DIAGNOSTICS) or spec.name.endswith(
                     ("/state", "/state_truth", "/relative_state")
@@ -156,6 +163,7 @@ def _make_node():
                 self._late_cmds += 1
                 self.get_logger().warn(f"{deputy}: command for t={t}s arrived late")
             self.sim.set_command(deputy, t, a, "eci" if frame == topics.ECI_FRAME else "lvlh")
+            self._commanded.add(deputy)
 
         def _on_schedule(self, deputy: str, msg) -> None:
             self._callbacks_run += 1
@@ -221,6 +229,14 @@ def _make_node():
                 ]
                 if missing:
                     return f"waiting for burn schedules of {', '.join(missing)}"
+            if self.cfg.hold_until_command:
+                missing = [
+                    d.name
+                    for d in self.scenario.deputies
+                    if d.target is not None and d.name not in self._commanded
+                ]
+                if missing:
+                    return f"waiting for the first acceleration commands of {', '.join(missing)}"
             return None
 
         def spin(self) -> None:

@@ -22,7 +22,8 @@ States, relative states and /clock are published once per sim step (``step_s`` s
   the plan as piecewise-constant ECI thrust acceleration (``msgs_py.convert``), executed by
   the sim at exact sim times; an empty schedule cancels.
 - ``/diagnostics`` (diagnostic_msgs/msg/DiagnosticArray, sim and guidance): level, message
-  and key/values (progress, dv, mass, predicted and achieved errors). The sim's status is
+  and key/values (progress, dv, mass, predicted and achieved errors; for lyapunov and
+  mean_oe_feedback, per command V, its terms and the error states). The sim's status is
   named ``formation_sim``; level ERROR when it stops on a failure (propagation produced a
   non-finite state, a lockstep node did not answer: the message names it, a hold timed out).
 - ``/lockstep/ack`` (std_msgs/msg/Header, any node taking part in lockstep): header.stamp =
