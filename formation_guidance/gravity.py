@@ -72,26 +72,57 @@ def zonal_potential(r_eci_m: NDArray, model: GravityModel) -> NDArray:
     return model.mu / r * U
 
 
-def gravity_accel(r_eci_m: NDArray, model: GravityModel) -> NDArray:
-    """Acceleration (m/s^2) of point-mass plus zonal gravity at positions (..., 3)."""
-    r_vec = np.asarray(r_eci_m, dtype=float)
-    r2 = np.einsum("...i,...i->...", r_vec, r_vec)
-    r = np.sqrt(r2)
-    mu_r3 = model.mu / (r2 * r)
-    acc = -mu_r3[..., None] * r_vec
-    if not model.zonals:
-        return acc
-    z = r_vec[..., 2]
-    u = z / r
-    P, dP = _legendre(u, model.max_degree)
-    # d/dr_vec of -mu Jn Re^n r^-(n+1) Pn(u), with grad u = e_z / r - z r_vec / r^3.
-    radial = np.zeros_like(r)
-    polar = np.zeros_like(r)
-    q = model.re_m / r
+def zonal_coefficients(model: GravityModel) -> NDArray:
+    """Monomial table C (nmax + 1, 2 (nmax + 1)) of the zonal acceleration factors.
+
+    With q = Re/r and u = z/r: sum_n J_n q^n [(n + 1) P_n(u) + u P_n'(u)] = sum C[n, k] q^n u^k
+    (radial factor) and sum_n J_n q^n P_n'(u) = sum C[n, K + k] q^n u^k (polar factor), K =
+    nmax + 1; the two factors of the gradient of U. Built from numpy's Legendre-to-power
+    conversion.
+    """
+    from numpy.polynomial import legendre, polynomial
+
+    k = model.max_degree + 1
+    C = np.zeros((k, 2 * k))
     for n, jn in model.zonals.items():
-        c = jn * q**n
-        radial = radial + c * ((n + 1) * P[n] + u * dP[n])
-        polar = polar + c * dP[n]
-    acc = acc + (mu_r3 * radial)[..., None] * r_vec
-    acc[..., 2] -= mu_r3 * r * polar
+        p_n = legendre.leg2poly(np.eye(k)[n])
+        dp_n = polynomial.polyder(p_n)
+        radial = polynomial.polyadd((n + 1) * p_n, polynomial.polymulx(dp_n))
+        C[n, : radial.size] = jn * radial
+        C[n, k : k + dp_n.size] = jn * dp_n
+    return C
+
+
+def gravity_accel(r_eci_m: NDArray, model: GravityModel, coeffs: NDArray | None = None) -> NDArray:
+    """Acceleration (m/s^2) of point-mass plus zonal gravity at positions (..., 3).
+
+    The zonal part is a double polynomial in q = Re/r and u = z/r (``zonal_coefficients``),
+    evaluated with one power table and one matrix product, so a call costs a fixed, small
+    number of array operations whatever the batch size. Pass ``coeffs`` to skip rebuilding
+    the table (the propagator does, once per call). Keeps a floating input dtype.
+    """
+    r_vec = np.asarray(r_eci_m)
+    if r_vec.dtype.kind != "f":
+        r_vec = r_vec.astype(float)
+    z = r_vec[..., 2]
+    inv_r2 = 1.0 / np.einsum("...i,...i->...", r_vec, r_vec)
+    inv_r = np.sqrt(inv_r2)
+    mu_r3 = model.mu * inv_r2 * inv_r
+    if not model.zonals:
+        return -mu_r3[..., None] * r_vec
+    C = zonal_coefficients(model) if coeffs is None else coeffs
+    k = C.shape[0]
+    # Powers of (q, u) side by side: pw[..., 0, j] = q^j, pw[..., 1, j] = u^j.
+    pw = np.empty((*z.shape, 2, k), dtype=r_vec.dtype)
+    pw[..., 0, 0] = 1.0
+    pw[..., 1, 0] = 1.0
+    pw[..., 0, 1] = model.re_m * inv_r
+    pw[..., 1, 1] = z * inv_r
+    for j in range(2, k):
+        np.multiply(pw[..., j - 1], pw[..., 1], out=pw[..., j])
+    by_u = (pw[..., 0, :] @ C.astype(r_vec.dtype, copy=False)).reshape(*z.shape, 2, k)
+    factors = np.einsum("...fk,...k->...f", by_u, pw[..., 1, :])
+    # grad of -mu Jn Re^n r^-(n+1) Pn(u), with grad u = e_z / r - z r_vec / r^3.
+    acc = (mu_r3 * (factors[..., 0] - 1.0))[..., None] * r_vec
+    acc[..., 2] -= mu_r3 * factors[..., 1] / inv_r
     return acc

@@ -7,6 +7,7 @@ for any integrator. The simulator node and every optimiser evaluate plans with t
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -16,7 +17,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from formation_guidance.errors import PropagationError
-from formation_guidance.gravity import GravityModel, gravity_accel
+from formation_guidance.gravity import GravityModel, gravity_accel, zonal_coefficients
 
 
 @dataclass(frozen=True)
@@ -38,19 +39,48 @@ class Burn:
         return float(np.linalg.norm(self.accel_eci_mps2)) * self.duration_s
 
 
+METHODS = ("picard", "dop853", "rk4", "rk4_quantised", "scipy_dop853")
+
+
 @dataclass(frozen=True)
 class IntegratorSettings:
-    """How to integrate: ``dop853`` (adaptive, rtol/atol) or ``rk4`` (fixed ``step_s``)."""
+    """How to integrate.
 
-    method: str = "dop853"
+    - ``picard`` (default): batched modified Chebyshev-Picard iteration on arcs of at most a
+      third of an orbit, split exactly at burn on/off times; ``rtol`` x |r0| is the position
+      tolerance of an arc (``_picard``).
+    - ``dop853``: this module's batched Dormand-Prince 8(5,3) with adaptive steps
+      (rtol/atol, scipy's error norm), every step landing exactly on burn on/off times.
+    - ``rk4``: classical RK4, fixed ``step_s`` shortened so steps land exactly on burn times.
+    - ``rk4_quantised``: RK4 on the fixed grid t0 + k step_s with burn on/off times moved to
+      the grid point at or before them (switching only at step boundaries, as simple
+      fixed-step simulators do); for comparison only, it is off by the quantisation.
+    - ``scipy_dop853``: scipy's solve_ivp DOP853, segment by segment; an independent
+      reference for tests and benchmarks.
+    """
+
+    method: str = "picard"
     rtol: float = 1e-12
     atol: float = 1e-6
     step_s: float = 1.0
 
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise PropagationError(
+                f"integrator method: must be one of {', '.join(METHODS)}, got {self.method!r}"
+            )
+        if not (self.step_s > 0 and self.rtol > 0 and self.atol > 0):
+            raise PropagationError("integrator step_s, rtol and atol must be > 0")
+
     def describe(self) -> str:
         if self.method == "rk4":
             return f"RK4 step={self.step_s:g}s, burns split exactly"
-        return f"DOP853 rtol={self.rtol:g} atol={self.atol:g}, burns split exactly"
+        if self.method == "rk4_quantised":
+            return f"RK4 step={self.step_s:g}s, burns switched at step boundaries"
+        if self.method == "picard":
+            return f"Chebyshev-Picard rtol={self.rtol:g}, burns split exactly"
+        name = "scipy DOP853" if self.method == "scipy_dop853" else "DOP853 (batched)"
+        return f"{name} rtol={self.rtol:g} atol={self.atol:g}, burns split exactly"
 
 
 @dataclass
@@ -67,45 +97,349 @@ class Trajectory:
         return self.states[-1]
 
 
-def _segment_bounds(t0: float, t1: float, burns: Sequence[Burn]) -> NDArray:
-    cuts = {t0, t1}
+@dataclass(frozen=True)
+class _Segments:
+    """Per-case segment plan, padded to a common count S with zero-length segments.
+
+    bounds (M, S + 1) times from t0 to t1; thrust (M, S, N, 3) the constant thrust
+    acceleration of every spacecraft over each segment.
+    """
+
+    bounds: NDArray
+    thrust: NDArray
+
+
+def _case_segments(
+    n_sc: int, t0: float, t1: float, burns: Sequence[Burn], extra_cuts: NDArray, step_s: float
+) -> tuple[NDArray, NDArray]:
+    """Segment bounds and thrust of one case; ``step_s`` > 0 quantises burn times to the grid."""
+    cuts = {t0, t1, *(float(t) for t in extra_cuts if t0 < t < t1)}
+    timed = []
     for b in burns:
-        for t in (b.t_start_s, b.t_end_s):
-            if t0 < t < t1:
-                cuts.add(t)
-    return np.array(sorted(cuts))
+        if not 0 <= b.index < n_sc:
+            raise PropagationError(f"burn on spacecraft {b.index}: only {n_sc} spacecraft")
+        ta, tb = b.t_start_s, b.t_end_s
+        if step_s > 0:
+            ta = t0 + np.floor((ta - t0) / step_s + 1e-9) * step_s
+            tb = t0 + np.floor((tb - t0) / step_s + 1e-9) * step_s
+        timed.append((ta, tb, b))
+        cuts.update(t for t in (ta, tb) if t0 < t < t1)
+    bounds = np.array(sorted(cuts))
+    thrust = np.zeros((bounds.size - 1, n_sc, 3))
+    mids = 0.5 * (bounds[:-1] + bounds[1:])
+    for ta, tb, b in timed:
+        on = (ta <= mids) & (mids < tb)
+        thrust[on, b.index] += b.accel_eci_mps2
+    return bounds, thrust
 
 
-def _thrust(n_sc: int, burns: Sequence[Burn], ta: float, tb: float) -> NDArray:
-    """Constant thrust acceleration of every spacecraft over a segment [ta, tb]."""
-    acc = np.zeros((n_sc, 3))
-    mid = 0.5 * (ta + tb)
-    for b in burns:
-        if b.t_start_s <= mid < b.t_end_s:
-            acc[b.index] += b.accel_eci_mps2
-    return acc
+def _segments(
+    n_sc: int,
+    t0: float,
+    t1: float,
+    burns_per_case: Sequence[Sequence[Burn]],
+    extra_cuts: NDArray,
+    quantise_s: float,
+) -> _Segments:
+    cases = [_case_segments(n_sc, t0, t1, b, extra_cuts, quantise_s) for b in burns_per_case]
+    n_seg = max(c[1].shape[0] for c in cases)
+    bounds = np.full((len(cases), n_seg + 1), float(t1))
+    thrust = np.zeros((len(cases), n_seg, n_sc, 3))
+    for m, (b, th) in enumerate(cases):
+        bounds[m, : b.size] = b
+        thrust[m, : th.shape[0]] = th
+    return _Segments(bounds, thrust)
 
 
-def _rk4_segment(f, y, ta: float, tb: float, step: float, t_out: NDArray) -> tuple:
-    """Fixed-step RK4 over [ta, tb], steps shortened to land on tb and on each output time."""
-    stops = np.unique(np.concatenate([[tb], t_out[(t_out > ta) & (t_out <= tb)]]))
-    out = []
-    t = ta
+def _tableau(method: str) -> tuple[NDArray, NDArray, NDArray | None, NDArray | None]:
+    """Butcher tableau (A, B) and DOP853's two error weightings (None for RK4)."""
+    if method == "dop853":
+        from scipy.integrate._ivp import dop853_coefficients as dop
+
+        n = dop.N_STAGES
+        return dop.A[:n, :n], dop.B, dop.E5, dop.E3
+    A = np.zeros((4, 4))
+    A[1, 0] = A[2, 1] = 0.5
+    A[3, 2] = 1.0
+    return A, np.array([1.0, 2.0, 2.0, 1.0]) / 6.0, None, None
+
+
+MAX_STEPS = 10_000_000
+PICARD_NODES = 24  # Chebyshev-Lobatto nodes per arc: 25 samples, degree-24 acceleration
+PICARD_ARC_ORBITS = 1.0 / 3.0  # longest arc, in orbital periods (convergence and accuracy)
+PICARD_MAX_ITER = 40
+
+
+@functools.lru_cache(maxsize=8)
+def _picard_matrices(n_nodes: int) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """Chebyshev-Lobatto nodes tau (K+1,) on [-1, 1] and, for samples f at the nodes, the
+    matrices giving int_{-1}^{tau_j} f (Iv), the double integral (Ix), and the Chebyshev
+    coefficients of f (to_coef). Exact for polynomials of degree <= K."""
+    from numpy.polynomial import chebyshev
+
+    k = n_nodes
+    tau = -np.cos(np.pi * np.arange(k + 1) / k)
+    vander = chebyshev.chebvander(tau, k)  # (K+1, K+1), T_j(tau_i)
+    to_coef = np.linalg.inv(vander)
+    once = np.empty((k + 1, k + 1))
+    twice = np.empty((k + 1, k + 1))
+    for j in range(k + 1):
+        c1 = chebyshev.chebint(np.eye(k + 1)[j], lbnd=-1)
+        once[:, j] = chebyshev.chebval(tau, c1)
+        twice[:, j] = chebyshev.chebval(tau, chebyshev.chebint(c1, lbnd=-1))
+    return tau, once @ to_coef, twice @ to_coef, to_coef
+
+
+def _picard(
+    y0: NDArray, seg: _Segments, model: GravityModel, settings: IntegratorSettings
+) -> tuple[NDArray, int]:
+    """Modified Chebyshev-Picard iteration (Bai & Junkins 2011), batched over cases.
+
+    Each segment is cut into equal arcs of at most PICARD_ARC_ORBITS periods. On an arc,
+    positions and velocities at K+1 Chebyshev-Lobatto nodes are iterated,
+    v = v0 + w int a, x = x0 + w (tau + 1) v0 + w^2 int int a (w = half the arc), until the
+    nodes stop moving; every iteration is ONE gravity call over all nodes of all cases, so
+    the per-call cost is a few dozen array operations per arc, not per step. An arc whose
+    acceleration series is not resolved (last Chebyshev coefficients above tolerance, e.g.
+    near the perigee of an eccentric orbit) is redone as more, shorter arcs.
+    """
+    tau, int_v, int_x, to_coef = _picard_matrices(PICARD_NODES)
+    n_nodes = tau.size
+    m_cases, n_sc = y0.shape[:2]
+    n_seg = seg.thrust.shape[1]
+    coeffs = zonal_coefficients(model)
+    states = np.empty((m_cases, n_seg + 1, n_sc, 6))
+    states[:, 0] = y0
+    r0 = np.linalg.norm(y0[..., :3], axis=-1)
+    a_semi = 1.0 / (2.0 / r0 - np.einsum("...i,...i", y0[..., 3:], y0[..., 3:]) / model.mu)
+    period = 2 * np.pi * np.sqrt(np.abs(a_semi).min() ** 3 / model.mu)
+    max_arc = PICARD_ARC_ORBITS * period
+    # Position tolerance per arc from rtol, against the orbit size.
+    tol_m = settings.rtol * float(r0.max())
+    # Stop when nodes move less than 1% of that, or by no more than rounding of |r|.
+    still_m = max(0.01 * tol_m, 16 * np.finfo(float).eps * float(r0.max()))
+    x0, v0 = y0[..., :3].copy(), y0[..., 3:].copy()
+    tau1 = (tau + 1.0)[:, None, None, None]
     evals = 0
-    for stop in stops:
-        n = max(1, int(np.ceil((stop - t) / step - 1e-9)))
-        h = (stop - t) / n
-        for _ in range(n):
-            k1 = f(t, y)
-            k2 = f(t + h / 2, y + h / 2 * k1)
-            k3 = f(t + h / 2, y + h / 2 * k2)
-            k4 = f(t + h, y + h * k3)
-            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            t += h
-            evals += 4
-        t = stop
-        out.append((stop, y))
-    return y, out, evals
+    for k in range(n_seg):
+        length = seg.bounds[:, k + 1] - seg.bounds[:, k]
+        n_arcs = max(1, int(np.ceil(length.max() / max_arc - 1e-9)))
+        thrust = seg.thrust[None, :, k]
+        while True:
+            xs, vs = x0, v0
+            ok = True
+            w = (length / (2 * n_arcs))[None, :, None, None]
+            for _ in range(n_arcs):
+                a0 = gravity_accel(xs, model, coeffs) + thrust[0]
+                drift = xs[None] + w * tau1 * vs[None]
+                X = drift + 0.5 * (w * tau1) ** 2 * a0[None]
+                for _it in range(PICARD_MAX_ITER):
+                    acc = gravity_accel(X, model, coeffs) + thrust
+                    evals += 1
+                    flat = acc.reshape(n_nodes, -1)
+                    X_new = drift + w * w * (int_x @ flat).reshape(acc.shape)
+                    moved = float(np.abs(X_new - X).max())
+                    X = X_new
+                    if moved <= still_m:
+                        break
+                else:
+                    raise PropagationError(
+                        f"Picard iteration did not converge in segment from "
+                        f"t={float(seg.bounds[0, k]):.3f}s"
+                    )
+                if not np.all(np.isfinite(X)):
+                    raise PropagationError(
+                        f"state became non-finite after t={float(seg.bounds[0, k]):.3f}s"
+                    )
+                acc = gravity_accel(X, model, coeffs) + thrust
+                evals += 1
+                flat = acc.reshape(n_nodes, -1)
+                tail = np.abs((to_coef[-2:] @ flat)).max(axis=0).reshape(m_cases, -1)
+                if np.any((w[0, :, 0, 0] ** 2 * tail.max(axis=1)) > tol_m):
+                    ok = False
+                    break
+                V = vs[None] + w * (int_v @ flat).reshape(acc.shape)
+                X = drift + w * w * (int_x @ flat).reshape(acc.shape)
+                xs, vs = X[-1], V[-1]
+            if ok:
+                break
+            if n_arcs > 1 << 16:
+                raise PropagationError("Picard arcs became too short: the dynamics are not smooth")
+            n_arcs *= 2
+        x0, v0 = xs, vs
+        states[:, k + 1, :, :3] = x0
+        states[:, k + 1, :, 3:] = v0
+    return states, evals
+
+
+def _integrate(
+    y0: NDArray, seg: _Segments, model: GravityModel, settings: IntegratorSettings
+) -> tuple[NDArray, int]:
+    """States (M, S + 1, N, 6) at every segment bound and the RHS evaluations per case.
+
+    All M cases advance together, each with its own time, step and segment, so gravity is
+    one vectorised call over all M * N spacecraft per stage. A step never crosses a segment
+    bound: it is shortened to land on it, so thrust is constant within every step. DOP853
+    steps are accepted or rejected per case with scipy's error norm (Hairer's DOP853).
+    """
+    A, B, E5, E3 = _tableau("dop853" if settings.method == "dop853" else "rk4")
+    adaptive = E5 is not None
+    n_stages = B.size
+    m_cases, n_sc = y0.shape[:2]
+    n_seg = seg.thrust.shape[1]
+    coeffs = zonal_coefficients(model)
+    cases = np.arange(m_cases)
+    dtype = y0.dtype
+
+    def rhs(y: NDArray, thrust: NDArray, out: NDArray) -> NDArray:
+        out[..., :3] = y[..., 3:]
+        out[..., 3:] = gravity_accel(y[..., :3], model, coeffs) + thrust
+        return out
+
+    y = y0.copy()
+    t = seg.bounds[:, 0].astype(dtype)
+    k_seg = np.zeros(m_cases, dtype=int)
+    states = np.empty((m_cases, n_seg + 1, n_sc, 6), dtype=dtype)
+    states[:, 0] = y0
+    bounds = seg.bounds.astype(dtype)
+    thrust = seg.thrust.astype(dtype)
+    K = np.empty((n_stages + 1, m_cases, n_sc, 6), dtype=dtype)
+    K_flat = K.reshape(n_stages + 1, -1)  # a view: stage combinations are matrix products
+    cur_thrust = thrust[cases, 0]
+    rhs(y, cur_thrust, K[0])
+    evals = 1
+    if adaptive:
+        # Start at 1% of the shortest r/|v| (a few s in LEO); the control grows it fast.
+        r_over_v = np.linalg.norm(y[..., :3], axis=-1) / np.linalg.norm(y[..., 3:], axis=-1)
+        h = (0.01 * r_over_v.min(axis=1)).astype(dtype)
+    else:
+        h = np.full(m_cases, settings.step_s, dtype=dtype)
+    scale_shape = (m_cases, 1, 1)
+    n_comp = n_sc * 6
+    active = np.ones(m_cases, dtype=bool)
+    for _ in range(MAX_STEPS):
+        # Cases whose time reached their next bound move on (several for empty segments).
+        while True:
+            nxt = np.minimum(k_seg + 1, n_seg)
+            arrived = active & (t >= bounds[cases, nxt])
+            if not arrived.any():
+                break
+            k_seg[arrived] += 1
+            states[cases[arrived], k_seg[arrived]] = y[arrived]
+            active = k_seg < n_seg
+        if not active.any():
+            break
+        new_thrust = thrust[cases, np.minimum(k_seg, n_seg - 1)]
+        K[0][..., 3:] += new_thrust - cur_thrust  # first-same-as-last, under the new thrust
+        cur_thrust = new_thrust
+        t_next = bounds[cases, np.minimum(k_seg + 1, n_seg)]
+        remaining = np.where(active, t_next - t, 0.0)
+        if adaptive:
+            h_try = np.minimum(h, remaining)
+        else:
+            n_steps = np.maximum(np.ceil(remaining / settings.step_s - 1e-9), 1.0)
+            h_try = remaining / n_steps
+        lands = h_try >= remaining
+        hh = h_try.reshape(scale_shape)
+        for s in range(1, n_stages):
+            dy = (A[s, :s] @ K_flat[:s]).reshape(y.shape)
+            rhs(y + hh * dy, cur_thrust, K[s])
+        y_new = y + hh * (B @ K_flat[:n_stages]).reshape(y.shape)
+        rhs(y_new, cur_thrust, K[n_stages])
+        evals += n_stages
+        if adaptive:
+            scale = settings.atol + settings.rtol * np.maximum(np.abs(y), np.abs(y_new))
+            err5 = ((E5 @ K_flat).reshape(y.shape) / scale).reshape(m_cases, -1)
+            err3 = ((E3 @ K_flat).reshape(y.shape) / scale).reshape(m_cases, -1)
+            e5 = np.einsum("ij,ij->i", err5, err5)
+            e3 = np.einsum("ij,ij->i", err3, err3)
+            denom = e5 + 0.01 * e3
+            with np.errstate(invalid="ignore", divide="ignore"):
+                err = np.where(denom > 0, h_try * e5 / np.sqrt(denom * n_comp), 0.0)
+            if not np.all(np.isfinite(err)):
+                bad = int(np.flatnonzero(~np.isfinite(err))[0])
+                raise PropagationError(
+                    f"state became non-finite after t={float(t[bad]):.3f}s (case {bad})"
+                )
+            accept = err < 1.0
+            with np.errstate(divide="ignore"):
+                factor = np.clip(0.9 * err ** (-1.0 / 8.0), 0.2, 10.0)
+            factor = np.where(accept, factor, np.minimum(factor, 1.0))
+            h = np.where(accept & lands, np.maximum(h, h_try * factor), h_try * factor)
+            if np.any(active & (h < 1e-9)):
+                raise PropagationError("step size underflow: the dynamics are not smooth")
+        else:
+            accept = np.ones(m_cases, dtype=bool)
+            if not np.all(np.isfinite(y_new)):
+                raise PropagationError(f"state became non-finite after t={float(t[0]):.3f}s")
+        acc_idx = np.flatnonzero(accept & active)
+        y[acc_idx] = y_new[acc_idx]
+        K[0][acc_idx] = K[n_stages][acc_idx]
+        t[acc_idx] = np.where(lands[acc_idx], t_next[acc_idx], t[acc_idx] + h_try[acc_idx])
+    else:
+        raise PropagationError(f"more than {MAX_STEPS} steps")
+    if not np.all(np.isfinite(states)):
+        raise PropagationError("state became non-finite")
+    return states, evals
+
+
+def _scipy_case(
+    y0: NDArray, seg: _Segments, model: GravityModel, settings: IntegratorSettings
+) -> tuple[NDArray, int]:
+    """scipy DOP853 per segment, one case (seg has M = 1): the independent reference."""
+    n_sc = y0.shape[1]
+    bounds, thrust = seg.bounds[0], seg.thrust[0]
+    states = np.empty((1, bounds.size, n_sc, 6))
+    states[0, 0] = y0[0]
+    y = y0[0].ravel()
+    evals = 0
+    for k, (ta, tb) in enumerate(itertools.pairwise(bounds)):
+        if tb > ta:
+
+            def f(_t, yy, th=thrust[k]):
+                s = yy.reshape(n_sc, 6)
+                return np.concatenate([s[:, 3:], gravity_accel(s[:, :3], model) + th], 1).ravel()
+
+            sol = solve_ivp(
+                f, (ta, tb), y, method="DOP853", rtol=settings.rtol, atol=settings.atol
+            )
+            if sol.status != 0 or not np.all(np.isfinite(sol.y[:, -1])):
+                raise PropagationError(f"integration failed after t={ta:.3f}s: {sol.message}")
+            y, evals = sol.y[:, -1], evals + sol.nfev
+        states[0, k + 1] = y.reshape(n_sc, 6)
+    return states, evals
+
+
+def _run(
+    y0: NDArray,
+    t0_s: float,
+    t1_s: float,
+    model: GravityModel,
+    burns_per_case: Sequence[Sequence[Burn]],
+    settings: IntegratorSettings,
+    extra_cuts: NDArray,
+) -> tuple[NDArray, NDArray, int]:
+    """(bounds (M, S+1), states at bounds (M, S+1, N, 6), RHS evaluations)."""
+    if not t1_s >= t0_s:
+        raise PropagationError(f"t1_s ({t1_s}) is before t0_s ({t0_s})")
+    if not np.all(np.isfinite(y0)):
+        raise PropagationError("initial state is not finite")
+    quantise = settings.step_s if settings.method == "rk4_quantised" else 0.0
+    seg = _segments(y0.shape[1], t0_s, t1_s, burns_per_case, extra_cuts, quantise)
+    if settings.method == "scipy_dop853":
+        runs = [
+            _scipy_case(
+                y0[m : m + 1],
+                _Segments(seg.bounds[m : m + 1], seg.thrust[m : m + 1]),
+                model,
+                settings,
+            )
+            for m in range(y0.shape[0])
+        ]
+        return seg.bounds, np.concatenate([r[0] for r in runs]), sum(r[1] for r in runs)
+    run = _picard if settings.method == "picard" else _integrate
+    states, evals = run(y0, seg, model, settings)
+    return seg.bounds, states, evals
 
 
 def propagate(
@@ -119,56 +453,21 @@ def propagate(
 ) -> Trajectory:
     """Propagate N spacecraft (states0: (N, 6) or (6,)) from t0_s to t1_s.
 
-    Returns the states at ``t_eval`` (sorted, within [t0, t1]) or, without it, at t0 and t1.
-    Raises PropagationError when a state becomes non-finite.
+    Returns the states at ``t_eval`` (sorted, within [t0, t1]; steps land on each) or,
+    without it, at t0 and t1. Raises PropagationError when a state becomes non-finite.
     """
     settings = settings or IntegratorSettings()
     y0 = np.atleast_2d(np.asarray(states0, dtype=float))
-    n_sc = y0.shape[0]
-    if not np.all(np.isfinite(y0)):
-        raise PropagationError("initial state is not finite")
     t_out = np.array([t0_s, t1_s]) if t_eval is None else np.asarray(t_eval, dtype=float)
-    samples: dict[float, NDArray] = {float(t0_s): y0.copy()}
-    y = y0.ravel()
-    total_evals = 0
-    bounds = _segment_bounds(t0_s, t1_s, burns)
-    for ta, tb in itertools.pairwise(bounds):
-        thrust = _thrust(n_sc, burns, ta, tb)
+    if t_out.size and (t_out.min() < t0_s or t_out.max() > t1_s):
+        raise PropagationError(f"t_eval times must lie within [{t0_s}, {t1_s}]")
+    bounds, states, evals = _run(y0[None], t0_s, t1_s, model, [burns], settings, t_out)
+    idx = np.searchsorted(bounds[0], t_out)
+    # The last bound of a run may be repeated padding; searchsorted finds the first copy.
+    return Trajectory(t_out.copy(), states[0, idx], evals, {"integrator": settings.describe()})
 
-        def rhs(_t, yy, thrust=thrust):
-            s = yy.reshape(n_sc, 6)
-            d = np.empty_like(s)
-            d[:, :3] = s[:, 3:]
-            d[:, 3:] = gravity_accel(s[:, :3], model) + thrust
-            return d.ravel()
 
-        stops = np.append(t_out[(t_out > ta) & (t_out < tb)], tb)
-        if settings.method == "rk4":
-            y, out, evals = _rk4_segment(rhs, y, ta, tb, settings.step_s, stops)
-        else:
-            sol = solve_ivp(
-                rhs,
-                (ta, tb),
-                y,
-                method="DOP853",
-                rtol=settings.rtol,
-                atol=settings.atol,
-                t_eval=stops,
-            )
-            if sol.status != 0 or sol.t.size != stops.size:
-                raise PropagationError(f"integration failed after t={ta:.3f}s: {sol.message}")
-            out = list(zip(sol.t, sol.y.T, strict=True))
-            y, evals = sol.y[:, -1], sol.nfev
-        for t, yy in out:
-            samples[float(t)] = yy.reshape(n_sc, 6)
-        total_evals += evals
-        if not np.all(np.isfinite(y)):
-            raise PropagationError(f"state became non-finite between t={ta:.3f}s and {tb:.3f}s")
-    try:
-        states = np.array([samples[float(t)] for t in t_out])
-    except KeyError as exc:
-        raise PropagationError(f"t_eval time {exc} is outside [{t0_s}, {t1_s}]") from None
-    return Trajectory(t_out.copy(), states, total_evals, {"integrator": settings.describe()})
+ENSEMBLE_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-13, atol=1e-8)
 
 
 def propagate_ensemble(
@@ -181,12 +480,18 @@ def propagate_ensemble(
 ) -> NDArray:
     """Final states (M, N, 6) of M independent cases: states0 (M, N, 6), burns per case.
 
-    Reference implementation, one ``propagate`` per case; a vectorised one must agree with it.
+    Default ``ENSEMBLE_INTEGRATOR`` (batched DOP853): with burn times that differ between
+    cases, per-case adaptive steps beat Picard arcs, whose iteration count is set by the
+    slowest case. One batched integration: every case keeps its own steps and burn segmentation, and each
+    stage evaluates gravity for all M * N spacecraft at once. Each case's result agrees with
+    ``propagate`` of that case to the integrator's tolerance (not bit for bit: step sizes
+    are chosen per case but from the same control law).
     """
-    states0 = np.asarray(states0, dtype=float)
-    return np.array(
-        [
-            propagate(s, t0_s, t1_s, model, b, settings).final
-            for s, b in zip(states0, burns, strict=True)
-        ]
-    )
+    settings = settings or ENSEMBLE_INTEGRATOR
+    y0 = np.asarray(states0, dtype=float)
+    if y0.ndim != 3 or y0.shape[2] != 6:
+        raise PropagationError(f"states0 must be (M, N, 6), got {y0.shape}")
+    if len(burns) != y0.shape[0]:
+        raise PropagationError(f"{len(burns)} burn lists for {y0.shape[0]} cases")
+    _, states, _ = _run(y0, t0_s, t1_s, model, burns, settings, np.empty(0))
+    return states[:, -1]
