@@ -14,4 +14,14 @@ class PlanningError(FormationError):
 
 
 class PropagationError(FormationError):
-    """The propagator met a non-finite state or failed to integrate."""
+    """The propagator met a non-finite state or failed to integrate.
+
+    ``spacecraft`` (name or index) and ``t_s`` (sim time) say where, when known.
+    """
+
+    def __init__(
+        self, message: str, spacecraft: str | int | None = None, t_s: float | None = None
+    ) -> None:
+        super().__init__(message)
+        self.spacecraft = spacecraft
+        self.t_s = t_s

@@ -6,6 +6,7 @@ gradient, evaluated with the Legendre recursions for P_n and P_n' (no closed-for
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -78,18 +79,24 @@ def zonal_coefficients(model: GravityModel) -> NDArray:
     With q = Re/r and u = z/r: sum_n J_n q^n [(n + 1) P_n(u) + u P_n'(u)] = sum C[n, k] q^n u^k
     (radial factor) and sum_n J_n q^n P_n'(u) = sum C[n, K + k] q^n u^k (polar factor), K =
     nmax + 1; the two factors of the gradient of U. Built from numpy's Legendre-to-power
-    conversion.
+    conversion, once per set of coefficients (cached, read-only).
     """
+    return _coefficient_table(tuple(sorted((int(n), float(j)) for n, j in model.zonals.items())))
+
+
+@functools.lru_cache(maxsize=32)
+def _coefficient_table(zonals: tuple[tuple[int, float], ...]) -> NDArray:
     from numpy.polynomial import legendre, polynomial
 
-    k = model.max_degree + 1
+    k = max((n for n, _ in zonals), default=0) + 1
     C = np.zeros((k, 2 * k))
-    for n, jn in model.zonals.items():
+    for n, jn in zonals:
         p_n = legendre.leg2poly(np.eye(k)[n])
         dp_n = polynomial.polyder(p_n)
         radial = polynomial.polyadd((n + 1) * p_n, polynomial.polymulx(dp_n))
         C[n, : radial.size] = jn * radial
         C[n, k : k + dp_n.size] = jn * dp_n
+    C.setflags(write=False)
     return C
 
 

@@ -110,21 +110,34 @@ class _Segments:
 
 
 def _case_segments(
-    n_sc: int, t0: float, t1: float, burns: Sequence[Burn], extra_cuts: NDArray, step_s: float
+    n_sc: int,
+    t0: float,
+    t1: float,
+    burns: Sequence[Burn],
+    extra_cuts: NDArray,
+    step_s: float,
+    names: Sequence[str] | None = None,
 ) -> tuple[NDArray, NDArray]:
     """Segment bounds and thrust of one case; ``step_s`` > 0 quantises burn times to the grid."""
-    cuts = {t0, t1, *(float(t) for t in extra_cuts if t0 < t < t1)}
+    cuts = {float(t) for t in extra_cuts if t0 < t < t1}
     timed = []
-    for b in burns:
+    for k, b in enumerate(burns):
         if not 0 <= b.index < n_sc:
-            raise PropagationError(f"burn on spacecraft {b.index}: only {n_sc} spacecraft")
+            raise PropagationError(f"burn {k}: index {b.index} but only {n_sc} spacecraft")
+        who = names[b.index] if names else f"spacecraft {b.index}"
+        values = (b.t_start_s, b.duration_s, *b.accel_eci_mps2)
+        if len(b.accel_eci_mps2) != 3 or not np.all(np.isfinite(values)):
+            raise PropagationError(f"burn {k} of {who}: times and accel_eci_mps2 must be finite")
+        if b.duration_s < 0:
+            raise PropagationError(f"burn {k} of {who}: duration_s must be >= 0")
         ta, tb = b.t_start_s, b.t_end_s
         if step_s > 0:
             ta = t0 + np.floor((ta - t0) / step_s + 1e-9) * step_s
             tb = t0 + np.floor((tb - t0) / step_s + 1e-9) * step_s
         timed.append((ta, tb, b))
         cuts.update(t for t in (ta, tb) if t0 < t < t1)
-    bounds = np.array(sorted(cuts))
+    # t0 and t1 always bound at least one (possibly empty) segment.
+    bounds = np.array([t0, *sorted(cuts), t1], dtype=float)
     thrust = np.zeros((bounds.size - 1, n_sc, 3))
     mids = 0.5 * (bounds[:-1] + bounds[1:])
     for ta, tb, b in timed:
@@ -140,8 +153,11 @@ def _segments(
     burns_per_case: Sequence[Sequence[Burn]],
     extra_cuts: NDArray,
     quantise_s: float,
+    names: Sequence[str] | None = None,
 ) -> _Segments:
-    cases = [_case_segments(n_sc, t0, t1, b, extra_cuts, quantise_s) for b in burns_per_case]
+    cases = [
+        _case_segments(n_sc, t0, t1, b, extra_cuts, quantise_s, names) for b in burns_per_case
+    ]
     n_seg = max(c[1].shape[0] for c in cases)
     bounds = np.full((len(cases), n_seg + 1), float(t1))
     thrust = np.zeros((len(cases), n_seg, n_sc, 3))
@@ -168,6 +184,7 @@ MAX_STEPS = 10_000_000
 PICARD_NODES = 24  # Chebyshev-Lobatto nodes per arc: 25 samples, degree-24 acceleration
 PICARD_ARC_ORBITS = 1.0 / 3.0  # longest arc, in orbital periods (convergence and accuracy)
 PICARD_MAX_ITER = 40
+PICARD_MIN_ARC = 1e-9  # shortest arc, as a fraction of the longest: below it the run fails
 
 
 @functools.lru_cache(maxsize=8)
@@ -190,92 +207,157 @@ def _picard_matrices(n_nodes: int) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     return tau, once @ to_coef, twice @ to_coef, to_coef
 
 
-def _picard(
-    y0: NDArray, seg: _Segments, model: GravityModel, settings: IntegratorSettings
-) -> tuple[NDArray, int]:
-    """Modified Chebyshev-Picard iteration (Bai & Junkins 2011), batched over cases.
+def _who(names: Sequence[str] | None, n_cases: int, case: int, sc: int) -> str:
+    who = names[sc] if names else f"spacecraft {sc}"
+    return f"{who} (case {case})" if n_cases > 1 else who
 
-    Each segment is cut into equal arcs of at most PICARD_ARC_ORBITS periods. On an arc,
-    positions and velocities at K+1 Chebyshev-Lobatto nodes are iterated,
-    v = v0 + w int a, x = x0 + w (tau + 1) v0 + w^2 int int a (w = half the arc), until the
-    nodes stop moving; every iteration is ONE gravity call over all nodes of all cases, so
-    the per-call cost is a few dozen array operations per arc, not per step. An arc whose
-    acceleration series is not resolved (last Chebyshev coefficients above tolerance, e.g.
-    near the perigee of an eccentric orbit) is redone as more, shorter arcs.
-    """
+
+def _worst(bad: NDArray) -> tuple[int, int]:
+    """(case, spacecraft) of the largest entry of bad (M, N, ...), NaN counting as largest."""
+    b = np.nan_to_num(bad.reshape(*bad.shape[:2], -1).max(axis=-1), nan=np.inf)
+    m, n = np.unravel_index(int(np.argmax(b)), b.shape)
+    return int(m), int(n)
+
+
+@dataclass
+class _Arc:
+    """One Picard arc for all cases: end states, truncation estimate (M,), failure marker."""
+
+    x: NDArray
+    v: NDArray
+    tail_m: NDArray
+    bad: NDArray | None  # (M, N, 3) badness when the arc failed, None on success
+    calls: int
+
+
+def _picard_arc(
+    x0: NDArray, v0: NDArray, w: NDArray, thrust: NDArray, accel, still_m: float
+) -> _Arc:
+    """Picard iteration on one arc of half-length w (M,) from x0, v0 (M, N, 3)."""
     tau, int_v, int_x, to_coef = _picard_matrices(PICARD_NODES)
     n_nodes = tau.size
+
+    def integral(mat: NDArray, acc: NDArray) -> NDArray:
+        return (mat @ acc.reshape(n_nodes, -1)).reshape(acc.shape)
+
+    wt = w[None, :, None, None] * (tau + 1.0)[:, None, None, None]
+    ww = (w * w)[None, :, None, None]
+    drift = x0[None] + wt * v0[None]
+    X = drift + 0.5 * wt * wt * (accel(x0) + thrust)[None]
+    calls = 1
+    prev = np.inf
+    with np.errstate(all="ignore"):
+        for it in range(PICARD_MAX_ITER):
+            acc = accel(X) + thrust
+            calls += 1
+            X_new = drift + ww * integral(int_x, acc)
+            delta = np.abs(X_new - X)
+            moved = float(delta.max())
+            X = X_new
+            if moved <= still_m:
+                break
+            # Non-finite, or growing after the first few passes: the arc is too long.
+            if not np.isfinite(moved) or (it >= 6 and moved > 2.0 * prev):
+                return _Arc(x0, v0, np.full(w.shape, np.inf), delta.max(axis=0), calls)
+            prev = moved
+        else:
+            return _Arc(x0, v0, np.full(w.shape, np.inf), delta.max(axis=0), calls)
+        acc = accel(X) + thrust
+        calls += 1
+        if not np.all(np.isfinite(acc)):
+            return _Arc(x0, v0, np.full(w.shape, np.inf), np.abs(acc).max(axis=0), calls)
+        # Position error of truncating the acceleration series: w^2 x its last coefficients.
+        tail = np.abs(integral(to_coef, acc)[-2:]).max(axis=(0, 2, 3)) * (w * w)
+        V = v0[None] + w[None, :, None, None] * integral(int_v, acc)
+        X = drift + ww * integral(int_x, acc)
+    return _Arc(X[-1], V[-1], tail, None, calls)
+
+
+def _picard(
+    y0: NDArray,
+    seg: _Segments,
+    model: GravityModel,
+    settings: IntegratorSettings,
+    names: Sequence[str] | None = None,
+) -> tuple[NDArray, int, int]:
+    """Modified Chebyshev-Picard iteration (Bai & Junkins 2011), batched over cases.
+
+    A segment is covered by arcs of at most PICARD_ARC_ORBITS of the shortest local orbital
+    time scale 2 pi min(sqrt(r^3/mu), r/|v|). On an arc, positions at K+1 Chebyshev-Lobatto
+    nodes are iterated, v = v0 + w int a, x = x0 + w (tau + 1) v0 + w^2 int int a (w = half
+    the arc), until the nodes stop moving: each pass is ONE gravity call over all nodes of all
+    cases. An arc that does not converge, or whose acceleration series is not resolved (last
+    Chebyshev coefficients times w^2 above rtol |r|, e.g. near the perigee of an eccentric
+    orbit), is halved and redone; after an arc with a large margin the next one doubles
+    again. Returns states at the bounds, gravity calls, and point evaluations (calls x nodes).
+    """
+    n_nodes = PICARD_NODES + 1
     m_cases, n_sc = y0.shape[:2]
     n_seg = seg.thrust.shape[1]
     coeffs = zonal_coefficients(model)
+
+    def accel(r: NDArray) -> NDArray:
+        return gravity_accel(r, model, coeffs)
+
     states = np.empty((m_cases, n_seg + 1, n_sc, 6))
     states[:, 0] = y0
-    r0 = np.linalg.norm(y0[..., :3], axis=-1)
-    a_semi = 1.0 / (2.0 / r0 - np.einsum("...i,...i", y0[..., 3:], y0[..., 3:]) / model.mu)
-    period = 2 * np.pi * np.sqrt(np.abs(a_semi).min() ** 3 / model.mu)
-    max_arc = PICARD_ARC_ORBITS * period
-    # Position tolerance per arc from rtol, against the orbit size.
-    tol_m = settings.rtol * float(r0.max())
-    # Stop when nodes move less than 1% of that, or by no more than rounding of |r|.
-    still_m = max(0.01 * tol_m, 16 * np.finfo(float).eps * float(r0.max()))
-    x0, v0 = y0[..., :3].copy(), y0[..., 3:].copy()
-    tau1 = (tau + 1.0)[:, None, None, None]
-    evals = 0
+    r_max = float(np.linalg.norm(y0[..., :3], axis=-1).max())
+    tol_m = settings.rtol * r_max
+    # Converged when nodes move less than 1% of the tolerance, or than rounding of |r|.
+    still_m = max(0.01 * tol_m, 16 * np.finfo(float).eps * r_max)
+    x, v = y0[..., :3].copy(), y0[..., 3:].copy()
+    calls = points = 0
     for k in range(n_seg):
-        length = seg.bounds[:, k + 1] - seg.bounds[:, k]
-        n_arcs = max(1, int(np.ceil(length.max() / max_arc - 1e-9)))
-        thrust = seg.thrust[None, :, k]
-        while True:
-            xs, vs = x0, v0
-            ok = True
-            w = (length / (2 * n_arcs))[None, :, None, None]
-            for _ in range(n_arcs):
-                a0 = gravity_accel(xs, model, coeffs) + thrust[0]
-                drift = xs[None] + w * tau1 * vs[None]
-                X = drift + 0.5 * (w * tau1) ** 2 * a0[None]
-                for _it in range(PICARD_MAX_ITER):
-                    acc = gravity_accel(X, model, coeffs) + thrust
-                    evals += 1
-                    flat = acc.reshape(n_nodes, -1)
-                    X_new = drift + w * w * (int_x @ flat).reshape(acc.shape)
-                    moved = float(np.abs(X_new - X).max())
-                    X = X_new
-                    if moved <= still_m:
-                        break
-                else:
-                    raise PropagationError(
-                        f"Picard iteration did not converge in segment from "
-                        f"t={float(seg.bounds[0, k]):.3f}s"
+        t_a = seg.bounds[:, k]
+        length = seg.bounds[:, k + 1] - t_a
+        longest = float(length.max())
+        if longest > 0:
+            thrust = seg.thrust[:, k]
+            r = np.linalg.norm(x, axis=-1)
+            with np.errstate(all="ignore"):
+                scale = np.minimum(np.sqrt(r**3 / model.mu), r / np.linalg.norm(v, axis=-1))
+            max_arc = PICARD_ARC_ORBITS * 2 * np.pi * float(scale.min())
+            max_frac = min(1.0, max_arc / longest) if np.isfinite(max_arc) else 1.0
+            frac, step = 0.0, max_frac
+            while frac < 1.0:
+                df = 1.0 - frac if step >= (1.0 - frac) * (1 - 1e-12) else step
+                arc = _picard_arc(x, v, 0.5 * length * df, thrust, accel, still_m)
+                calls += arc.calls
+                points += 1 + (arc.calls - 1) * n_nodes
+                if arc.bad is None and not np.any(arc.tail_m > tol_m):
+                    x, v, frac = arc.x, arc.v, frac + df
+                    if np.all(arc.tail_m < tol_m * 2.0**-26):
+                        step = min(2 * df, max_frac)
+                    continue
+                if df < PICARD_MIN_ARC * max_frac:
+                    bad = (
+                        arc.bad
+                        if arc.bad is not None
+                        else np.broadcast_to(arc.tail_m[:, None, None], x.shape)
                     )
-                if not np.all(np.isfinite(X)):
+                    m, n = _worst(bad)
+                    t = float(t_a[m] + frac * length[m])
                     raise PropagationError(
-                        f"state became non-finite after t={float(seg.bounds[0, k]):.3f}s"
+                        f"integration failed, the dynamics are not smooth or not finite: "
+                        f"{_who(names, m_cases, m, n)} at t={t:.3f}s, |r|="
+                        f"{float(np.linalg.norm(x[m, n])):.6g} m",
+                        spacecraft=names[n] if names else n,
+                        t_s=t,
                     )
-                acc = gravity_accel(X, model, coeffs) + thrust
-                evals += 1
-                flat = acc.reshape(n_nodes, -1)
-                tail = np.abs((to_coef[-2:] @ flat)).max(axis=0).reshape(m_cases, -1)
-                if np.any((w[0, :, 0, 0] ** 2 * tail.max(axis=1)) > tol_m):
-                    ok = False
-                    break
-                V = vs[None] + w * (int_v @ flat).reshape(acc.shape)
-                X = drift + w * w * (int_x @ flat).reshape(acc.shape)
-                xs, vs = X[-1], V[-1]
-            if ok:
-                break
-            if n_arcs > 1 << 16:
-                raise PropagationError("Picard arcs became too short: the dynamics are not smooth")
-            n_arcs *= 2
-        x0, v0 = xs, vs
-        states[:, k + 1, :, :3] = x0
-        states[:, k + 1, :, 3:] = v0
-    return states, evals
+                step = 0.5 * df
+        states[:, k + 1, :, :3] = x
+        states[:, k + 1, :, 3:] = v
+    return states, calls, points
 
 
 def _integrate(
-    y0: NDArray, seg: _Segments, model: GravityModel, settings: IntegratorSettings
-) -> tuple[NDArray, int]:
-    """States (M, S + 1, N, 6) at every segment bound and the RHS evaluations per case.
+    y0: NDArray,
+    seg: _Segments,
+    model: GravityModel,
+    settings: IntegratorSettings,
+    names: Sequence[str] | None = None,
+) -> tuple[NDArray, int, int]:
+    """States (M, S + 1, N, 6) at every segment bound, RHS calls and evaluations per case.
 
     All M cases advance together, each with its own time, step and segment, so gravity is
     one vectorised call over all M * N spacecraft per stage. A step never crosses a segment
@@ -296,6 +378,14 @@ def _integrate(
         out[..., 3:] = gravity_accel(y[..., :3], model, coeffs) + thrust
         return out
 
+    def fail(what: str, bad: NDArray) -> PropagationError:
+        m, n = _worst(bad)
+        return PropagationError(
+            f"{what}: {_who(names, m_cases, m, n)} at t={float(t[m]):.3f}s",
+            spacecraft=names[n] if names else n,
+            t_s=float(t[m]),
+        )
+
     y = y0.copy()
     t = seg.bounds[:, 0].astype(dtype)
     k_seg = np.zeros(m_cases, dtype=int)
@@ -311,7 +401,7 @@ def _integrate(
     if adaptive:
         # Start at 1% of the shortest r/|v| (a few s in LEO); the control grows it fast.
         r_over_v = np.linalg.norm(y[..., :3], axis=-1) / np.linalg.norm(y[..., 3:], axis=-1)
-        h = (0.01 * r_over_v.min(axis=1)).astype(dtype)
+        h = np.minimum(0.01 * r_over_v.min(axis=1), 60.0).astype(dtype)
     else:
         h = np.full(m_cases, settings.step_s, dtype=dtype)
     scale_shape = (m_cases, 1, 1)
@@ -341,50 +431,53 @@ def _integrate(
             h_try = remaining / n_steps
         lands = h_try >= remaining
         hh = h_try.reshape(scale_shape)
-        for s in range(1, n_stages):
-            dy = (A[s, :s] @ K_flat[:s]).reshape(y.shape)
-            rhs(y + hh * dy, cur_thrust, K[s])
-        y_new = y + hh * (B @ K_flat[:n_stages]).reshape(y.shape)
-        rhs(y_new, cur_thrust, K[n_stages])
+        with np.errstate(all="ignore"):
+            for s in range(1, n_stages):
+                dy = (A[s, :s] @ K_flat[:s]).reshape(y.shape)
+                rhs(y + hh * dy, cur_thrust, K[s])
+            y_new = y + hh * (B @ K_flat[:n_stages]).reshape(y.shape)
+            rhs(y_new, cur_thrust, K[n_stages])
         evals += n_stages
         if adaptive:
-            scale = settings.atol + settings.rtol * np.maximum(np.abs(y), np.abs(y_new))
-            err5 = ((E5 @ K_flat).reshape(y.shape) / scale).reshape(m_cases, -1)
-            err3 = ((E3 @ K_flat).reshape(y.shape) / scale).reshape(m_cases, -1)
-            e5 = np.einsum("ij,ij->i", err5, err5)
-            e3 = np.einsum("ij,ij->i", err3, err3)
-            denom = e5 + 0.01 * e3
-            with np.errstate(invalid="ignore", divide="ignore"):
+            with np.errstate(all="ignore"):
+                scale = settings.atol + settings.rtol * np.maximum(np.abs(y), np.abs(y_new))
+                err5 = ((E5 @ K_flat).reshape(y.shape) / scale).reshape(m_cases, -1)
+                err3 = ((E3 @ K_flat).reshape(y.shape) / scale).reshape(m_cases, -1)
+                e5 = np.einsum("ij,ij->i", err5, err5)
+                e3 = np.einsum("ij,ij->i", err3, err3)
+                denom = e5 + 0.01 * e3
                 err = np.where(denom > 0, h_try * e5 / np.sqrt(denom * n_comp), 0.0)
-            if not np.all(np.isfinite(err)):
-                bad = int(np.flatnonzero(~np.isfinite(err))[0])
-                raise PropagationError(
-                    f"state became non-finite after t={float(t[bad]):.3f}s (case {bad})"
-                )
+            # A non-finite stage is treated as a failed step (shorter steps may avoid it);
+            # it is an error only when the step size collapses.
+            err = np.where(np.isfinite(err), err, np.inf)
             accept = err < 1.0
             with np.errstate(divide="ignore"):
                 factor = np.clip(0.9 * err ** (-1.0 / 8.0), 0.2, 10.0)
             factor = np.where(accept, factor, np.minimum(factor, 1.0))
             h = np.where(accept & lands, np.maximum(h, h_try * factor), h_try * factor)
-            if np.any(active & (h < 1e-9)):
-                raise PropagationError("step size underflow: the dynamics are not smooth")
+            tiny = active & (h < 1e-9 * np.maximum(1.0, np.abs(t)))
+            if np.any(tiny):
+                bad = np.where(tiny[:, None, None], np.abs(y_new - y), 0.0)
+                raise fail("step size underflow, the dynamics are not smooth or not finite", bad)
         else:
             accept = np.ones(m_cases, dtype=bool)
             if not np.all(np.isfinite(y_new)):
-                raise PropagationError(f"state became non-finite after t={float(t[0]):.3f}s")
+                raise fail("state became non-finite", np.where(np.isfinite(y_new), 0.0, np.inf))
         acc_idx = np.flatnonzero(accept & active)
         y[acc_idx] = y_new[acc_idx]
         K[0][acc_idx] = K[n_stages][acc_idx]
         t[acc_idx] = np.where(lands[acc_idx], t_next[acc_idx], t[acc_idx] + h_try[acc_idx])
     else:
         raise PropagationError(f"more than {MAX_STEPS} steps")
-    if not np.all(np.isfinite(states)):
-        raise PropagationError("state became non-finite")
-    return states, evals
+    return states, evals // n_stages, evals
 
 
 def _scipy_case(
-    y0: NDArray, seg: _Segments, model: GravityModel, settings: IntegratorSettings
+    y0: NDArray,
+    seg: _Segments,
+    model: GravityModel,
+    settings: IntegratorSettings,
+    names: Sequence[str] | None = None,
 ) -> tuple[NDArray, int]:
     """scipy DOP853 per segment, one case (seg has M = 1): the independent reference."""
     n_sc = y0.shape[1]
@@ -400,14 +493,43 @@ def _scipy_case(
                 s = yy.reshape(n_sc, 6)
                 return np.concatenate([s[:, 3:], gravity_accel(s[:, :3], model) + th], 1).ravel()
 
-            sol = solve_ivp(
-                f, (ta, tb), y, method="DOP853", rtol=settings.rtol, atol=settings.atol
-            )
+            with np.errstate(all="ignore"):
+                sol = solve_ivp(
+                    f, (ta, tb), y, method="DOP853", rtol=settings.rtol, atol=settings.atol
+                )
             if sol.status != 0 or not np.all(np.isfinite(sol.y[:, -1])):
-                raise PropagationError(f"integration failed after t={ta:.3f}s: {sol.message}")
+                last = sol.y[:, -1].reshape(n_sc, 6)
+                n = int(np.argmax(~np.isfinite(last).all(axis=1)))
+                raise PropagationError(
+                    f"integration failed ({sol.message}): {_who(names, 1, 0, n)} "
+                    f"at t={float(sol.t[-1]):.3f}s",
+                    spacecraft=names[n] if names else n,
+                    t_s=float(sol.t[-1]),
+                )
             y, evals = sol.y[:, -1], evals + sol.nfev
         states[0, k + 1] = y.reshape(n_sc, 6)
     return states, evals
+
+
+def _check_input(
+    y0: NDArray, t0_s: float, t1_s: float, names: Sequence[str] | None
+) -> Sequence[str] | None:
+    if not (np.isfinite(t0_s) and np.isfinite(t1_s)):
+        raise PropagationError(f"t0_s and t1_s must be finite, got {t0_s}, {t1_s}")
+    if not t1_s >= t0_s:
+        raise PropagationError(f"t1_s ({t1_s}) is before t0_s ({t0_s})")
+    if y0.ndim != 3 or y0.shape[2] != 6:
+        raise PropagationError(f"states0 must be (N, 6) per case, got {y0.shape[1:]}")
+    if names is not None and len(names) != y0.shape[1]:
+        raise PropagationError(f"{len(names)} names for {y0.shape[1]} spacecraft")
+    if not np.all(np.isfinite(y0)):
+        m, n = _worst(np.where(np.isfinite(y0), 0.0, np.inf))
+        raise PropagationError(
+            f"initial state is not finite: {_who(names, y0.shape[0], m, n)} at t={t0_s:.3f}s",
+            spacecraft=names[n] if names else n,
+            t_s=t0_s,
+        )
+    return names
 
 
 def _run(
@@ -418,14 +540,12 @@ def _run(
     burns_per_case: Sequence[Sequence[Burn]],
     settings: IntegratorSettings,
     extra_cuts: NDArray,
-) -> tuple[NDArray, NDArray, int]:
-    """(bounds (M, S+1), states at bounds (M, S+1, N, 6), RHS evaluations)."""
-    if not t1_s >= t0_s:
-        raise PropagationError(f"t1_s ({t1_s}) is before t0_s ({t0_s})")
-    if not np.all(np.isfinite(y0)):
-        raise PropagationError("initial state is not finite")
+    names: Sequence[str] | None = None,
+) -> tuple[NDArray, NDArray, int, int]:
+    """(bounds (M, S+1), states at bounds (M, S+1, N, 6), RHS calls, RHS evaluations)."""
+    names = _check_input(y0, t0_s, t1_s, names)
     quantise = settings.step_s if settings.method == "rk4_quantised" else 0.0
-    seg = _segments(y0.shape[1], t0_s, t1_s, burns_per_case, extra_cuts, quantise)
+    seg = _segments(y0.shape[1], t0_s, t1_s, burns_per_case, extra_cuts, quantise, names)
     if settings.method == "scipy_dop853":
         runs = [
             _scipy_case(
@@ -433,13 +553,21 @@ def _run(
                 _Segments(seg.bounds[m : m + 1], seg.thrust[m : m + 1]),
                 model,
                 settings,
+                names,
             )
             for m in range(y0.shape[0])
         ]
-        return seg.bounds, np.concatenate([r[0] for r in runs]), sum(r[1] for r in runs)
+        evals = sum(r[1] for r in runs)
+        return seg.bounds, np.concatenate([r[0] for r in runs]), evals, evals
     run = _picard if settings.method == "picard" else _integrate
-    states, evals = run(y0, seg, model, settings)
-    return seg.bounds, states, evals
+    states, calls, evals = run(y0, seg, model, settings, names)
+    if not np.all(np.isfinite(states)):  # never hand back a silent wrong state
+        m, n = _worst(np.where(np.isfinite(states), 0.0, np.inf).transpose(0, 2, 1, 3))
+        raise PropagationError(
+            f"state became non-finite: {_who(names, y0.shape[0], m, n)}",
+            spacecraft=names[n] if names else n,
+        )
+    return seg.bounds, states, calls, evals
 
 
 def propagate(
@@ -450,21 +578,28 @@ def propagate(
     burns: Sequence[Burn] = (),
     settings: IntegratorSettings | None = None,
     t_eval: NDArray | None = None,
+    names: Sequence[str] | None = None,
 ) -> Trajectory:
     """Propagate N spacecraft (states0: (N, 6) or (6,)) from t0_s to t1_s.
 
-    Returns the states at ``t_eval`` (sorted, within [t0, t1]; steps land on each) or,
-    without it, at t0 and t1. Raises PropagationError when a state becomes non-finite.
+    Returns the states at ``t_eval`` (within [t0, t1]; steps land on each) or, without it,
+    at t0 and t1. ``rhs_evals`` counts right-hand-side evaluations of the whole state stack
+    (a Picard pass over 25 nodes counts 25); ``info["rhs_calls"]`` the vectorised calls.
+    Raises PropagationError, naming the spacecraft (``names`` or its index) and the time,
+    when a state becomes non-finite or the integration fails; it never returns such a state.
     """
     settings = settings or IntegratorSettings()
     y0 = np.atleast_2d(np.asarray(states0, dtype=float))
     t_out = np.array([t0_s, t1_s]) if t_eval is None else np.asarray(t_eval, dtype=float)
-    if t_out.size and (t_out.min() < t0_s or t_out.max() > t1_s):
+    if t_out.size and not (t_out.min() >= t0_s and t_out.max() <= t1_s):
         raise PropagationError(f"t_eval times must lie within [{t0_s}, {t1_s}]")
-    bounds, states, evals = _run(y0[None], t0_s, t1_s, model, [burns], settings, t_out)
+    bounds, states, calls, evals = _run(
+        y0[None], t0_s, t1_s, model, [burns], settings, t_out, names
+    )
     idx = np.searchsorted(bounds[0], t_out)
     # The last bound of a run may be repeated padding; searchsorted finds the first copy.
-    return Trajectory(t_out.copy(), states[0, idx], evals, {"integrator": settings.describe()})
+    info = {"integrator": settings.describe(), "rhs_calls": calls}
+    return Trajectory(t_out.copy(), states[0, idx], evals, info)
 
 
 ENSEMBLE_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-13, atol=1e-8)
@@ -477,21 +612,25 @@ def propagate_ensemble(
     model: GravityModel,
     burns: Sequence[Sequence[Burn]],
     settings: IntegratorSettings | None = None,
+    names: Sequence[str] | None = None,
 ) -> NDArray:
-    """Final states (M, N, 6) of M independent cases: states0 (M, N, 6), burns per case.
+    """Final states (M, N, 6) of M independent cases: states0 (M, N, 6), or (N, 6) shared by
+    all cases, and one burn list per case.
 
     Default ``ENSEMBLE_INTEGRATOR`` (batched DOP853): with burn times that differ between
-    cases, per-case adaptive steps beat Picard arcs, whose iteration count is set by the
-    slowest case. One batched integration: every case keeps its own steps and burn segmentation, and each
-    stage evaluates gravity for all M * N spacecraft at once. Each case's result agrees with
-    ``propagate`` of that case to the integrator's tolerance (not bit for bit: step sizes
-    are chosen per case but from the same control law).
+    cases, per-case adaptive steps beat Picard arcs, whose arcs and iterations are set by
+    the worst case. One batched integration: every case keeps its own steps and burn
+    segmentation, and each stage evaluates gravity for all M * N spacecraft at once. Each
+    case agrees with ``propagate`` of that case to the integrators' tolerance (measured:
+    ~2e-6 m after one orbit; benchmarks/bench_propagator.py).
     """
     settings = settings or ENSEMBLE_INTEGRATOR
     y0 = np.asarray(states0, dtype=float)
+    if y0.ndim == 2:
+        y0 = np.broadcast_to(y0, (len(burns), *y0.shape)).copy()
     if y0.ndim != 3 or y0.shape[2] != 6:
-        raise PropagationError(f"states0 must be (M, N, 6), got {y0.shape}")
+        raise PropagationError(f"states0 must be (M, N, 6) or (N, 6), got {y0.shape}")
     if len(burns) != y0.shape[0]:
         raise PropagationError(f"{len(burns)} burn lists for {y0.shape[0]} cases")
-    _, states, _ = _run(y0, t0_s, t1_s, model, burns, settings, np.empty(0))
+    _, states, _, _ = _run(y0, t0_s, t1_s, model, burns, settings, np.empty(0), names)
     return states[:, -1]
