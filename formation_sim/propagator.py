@@ -219,13 +219,21 @@ def _worst(bad: NDArray) -> tuple[int, int]:
     return int(m), int(n)
 
 
+def _stiffness(y: NDArray, model: GravityModel) -> NDArray:
+    """sqrt(|a| / |r|) (rad/s, the local dynamical rate) of states (..., 6); NaN -> inf."""
+    with np.errstate(all="ignore"):
+        r = np.linalg.norm(y[..., :3], axis=-1)
+        a = np.linalg.norm(gravity_accel(y[..., :3], model), axis=-1)
+        return np.nan_to_num(np.sqrt(a / r), nan=np.inf)
+
+
 @dataclass
 class _Arc:
     """One Picard arc for all cases: end states, truncation estimate (M,), failure marker."""
 
     x: NDArray
     v: NDArray
-    tail_m: NDArray
+    tail_m: NDArray  # (M, N)
     bad: NDArray | None  # (M, N, 3) badness when the arc failed, None on success
     calls: int
 
@@ -258,16 +266,16 @@ def _picard_arc(
                 break
             # Non-finite, or growing after the first few passes: the arc is too long.
             if not np.isfinite(moved) or (it >= 6 and moved > 2.0 * prev):
-                return _Arc(x0, v0, np.full(w.shape, np.inf), delta.max(axis=0), calls)
+                return _Arc(x0, v0, np.full(x0.shape[:2], np.inf), delta.max(axis=0), calls)
             prev = moved
         else:
-            return _Arc(x0, v0, np.full(w.shape, np.inf), delta.max(axis=0), calls)
+            return _Arc(x0, v0, np.full(x0.shape[:2], np.inf), delta.max(axis=0), calls)
         acc = accel(X) + thrust
         calls += 1
         if not np.all(np.isfinite(acc)):
-            return _Arc(x0, v0, np.full(w.shape, np.inf), np.abs(acc).max(axis=0), calls)
+            return _Arc(x0, v0, np.full(x0.shape[:2], np.inf), np.abs(acc).max(axis=0), calls)
         # Position error of truncating the acceleration series: w^2 x its last coefficients.
-        tail = np.abs(integral(to_coef, acc)[-2:]).max(axis=(0, 2, 3)) * (w * w)
+        tail = np.abs(integral(to_coef, acc)[-2:]).max(axis=(0, 3)) * (w * w)[:, None]
         V = v0[None] + w[None, :, None, None] * integral(int_v, acc)
         X = drift + ww * integral(int_x, acc)
     return _Arc(X[-1], V[-1], tail, None, calls)
@@ -330,11 +338,10 @@ def _picard(
                         step = min(2 * df, max_frac)
                     continue
                 if df < PICARD_MIN_ARC * max_frac:
-                    bad = (
-                        arc.bad
-                        if arc.bad is not None
-                        else np.broadcast_to(arc.tail_m[:, None, None], x.shape)
-                    )
+                    # Name the spacecraft whose arc failed, else the stiffest one.
+                    bad = arc.bad if arc.bad is not None else arc.tail_m[..., None]
+                    if np.all(np.isfinite(bad)):
+                        bad = _stiffness(np.concatenate([x, v], axis=-1), model)[..., None]
                     m, n = _worst(bad)
                     t = float(t_a[m] + frac * length[m])
                     raise PropagationError(
@@ -348,6 +355,16 @@ def _picard(
         states[:, k + 1, :, :3] = x
         states[:, k + 1, :, 3:] = v
     return states, calls, points
+
+
+RK4_MAX_OMEGA_H = 0.5
+
+
+def _rate2(y: NDArray, dy: NDArray) -> NDArray:
+    """|dv/dt| / |r| of states (M, N, 6) with derivatives dy: the squared dynamical rate."""
+    r2 = np.einsum("...i,...i->...", y[..., :3], y[..., :3])
+    a2 = np.einsum("...i,...i->...", dy[..., 3:], dy[..., 3:])
+    return np.sqrt(a2 / r2)
 
 
 def _integrate(
@@ -432,9 +449,14 @@ def _integrate(
         lands = h_try >= remaining
         hh = h_try.reshape(scale_shape)
         with np.errstate(all="ignore"):
+            if not adaptive:
+                omega2 = _rate2(y, K[0])
             for s in range(1, n_stages):
                 dy = (A[s, :s] @ K_flat[:s]).reshape(y.shape)
-                rhs(y + hh * dy, cur_thrust, K[s])
+                y_s = y + hh * dy
+                rhs(y_s, cur_thrust, K[s])
+                if not adaptive:
+                    omega2 = np.maximum(omega2, _rate2(y_s, K[s]))
             y_new = y + hh * (B @ K_flat[:n_stages]).reshape(y.shape)
             rhs(y_new, cur_thrust, K[n_stages])
         evals += n_stages
@@ -457,12 +479,21 @@ def _integrate(
             h = np.where(accept & lands, np.maximum(h, h_try * factor), h_try * factor)
             tiny = active & (h < 1e-9 * np.maximum(1.0, np.abs(t)))
             if np.any(tiny):
-                bad = np.where(tiny[:, None, None], np.abs(y_new - y), 0.0)
+                bad = np.where(tiny[:, None], _stiffness(y, model), 0.0)
                 raise fail("step size underflow, the dynamics are not smooth or not finite", bad)
         else:
             accept = np.ones(m_cases, dtype=bool)
             if not np.all(np.isfinite(y_new)):
                 raise fail("state became non-finite", np.where(np.isfinite(y_new), 0.0, np.inf))
+            # A fixed step has no error estimate: refuse steps that do not resolve the local
+            # dynamical rate (omega h > 0.5; LEO at 10 s steps has 0.01), e.g. near r = 0.
+            omega_h = np.nan_to_num(np.sqrt(omega2) * h_try[:, None], nan=np.inf)
+            if np.any(active[:, None] & (omega_h > RK4_MAX_OMEGA_H)):
+                raise fail(
+                    f"RK4 step {settings.step_s:g} s does not resolve the dynamics "
+                    f"(omega h > {RK4_MAX_OMEGA_H})",
+                    np.where(active[:, None], omega_h, 0.0),
+                )
         acc_idx = np.flatnonzero(accept & active)
         y[acc_idx] = y_new[acc_idx]
         K[0][acc_idx] = K[n_stages][acc_idx]
@@ -498,8 +529,7 @@ def _scipy_case(
                     f, (ta, tb), y, method="DOP853", rtol=settings.rtol, atol=settings.atol
                 )
             if sol.status != 0 or not np.all(np.isfinite(sol.y[:, -1])):
-                last = sol.y[:, -1].reshape(n_sc, 6)
-                n = int(np.argmax(~np.isfinite(last).all(axis=1)))
+                n = int(np.argmax(_stiffness(sol.y[:, -1].reshape(n_sc, 6), model)))
                 raise PropagationError(
                     f"integration failed ({sol.message}): {_who(names, 1, 0, n)} "
                     f"at t={float(sol.t[-1]):.3f}s",
@@ -511,13 +541,17 @@ def _scipy_case(
     return states, evals
 
 
-def _check_input(
-    y0: NDArray, t0_s: float, t1_s: float, names: Sequence[str] | None
-) -> Sequence[str] | None:
+def _check_times(t0_s: float, t1_s: float) -> None:
     if not (np.isfinite(t0_s) and np.isfinite(t1_s)):
         raise PropagationError(f"t0_s and t1_s must be finite, got {t0_s}, {t1_s}")
     if not t1_s >= t0_s:
         raise PropagationError(f"t1_s ({t1_s}) is before t0_s ({t0_s})")
+
+
+def _check_input(
+    y0: NDArray, t0_s: float, t1_s: float, names: Sequence[str] | None
+) -> Sequence[str] | None:
+    _check_times(t0_s, t1_s)
     if y0.ndim != 3 or y0.shape[2] != 6:
         raise PropagationError(f"states0 must be (N, 6) per case, got {y0.shape[1:]}")
     if names is not None and len(names) != y0.shape[1]:
@@ -590,6 +624,7 @@ def propagate(
     """
     settings = settings or IntegratorSettings()
     y0 = np.atleast_2d(np.asarray(states0, dtype=float))
+    _check_times(t0_s, t1_s)
     t_out = np.array([t0_s, t1_s]) if t_eval is None else np.asarray(t_eval, dtype=float)
     if t_out.size and not (t_out.min() >= t0_s and t_out.max() <= t1_s):
         raise PropagationError(f"t_eval times must lie within [{t0_s}, {t1_s}]")

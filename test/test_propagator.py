@@ -7,19 +7,26 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
 from formation_guidance.elements import OrbitalElements, eci_from_elements, elements_from_eci
 from formation_guidance.errors import PropagationError
 from formation_guidance.gravity import GravityModel, gravity_accel, zonal_potential
+from formation_guidance.mean_elements import mean_elements_from_eci
 from formation_guidance.scenario import load_scenario
 from formation_sim.propagator import (
+    METHODS,
     Burn,
     IntegratorSettings,
+    _run,
     propagate,
     propagate_ensemble,
 )
 
 SCIPY_TIGHT = IntegratorSettings(method="scipy_dop853", rtol=1e-13, atol=1e-8)
+# This module's DOP853 run in numpy longdouble (64-bit mantissa): free of the float64
+# round-off that limits every float64 integrator to ~2e-6 m over this orbit.
+EXTENDED = IntegratorSettings(method="dop853", rtol=1e-17, atol=1e-14)
 BURNS = (
     Burn(1, 4.35, 51.57, (4e-4, 6e-4, 3e-4)),
     Burn(1, 4768.73, 51.54, (-5e-4, 2e-4, -6e-4)),
@@ -52,19 +59,53 @@ def test_gravity_table_is_the_gradient_of_the_legendre_potential() -> None:
     assert np.abs(acc - grad).max() < 1e-8 * np.abs(acc).max()
 
 
-@pytest.mark.parametrize("method", ["picard", "dop853"])
-def test_integrators_agree_with_scipy_dop853(canx, method: str) -> None:
+@pytest.fixture(scope="module")
+def extended_reference(canx):
     sc, y0, period = canx
-    ref = propagate(y0, 0.0, period, sc.gravity, BURNS, SCIPY_TIGHT).final
+    _, states, _, _ = _run(
+        y0[None].astype(np.longdouble), 0.0, period, sc.gravity, [BURNS], EXTENDED, np.empty(0)
+    )
+    return states[0, -1].astype(float)
+
+
+def test_default_integrator_meets_1e6_m_against_extended_precision(canx, extended_reference):
+    """Issue 3 item 1: one orbit, two finite burns, J2-J6, within 1e-6 m of a tight reference."""
+    sc, y0, period = canx
+    got = propagate(y0, 0.0, period, sc.gravity, BURNS)
+    assert got.info["integrator"].startswith("Chebyshev-Picard")
+    assert np.abs(got.final[:, :3] - extended_reference[:, :3]).max() < 1e-6
+    assert np.abs(got.final[:, 3:] - extended_reference[:, 3:]).max() < 1e-9
+    # The burns matter: without them the deputy ends kilometres away.
+    coast = propagate(y0, 0.0, period, sc.gravity).final
+    assert np.abs(coast[1, :3] - extended_reference[1, :3]).max() > 100.0
+
+
+@pytest.mark.parametrize("method", ["dop853", "scipy_dop853"])
+def test_float64_dop853_agrees_to_its_round_off(canx, extended_reference, method: str) -> None:
+    sc, y0, period = canx
     settings = IntegratorSettings(method=method, rtol=1e-13, atol=1e-8)
     got = propagate(y0, 0.0, period, sc.gravity, BURNS, settings).final
-    # scipy at rtol 1e-13 is itself ~2e-6 m off an extended-precision reference.
-    assert np.abs(got[:, :3] - ref[:, :3]).max() < 1e-5
-    assert np.abs(got[:, 3:] - ref[:, 3:]).max() < 1e-8
+    # Observed 2.2e-6 m for both: float64 round-off accumulated over ~1000 steps.
+    assert np.abs(got[:, :3] - extended_reference[:, :3]).max() < 1e-5
+    assert np.abs(got[:, 3:] - extended_reference[:, 3:]).max() < 1e-8
+
+
+@pytest.mark.parametrize("e", [0.3, 0.8])
+def test_picard_on_eccentric_orbits(e: float) -> None:
+    """Arcs are halved where the acceleration series is not resolved (near perigee)."""
+    model = GravityModel()
+    a = (model.re_m + 500e3) / (1 - e)
+    y0 = _state(a, e, 63.0, model.mu)
+    period = 2 * np.pi * np.sqrt(a**3 / model.mu)
+    ref = propagate(y0, 0.0, period, model, settings=SCIPY_TIGHT).final
+    got = propagate(y0, 0.0, period, model)
+    # Relative to the orbit size; scipy's own round-off is ~1e-12 of it.
+    assert np.abs(got.final[0, :3] - ref[0, :3]).max() < 1e-10 * a
+    assert got.info["rhs_calls"] > 0
 
 
 def test_rk4_exact_segments_beat_quantised_switching(canx) -> None:
-    sc, y0, period = canx
+    sc, y0, _ = canx
     t1 = 600.0
     ref = propagate(y0, 0.0, t1, sc.gravity, BURNS).final
     exact = propagate(y0, 0.0, t1, sc.gravity, BURNS, IntegratorSettings("rk4", step_s=1.0))
@@ -79,7 +120,7 @@ def test_rk4_exact_segments_beat_quantised_switching(canx) -> None:
 
 
 def test_t_eval_samples_match_separate_runs(canx) -> None:
-    sc, y0, period = canx
+    sc, y0, _ = canx
     times = np.array([0.0, 30.0, 1000.0, 3000.0])
     traj = propagate(y0, 0.0, 3000.0, sc.gravity, BURNS, t_eval=times)
     for t, s in zip(times[1:], traj.states[1:], strict=True):
@@ -88,7 +129,9 @@ def test_t_eval_samples_match_separate_runs(canx) -> None:
     assert np.array_equal(traj.states[0], y0)
 
 
-def test_ensemble_agrees_with_single_cases(canx) -> None:
+@pytest.mark.parametrize("method", [None, "picard"])
+def test_ensemble_agrees_with_single_cases(canx, method) -> None:
+    """Issue 3 item 2: each case of one vectorised call within 1e-3 m of ``propagate``."""
     sc, y0, period = canx
     rng = np.random.default_rng(7)
     cases = [
@@ -101,11 +144,28 @@ def test_ensemble_agrees_with_single_cases(canx) -> None:
         for _ in range(12)
     ]
     cases.append([])  # a coast among burning cases
+    cases.append([Burn(0, 100.0, 30.0, (1e-4, 0.0, 0.0)), Burn(1, 100.0, 0.0, (1.0, 0, 0))])
     y0s = np.repeat(y0[None], len(cases), axis=0)
-    got = propagate_ensemble(y0s, 0.0, period, sc.gravity, cases)
+    y0s[-1, 1, :3] += 10.0  # cases need not share initial states
+    settings = None if method is None else IntegratorSettings(method)
+    got = propagate_ensemble(y0s, 0.0, period, sc.gravity, cases, settings)
+    assert got.shape == (len(cases), 2, 6)
     for m, burns in enumerate(cases):
-        single = propagate(y0, 0.0, period, sc.gravity, burns).final
+        single = propagate(y0s[m], 0.0, period, sc.gravity, burns).final
         assert np.abs(got[m, :, :3] - single[:, :3]).max() < 1e-3
+        assert np.abs(got[m, :, 3:] - single[:, 3:]).max() < 1e-6
+    # The cases really differ (the check above is not vacuous).
+    assert np.ptp(got[:, 1, 0]) > 100.0
+    shared = propagate_ensemble(y0, 0.0, period, sc.gravity, cases[:2], settings)
+    np.testing.assert_allclose(shared[:, :, :3], got[:2, :, :3], rtol=0, atol=1e-6)
+
+
+def test_ensemble_input_errors(canx) -> None:
+    sc, y0, _ = canx
+    with pytest.raises(PropagationError, match="burn lists"):
+        propagate_ensemble(np.repeat(y0[None], 3, axis=0), 0.0, 10.0, sc.gravity, [[], []])
+    with pytest.raises(PropagationError, match="states0"):
+        propagate_ensemble(np.zeros((2, 2, 5)), 0.0, 10.0, sc.gravity, [[], []])
 
 
 def test_burn_dv_is_accel_times_duration() -> None:
@@ -137,37 +197,85 @@ def test_energy_and_hz_are_conserved_without_thrust(degrees) -> None:
     assert np.abs(h / h[0] - 1).max() > 1e-6
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(("e", "i_deg"), [(0.025, 97.6), (0.05, 45.0)])
 def test_j2_secular_rates_match_vadali_eqs_1_2(e: float, i_deg: float) -> None:
-    """Slopes of osculating RAAN and argp, linear fit over 30 days, vs Vadali 1999 Eqs 1-2
-    evaluated with the time-averaged osculating a, e, i (a proxy for the mean elements)."""
+    """Issue 3 item 7: slopes of the osculating RAAN and argp from a 30-day J2-only run
+    (linear fit, which averages the short-period terms) vs Vadali 1999 Eqs 1-2 with the
+    Brouwer mean a, e, i of the run. A looser rtol suffices: the rates need ~1e-4 relative."""
     model = GravityModel.with_degrees((2,))
     a = model.re_m + 600e3
     y0 = _state(a, e, i_deg, model.mu)
-    days = 30.0
-    times = np.linspace(0.0, days * 86400.0, 3001)
-    traj = propagate(y0, 0.0, times[-1], model, t_eval=times)
-    els = [elements_from_eci(s[0, :3], s[0, 3:], model.mu) for s in traj.states]
-    raan = np.unwrap([el.raan_rad for el in els])
-    argp = np.unwrap([el.argp_rad for el in els])
-    a_m = np.mean([el.a_m for el in els])
-    e_m = np.mean([el.e for el in els])
-    i_m = np.mean([el.i_rad for el in els])
+    times = np.linspace(0.0, 30 * 86400.0, 1441)  # every 30 min
+    traj = propagate(
+        y0, 0.0, times[-1], model, settings=IntegratorSettings(rtol=1e-9), t_eval=times
+    )
+    osc = [elements_from_eci(s[0, :3], s[0, 3:], model.mu) for s in traj.states]
+    mean = [
+        mean_elements_from_eci(s[0, :3], s[0, 3:], model.mu, model.zonals[2], model.re_m)
+        for s in traj.states
+    ]
+    raan = np.unwrap([el.raan_rad for el in osc])
+    argp = np.unwrap([el.argp_rad for el in osc])
+    a_m = np.mean([el.a_m for el in mean])
+    e_m = np.mean([el.e for el in mean])
+    i_m = np.mean([el.i_rad for el in mean])
     n = math.sqrt(model.mu / a_m**3)
     k = model.zonals[2] * (model.re_m / (a_m * (1 - e_m**2))) ** 2 * n
     raan_rate = -1.5 * k * math.cos(i_m)  # Eq. 1
     argp_rate = 0.75 * k * (5 * math.cos(i_m) ** 2 - 1)  # Eq. 2
     assert np.polyfit(times, raan, 1)[0] == pytest.approx(raan_rate, rel=0.01)
     assert np.polyfit(times, argp, 1)[0] == pytest.approx(argp_rate, rel=0.01)
+    # Not vacuous: over 30 days the node moves by degrees.
+    assert abs(raan[-1] - raan[0]) > math.radians(5)
 
 
-def test_non_finite_states_raise() -> None:
+@pytest.mark.parametrize("method", METHODS)
+def test_non_finite_and_singular_states_raise_naming_spacecraft_and_time(method: str) -> None:
     model = GravityModel()
-    with pytest.raises(PropagationError, match="not finite"):
-        propagate(np.array([7e6, 0, np.nan, 0, 7.5e3, 0]), 0.0, 10.0, model)
-    # Straight down through the centre: r -> 0 must raise, not hang or return garbage.
+    settings = IntegratorSettings(method, step_s=1.0)
+    ok = _state(7.0e6, 0.01, 50.0, model.mu)
+    with pytest.raises(PropagationError, match=r"not finite: dep at t=0\.000s"):
+        propagate(np.array([ok, ok * np.nan]), 0.0, 10.0, model, names=["chief", "dep"])
+    # The deputy falls straight through the centre (r -> 0 at t ~ 1000 s): the run must stop
+    # with an error naming it and the time, not hang or return a wrong state.
     falling = np.array([7e6, 0, 0, -7.5e3, 0, 0])
-    for settings in (IntegratorSettings(), IntegratorSettings("dop853")):
-        with pytest.raises(PropagationError):
-            propagate(falling, 0.0, 2000.0, model, settings=settings)
+    with pytest.raises(PropagationError, match=r"deputy1 at t=\d") as info:
+        propagate(
+            np.array([ok, falling]),
+            0.0,
+            2000.0,
+            model,
+            settings=settings,
+            names=["chief", "deputy1"],
+        )
+    assert info.value.spacecraft == "deputy1"
+    # Point-mass time to reach r = 0 on this radial line (the zonals act along it too).
+    r0, v0 = 7e6, 7.5e3
+    t_hit = quad(lambda r: 1.0 / math.sqrt(v0**2 + 2 * model.mu * (1 / r - 1 / r0)), 0.0, r0)[0]
+    assert t_hit - 10.0 < info.value.t_s < t_hit + 1.0
+
+
+def test_bad_burns_and_times_are_refused() -> None:
+    model = GravityModel()
+    y0 = _state(7.0e6, 0.01, 50.0, model.mu)
+    for burn, match in (
+        (Burn(0, 1.0, 5.0, (np.nan, 0.0, 0.0)), "burn 0 of chief: .*finite"),
+        (Burn(0, 1.0, -5.0, (1e-4, 0.0, 0.0)), "duration_s"),
+        (Burn(3, 1.0, 5.0, (1e-4, 0.0, 0.0)), "index 3"),
+    ):
+        with pytest.raises(PropagationError, match=match):
+            propagate(y0, 0.0, 10.0, model, [burn], names=["chief"])
+    with pytest.raises(PropagationError, match="before"):
+        propagate(y0, 10.0, 0.0, model)
+    with pytest.raises(PropagationError, match="t_eval"):
+        propagate(y0, 0.0, 10.0, model, t_eval=np.array([0.0, 11.0]))
+    with pytest.raises(PropagationError, match="method"):
+        IntegratorSettings("euler")
+
+
+def test_zero_length_propagation_returns_the_initial_state() -> None:
+    model = GravityModel()
+    y0 = _state(7.0e6, 0.01, 50.0, model.mu)
+    for method in ("picard", "dop853", "rk4"):
+        tr = propagate(y0, 5.0, 5.0, model, settings=IntegratorSettings(method))
+        np.testing.assert_array_equal(tr.final[0], y0)
