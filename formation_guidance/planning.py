@@ -22,7 +22,7 @@ from formation_guidance.hcw import solve_two_impulse
 from formation_guidance.scenario import Scenario
 from formation_sim.propagator import Burn, IntegratorSettings, propagate
 
-PLAN_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
+PLAN_INTEGRATOR = IntegratorSettings()  # the default: Chebyshev-Picard, ~1e-7 m per orbit
 
 
 @dataclass(frozen=True)

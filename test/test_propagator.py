@@ -168,12 +168,13 @@ def test_ensemble_input_errors(canx) -> None:
         propagate_ensemble(np.zeros((2, 2, 5)), 0.0, 10.0, sc.gravity, [[], []])
 
 
-def test_burn_dv_is_accel_times_duration() -> None:
+@pytest.mark.parametrize("method", ["picard", "dop853", "scipy_dop853", "rk4"])
+def test_burn_dv_is_accel_times_duration(method: str) -> None:
     # Gravity made negligible (mu = 1) so only the burn changes the velocity.
     model = GravityModel(mu=1.0, zonals={})
     y0 = np.array([[7e6, 0, 0, 0, 7.5e3, 0]])
     burn = Burn(0, 3.3, 47.25, (3e-4, -2e-4, 5e-4))
-    for settings in (IntegratorSettings(), IntegratorSettings("dop853")):
+    for settings in (IntegratorSettings(method, rtol=1e-12, atol=1e-6),):
         y1 = propagate(y0, 0.0, 100.0, model, [burn], settings).final
         dv = y1[0, 3:] - y0[0, 3:]
         assert np.allclose(dv, np.array(burn.accel_eci_mps2) * burn.duration_s, rtol=1e-9)
