@@ -26,9 +26,10 @@ from formation_sim.propagator import (
     ENSEMBLE_INTEGRATOR,
     Burn,
     IntegratorSettings,
-    _run,
+    extended_precision_available,
     propagate,
     propagate_ensemble,
+    propagate_reference,
 )
 
 BURNS = (
@@ -56,9 +57,9 @@ def main() -> None:
     y0 = sc.initial_states()
     T = sc.period_s
     g = sc.gravity
-    extended = IntegratorSettings("dop853", rtol=1e-17, atol=1e-14)
-    ref_ld = _run(y0[None].astype(np.longdouble), 0.0, T, g, [BURNS], extended, np.empty(0))
-    ref_x = ref_ld[1][0, -1].astype(float)
+    ref_x = propagate_reference(y0, 0.0, T, g, BURNS)
+    if not extended_precision_available():
+        print("warning: numpy longdouble is float64 here, the extended reference is not")
     tight = IntegratorSettings("scipy_dop853", rtol=1e-13, atol=1e-8)
     ref_s = propagate(y0, 0.0, T, g, BURNS, tight).final
 

@@ -18,15 +18,13 @@ from formation_sim.propagator import (
     METHODS,
     Burn,
     IntegratorSettings,
-    _run,
+    extended_precision_available,
     propagate,
     propagate_ensemble,
+    propagate_reference,
 )
 
 SCIPY_TIGHT = IntegratorSettings(method="scipy_dop853", rtol=1e-13, atol=1e-8)
-# This module's DOP853 run in numpy longdouble (64-bit mantissa): free of the float64
-# round-off that limits every float64 integrator to ~2e-6 m over this orbit.
-EXTENDED = IntegratorSettings(method="dop853", rtol=1e-17, atol=1e-14)
 BURNS = (
     Burn(1, 4.35, 51.57, (4e-4, 6e-4, 3e-4)),
     Burn(1, 4768.73, 51.54, (-5e-4, 2e-4, -6e-4)),
@@ -61,11 +59,10 @@ def test_gravity_table_is_the_gradient_of_the_legendre_potential() -> None:
 
 @pytest.fixture(scope="module")
 def extended_reference(canx):
+    if not extended_precision_available():
+        pytest.skip("numpy longdouble is float64 here: no extended-precision reference")
     sc, y0, period = canx
-    _, states, _, _ = _run(
-        y0[None].astype(np.longdouble), 0.0, period, sc.gravity, [BURNS], EXTENDED, np.empty(0)
-    )
-    return states[0, -1].astype(float)
+    return propagate_reference(y0, 0.0, period, sc.gravity, BURNS)
 
 
 def test_default_integrator_meets_1e6_m_against_extended_precision(canx, extended_reference):
