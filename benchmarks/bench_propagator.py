@@ -51,6 +51,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=7, help="runs per timing (median)")
     ap.add_argument("--cases", type=int, default=1000, help="ensemble size")
+    ap.add_argument(
+        "--rk4-reference",
+        action="store_true",
+        help="also compare against RK4 at 0.01 s with exact burn splits (slow, minutes)",
+    )
     args = ap.parse_args()
 
     sc = load_scenario("canx45_ato1000_ato500")
@@ -65,6 +70,16 @@ def main() -> None:
 
     def err(a, b) -> float:
         return float(np.abs(a[:, :3] - b[:, :3]).max())
+
+    if args.rk4_reference:
+        t = time.perf_counter()
+        ref_rk4 = propagate(y0, 0.0, T, g, BURNS, IntegratorSettings("rk4", step_s=0.01)).final
+        default = propagate(y0, 0.0, T, g, BURNS).final
+        print(
+            f"RK4 0.01 s exact splits ({time.perf_counter() - t:.0f} s): vs extended "
+            f"{err(ref_rk4, ref_x):.2e} m, vs scipy 1e-13 {err(ref_rk4, ref_s):.2e} m, "
+            f"vs default {err(ref_rk4, default):.2e} m"
+        )
 
     print(f"one orbit ({T:.1f} s), chief + 1 deputy, 2 finite burns, J2-J6; median of {args.runs}")
     print(f"scipy DOP853 rtol 1e-13 vs extended-precision DOP853: {err(ref_s, ref_x):.2e} m")

@@ -146,8 +146,9 @@ def test_energy_and_polar_angular_momentum_conserved_over_ten_orbits():
     hz = np.cross(r, v)[:, 2]
     drift_e = np.max(np.abs(energy - energy[0])) / abs(energy[0])
     drift_h = np.max(np.abs(hz - hz[0])) / np.linalg.norm(np.cross(r[0], v[0]))
-    # Observed with propagate's defaults (DOP853, rtol 1e-12, atol 1e-6) over 10 orbits:
+    # Observed over 10 orbits with the old default (scipy DOP853, rtol 1e-12, atol 1e-6):
     # relative energy drift 2.2e-12 and H_z drift 1.5e-13 of |h|; the bounds are ~10x that.
+    # The current default (Chebyshev-Picard) gives 2.1e-15 and 2.5e-16.
     assert drift_e < 2e-11
     assert drift_h < 2e-12
     # The check is not vacuous: the total |h| is not conserved under zonal gravity.

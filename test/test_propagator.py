@@ -101,6 +101,26 @@ def test_picard_on_eccentric_orbits(e: float) -> None:
     assert got.info["rhs_calls"] > 0
 
 
+def test_picard_on_random_orbits_with_burns() -> None:
+    """Seeded sample of orbits (e < 0.5, any inclination, 300-2000 km perigee), 2 spacecraft,
+    a burn each, 1.5 periods: Picard vs scipy DOP853 at rtol 1e-13."""
+    model = GravityModel()
+    rng = np.random.default_rng(11)
+    for _ in range(6):
+        e = rng.uniform(0.0, 0.5)
+        a = (model.re_m + rng.uniform(300e3, 2000e3)) / (1 - e)
+        y0 = np.array([_state(a, e, rng.uniform(0, 180), model.mu) for _ in range(2)])
+        y0[1, 3:] += rng.normal(size=3)
+        period = 2 * np.pi * np.sqrt(a**3 / model.mu)
+        burns = [
+            Burn(k, rng.uniform(0, period), rng.uniform(1, 100), tuple(rng.normal(size=3) * 1e-3))
+            for k in range(2)
+        ]
+        ref = propagate(y0, 0.0, 1.5 * period, model, burns, SCIPY_TIGHT).final
+        got = propagate(y0, 0.0, 1.5 * period, model, burns).final
+        assert np.abs(got[:, :3] - ref[:, :3]).max() < 1e-10 * a, (e, a)
+
+
 def test_rk4_exact_segments_beat_quantised_switching(canx) -> None:
     sc, y0, _ = canx
     t1 = 600.0
