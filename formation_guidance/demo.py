@@ -24,6 +24,11 @@ from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
 SIM_STEP_S = 10.0
+# Sim pace (sim s per wall s). As fast as possible, the propagator now does a 10 s step in
+# ~1 ms, and on a loaded machine a guidance node that falls ~15 ms behind saw its deputy
+# state "stale" (130 s old > stale_after_s 60) and cancelled the schedule (1 demo in 5);
+# 1000x is about the pace of the old scipy-based sim (~8 ms per step).
+SIM_REAL_TIME_FACTOR = 1000.0
 PROCESS_TIMEOUT_S = 600.0
 
 
@@ -226,6 +231,7 @@ def run_demo(
             {
                 "scenario": scen_arg,
                 "step_s": sim_step_s,
+                "real_time_factor": SIM_REAL_TIME_FACTOR,
                 # recorder, viz and each guidance node must hear the first state
                 "min_subscribers": 2 + len(guided),
                 "hold_until_schedule": bool(guided),
