@@ -254,6 +254,8 @@ def _picard_arc(
     X = drift + 0.5 * wt * wt * (accel(x0) + thrust)[None]
     calls = 1
     prev = np.inf
+    # Nodes far out (apogee) cannot settle below the rounding of their own |r|.
+    still_m = max(still_m, 16 * np.finfo(float).eps * float(np.abs(x0).max()))
     with np.errstate(all="ignore"):
         for it in range(PICARD_MAX_ITER):
             acc = accel(X) + thrust
