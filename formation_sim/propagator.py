@@ -3,6 +3,9 @@
 A burn is a constant ECI acceleration over [t_start, t_start + duration] (DESIGN.md).
 Integration runs in segments split at every burn on/off time, so thrust switching is exact
 for any integrator. The simulator node and every optimiser evaluate plans with this module.
+Default: batched Chebyshev-Picard iteration (one CanX-4&5 orbit with two burns in ~3 ms,
+~1e-7 m from an extended-precision reference); ensembles of cases run in one vectorised
+call (``propagate_ensemble``). Figures: benchmarks/bench_propagator.py.
 """
 
 from __future__ import annotations
@@ -204,7 +207,10 @@ def _picard_matrices(n_nodes: int) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         c1 = chebyshev.chebint(np.eye(k + 1)[j], lbnd=-1)
         once[:, j] = chebyshev.chebval(tau, c1)
         twice[:, j] = chebyshev.chebval(tau, chebyshev.chebint(c1, lbnd=-1))
-    return tau, once @ to_coef, twice @ to_coef, to_coef
+    mats = (tau, once @ to_coef, twice @ to_coef, to_coef)
+    for m in mats:
+        m.setflags(write=False)  # shared through the cache
+    return mats
 
 
 def _who(names: Sequence[str] | None, n_cases: int, case: int, sc: int) -> str:
