@@ -24,6 +24,11 @@ from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
 SIM_STEP_S = 10.0
+# Sim pace (sim s per wall s). As fast as possible, the propagator now does a 10 s step in
+# ~1 ms, and on a loaded machine a guidance node that falls ~15 ms behind saw its deputy
+# state "stale" (130 s old > stale_after_s 60) and cancelled the schedule (1 demo in 5);
+# 1000x is about the pace of the old scipy-based sim (~8 ms per step).
+SIM_REAL_TIME_FACTOR = 1000.0
 PROCESS_TIMEOUT_S = 600.0
 # Continuous methods close the loop over DDS every step: the sim is paced so each command
 # (computed from the step's states) arrives before the sim integrates the next step.
@@ -281,10 +286,12 @@ def run_demo(
     guided = [d.name for d in scenario.deputies if d.target is not None]
     continuous = scenario.maneuver.method in CONTINUOUS_METHODS
     # Continuous control without lockstep is paced so each command lands in its own step.
-    if lockstep or real_time_factor > 0 or not continuous:
-        pacing = 0.0 if lockstep else real_time_factor
+    if lockstep:
+        pacing = 0.0
+    elif real_time_factor > 0:
+        pacing = real_time_factor
     else:
-        pacing = sim_step_s / CONTINUOUS_WALL_PER_STEP_S
+        pacing = sim_step_s / CONTINUOUS_WALL_PER_STEP_S if continuous else SIM_REAL_TIME_FACTOR
     try:
         start(
             "recorder",
