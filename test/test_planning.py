@@ -64,10 +64,12 @@ def test_two_burns_with_consistent_durations_and_directions(plan, scenario):
         dv = np.linalg.norm(b.dv_lvlh_mps)
         assert b.duration_s == pytest.approx(dv / accel_max, rel=1e-14)
         assert np.linalg.norm(b.accel_eci_mps2) == pytest.approx(accel_max, rel=1e-14)
-        # The ECI thrust direction is the LVLH impulse direction at the burn start.
+        # The ECI thrust direction is the LVLH impulse direction at the burn start. The
+        # planner takes the chief's frame from its interpolated ephemeris (two_impulse.py,
+        # documented to 1e-9 rad); this propagation rounds differently, so 1e-10 rad.
         C = dcm_lvlh_eci(chief[:3], chief[3:])
         np.testing.assert_allclose(
-            C @ b.accel_eci_mps2 / accel_max, b.dv_lvlh_mps / dv, rtol=0, atol=1e-12
+            C @ b.accel_eci_mps2 / accel_max, b.dv_lvlh_mps / dv, rtol=0, atol=1e-10
         )
         assert b.dv_mps == pytest.approx(dv, rel=1e-14)
     total = sum(np.linalg.norm(b.dv_lvlh_mps) for b in plan.burns)
