@@ -1,19 +1,34 @@
-"""Guidance executive (no ROS): when to plan, what the plan is doing, when to hold.
+"""Guidance executive (no ROS): start requests, planning hand-off, burn progress, holds.
 
-The node shell feeds it states and the time; it answers with a status and actions. Non-finite
-or stale states before planning prevent the plan; during execution they cancel the schedule,
-so thrust is held at zero, and the status says why.
+The node shell feeds it states (``on_state``), the sim time (``on_clock``) and start requests
+(``request_start``); it answers with decisions and a status. The plan (Eyer & Damaren 2009
+two-impulse, through ``planning.plan_maneuver``) is computed by ``compute_plan`` in the
+caller's worker thread; every other method is quick and meant for the executor thread.
+
+Non-finite or stale states refuse a start, keep a fresh plan from being executed and, during
+execution, ask for the schedule to be cancelled so thrust is held at zero; the status says
+why. A start request while planning or executing is refused: no replanning mid-plan.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from formation_guidance.planning import Plan, plan_maneuver, relative_state
+from formation_guidance.errors import FormationError
+from formation_guidance.planning import PLAN_INTEGRATOR, Plan, plan_maneuver, relative_state
 from formation_guidance.scenario import Scenario
+from formation_sim.propagator import propagate
+
+# Phases of the executive; while executing, the reported stage is one of the burn stages.
+PHASES = ("idle", "planning", "executing", "complete", "failed", "holding")
+BURN_STAGES = ("waiting_for_burn", "burning", "coasting")
+SAME_TIME_S = 1e-6  # stamps closer than this are the same sim instant
+
+Planner = Callable[..., Plan]
 
 
 @dataclass(frozen=True)
@@ -25,120 +40,257 @@ class GuidanceStatus:
     values: dict[str, object] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class StartDecision:
+    """Answer to a start request; when accepted, the (t0, states0) to plan from."""
+
+    accepted: bool
+    message: str
+    t0_s: float = float("nan")
+    states0: NDArray | None = None
+
+
+@dataclass(frozen=True)
+class ExecuteDecision:
+    """Whether a finished plan is to be published (and so executed by the sim)."""
+
+    execute: bool
+    message: str
+
+
+def plan_epoch_states(
+    states: NDArray, t_s: float, lead_s: float, rows: tuple[int, int], scenario: Scenario
+) -> tuple[float, NDArray]:
+    """(t0, states0) for ``plan_maneuver`` from states received at t_s, coasted lead_s ahead.
+
+    The adapter between "the latest states on the topics" and plan_maneuver's inputs: with a
+    lead, the chief and deputy rows are propagated (no thrust: nothing is scheduled while the
+    executive is idle) so that a plan computed while the sim runs on still starts in the future.
+    """
+    states = np.array(states, dtype=float)
+    if lead_s <= 0.0:
+        return t_s, states
+    idx = list(rows)
+    traj = propagate(states[idx], t_s, t_s + lead_s, scenario.gravity, (), PLAN_INTEGRATOR)
+    states[idx] = traj.final
+    return t_s + lead_s, states
+
+
 @dataclass
 class GuidanceExecutive:
-    """Two-impulse guidance of one deputy: wait for states, plan once, follow execution."""
+    """Two-impulse guidance of one deputy: start on request, plan, follow the burns, judge.
+
+    ``planner`` is ``plan_maneuver`` (same signature) unless a test substitutes one.
+    """
 
     scenario: Scenario
     deputy: str
     method: str
     stale_after_s: float = 60.0
+    plan_lead_s: float = 0.0
+    planner: Planner = plan_maneuver
 
     def __post_init__(self) -> None:
-        self.phase = "waiting"  # waiting -> planning -> executing -> complete | holding
+        self.phase = "idle"
         self.plan: Plan | None = None
         self.reason = ""
-        self._states: dict[str, tuple[float, NDArray]] = {}
-        self._names = (self.scenario.chief_name, self.deputy)
+        self.start_pending = False
         self.achieved: dict[str, object] = {}
+        self.now_s = -np.inf  # latest sim time seen (clock or state stamp)
+        self._names = (self.scenario.chief_name, self.deputy)
+        self._idx = self.scenario.deputy_index(self.deputy)
+        self._states: dict[str, tuple[float, NDArray]] = {}
+        self._planning_from_s = float("nan")
+        self._pre_final: tuple[float, NDArray] | None = None  # last sync state before t_f
+
+    # -- inputs ---------------------------------------------------------------------------
+
+    def on_clock(self, now_s: float) -> None:
+        self.now_s = max(self.now_s, float(now_s))
 
     def on_state(self, name: str, t_s: float, x: NDArray) -> None:
-        if name in self._names:
-            self._states[name] = (t_s, np.asarray(x, dtype=float))
+        if name not in self._names:
+            return
+        self._states[name] = (float(t_s), np.asarray(x, dtype=float))
+        self.now_s = max(self.now_s, float(t_s))
+        if self.phase == "executing" and self.state_problem() is None:
+            self._track_final()
+
+    # -- state checks ---------------------------------------------------------------------
+
+    def state_problem(self) -> str | None:
+        """Why the received states cannot be used now (missing, non-finite, stale), or None."""
+        for n in self._names:
+            if n not in self._states:
+                return f"no state of {n} received yet"
+            t, x = self._states[n]
+            if not np.all(np.isfinite(x)):
+                return f"state of {n} is not finite"
+            if self.now_s - t > self.stale_after_s:
+                return f"state of {n} is stale ({self.now_s - t:.1f} s old)"
+        return None
 
     def synchronized_states(self) -> tuple[float, NDArray] | None:
-        """(t, (1 + N, 6) ECI stack) when chief and deputy states share a stamp, else None."""
+        """(t, (1 + N, 6) ECI stack) when chief and deputy states share a stamp, else None.
+
+        Rows of other deputies are zero: this executive plans its own deputy only.
+        """
         if not all(n in self._states for n in self._names):
             return None
         tc, xc = self._states[self._names[0]]
         td, xd = self._states[self._names[1]]
-        if tc != td:
+        if abs(tc - td) > SAME_TIME_S:
             return None
         stack = np.zeros((1 + len(self.scenario.deputies), 6))
         stack[0] = xc
-        stack[self.scenario.deputy_index(self.deputy)] = xd
+        stack[self._idx] = xd
         return tc, stack
 
-    def _bad_state(self, now_s: float) -> str | None:
-        for n in self._names:
-            if n not in self._states:
-                continue
-            t, x = self._states[n]
-            if not np.all(np.isfinite(x)):
-                return f"state of {n} is not finite"
-            if now_s - t > self.stale_after_s:
-                return f"state of {n} is stale ({now_s - t:.1f}s old)"
-        return None
+    # -- start and planning ---------------------------------------------------------------
+
+    def request_start(self, wait: bool = False) -> StartDecision:
+        """A start request (service, parameter or autostart). Refused while planning or
+        executing; refused for unusable states, or left pending until they are usable when
+        ``wait``. Accepted: phase ``planning``, plan from the returned (t0, states0)."""
+        if self.phase == "planning":
+            self.start_pending = False
+            return StartDecision(False, f"start refused: already planning ({self.method})")
+        if self.phase == "executing":
+            self.start_pending = False
+            return StartDecision(
+                False,
+                f"start refused: a plan is executing ({self._burn_stage()[1]}); "
+                "no replanning until it completes",
+            )
+        problem = self.state_problem()
+        sync = self.synchronized_states() if problem is None else None
+        if problem is None and sync is None:
+            problem = "chief and deputy states do not share a stamp yet"
+        if problem is not None:
+            self.start_pending = wait
+            return StartDecision(False, f"start {'pending' if wait else 'refused'}: {problem}")
+        t_s, stack = sync
+        try:
+            t0, states0 = plan_epoch_states(
+                stack, t_s, self.plan_lead_s, (0, self._idx), self.scenario
+            )
+        except FormationError as exc:
+            self.start_pending = False
+            return StartDecision(False, f"start refused: cannot coast to the plan epoch: {exc}")
+        self.start_pending = False
+        self.phase = "planning"
+        self.plan = None
+        self.achieved = {}
+        self.reason = ""
+        self._pre_final = None
+        self._planning_from_s = t0
+        return StartDecision(True, f"planning ({self.method}) from t={t0:.1f}s", t0, states0)
 
     def start_planning(self) -> tuple[float, NDArray] | None:
-        """Move to ``planning`` if states allow; returns (t0, states0) to plan from."""
-        if self.phase != "waiting":
-            return None
-        sync = self.synchronized_states()
-        if sync is None:
-            return None
-        t0, states = sync
-        if not np.all(np.isfinite(states)):
-            self.reason = "states are not finite: not planning"
-            return None
-        self.phase = "planning"
-        return t0, states
+        """``request_start`` as (t0, states0) when accepted, else None."""
+        d = self.request_start()
+        return (d.t0_s, d.states0) if d.accepted else None
 
     def compute_plan(self, t0_s: float, states0: NDArray) -> Plan:
         """The (slow) planning step; safe to run in a worker thread."""
-        return plan_maneuver(
+        return self.planner(
             self.scenario, self.deputy, states0=states0, t0_s=t0_s, method=self.method
         )
 
-    def plan_ready(self, plan: Plan) -> None:
+    def plan_ready(self, plan: Plan) -> ExecuteDecision:
+        """A finished plan: execute it unless states went bad or its first burn is past."""
+        if self.phase != "planning":
+            return ExecuteDecision(False, f"plan discarded: phase is {self.phase}")
+        problem = self.state_problem()
+        if problem is not None:
+            self.phase, self.reason = "holding", problem
+            return ExecuteDecision(False, f"plan not executed, holding zero thrust: {problem}")
+        first = min((b.t_start_s for b in plan.burns), default=plan.t_final_s)
+        if self.now_s > first + SAME_TIME_S:
+            self.phase = "failed"
+            self.reason = (
+                f"plan late: ready at t={self.now_s:.1f}s, its first burn was due at "
+                f"t={first:.1f}s (raise plan_lead_s, or let the sim hold until the schedule)"
+            )
+            return ExecuteDecision(False, self.reason)
         self.plan = plan
         self.phase = "executing"
+        ev = plan.predicted
+        m = self.scenario.maneuver
+        msg = (
+            f"executing {len(plan.burns)} burns: dv {ev.dv_total_mps:.5f} m/s, "
+            f"predicted Ex {ev.Ex_m:.4f} m"
+        )
+        if not ev.meets(m.pos_tol_m, m.vel_tol_mps):
+            msg += " (predicted outside tolerances)"
+        return ExecuteDecision(True, msg)
 
     def plan_failed(self, why: str) -> None:
         self.phase = "failed"
         self.reason = why
 
-    def on_time(self, now_s: float) -> tuple[GuidanceStatus, bool]:
-        """Status at sim time now, and whether the burn schedule must be cancelled now."""
-        bad = self._bad_state(now_s)
-        if bad and self.phase in ("executing", "waiting", "planning"):
-            cancel = self.phase == "executing"
-            if cancel:
-                self.phase = "holding"
-            self.reason = bad
-            return GuidanceStatus(
-                "error" if cancel else "warn", f"holding zero thrust: {bad}"
-            ), cancel
-        if self.phase == "holding":
-            return GuidanceStatus("error", f"holding zero thrust: {self.reason}"), False
-        if self.phase == "failed":
-            return GuidanceStatus("error", f"planning failed: {self.reason}"), False
-        if self.phase in ("waiting", "planning"):
-            return GuidanceStatus("ok", self.reason or f"{self.phase} ({self.method})"), False
-        assert self.plan is not None
-        p = self.plan
-        values: dict[str, object] = {
-            "method": p.method,
-            "t_final_s": p.t_final_s,
-            "dv_planned_mps": p.predicted.dv_total_mps,
-            "predicted_Ex_m": p.predicted.Ex_m,
-        }
-        if self.phase == "executing" and now_s >= p.t_final_s - 1e-6:
-            sync = self.synchronized_states()
-            if sync is not None and sync[0] >= p.t_final_s - 1e-6:
-                self._finish(sync[1])
-        if self.phase == "complete":
-            values.update(self.achieved)
-            met = self.achieved["constraints_met"]
-            return GuidanceStatus("ok" if met else "warn", "complete", values), False
-        frac = (now_s - p.t0_s) / max(p.t_final_s - p.t0_s, 1e-9)
-        values["progress"] = min(max(frac, 0.0), 1.0)
-        return GuidanceStatus("ok", "executing", values), False
+    # -- execution ------------------------------------------------------------------------
 
-    def _finish(self, states: NDArray) -> None:
+    def check(self) -> bool:
+        """Whether the burn schedule must be cancelled now (bad states while executing)."""
+        if self.phase != "executing":
+            return False
+        problem = self.state_problem()
+        if problem is None:
+            return False
+        self.phase, self.reason = "holding", problem
+        return True
+
+    def on_time(self, now_s: float) -> tuple[GuidanceStatus, bool]:
+        """Clock tick: (status, whether the schedule must be cancelled now)."""
+        self.on_clock(now_s)
+        cancel = self.check()
+        return self.status(), cancel
+
+    def _burn_stage(self) -> tuple[str, str, dict[str, object]]:
+        """(stage, message, values) of an executing plan at now_s."""
         assert self.plan is not None
-        idx = self.scenario.deputy_index(self.deputy)
-        rel = relative_state(states[0], states[idx], self.scenario.gravity)
+        p, now = self.plan, self.now_s
+        burns = sorted(p.burns, key=lambda b: b.t_start_s)
+        values: dict[str, object] = {"n_burns": len(burns)}
+        for k, b in enumerate(burns, start=1):
+            end = b.t_start_s + b.duration_s
+            if now < b.t_start_s:
+                values |= {"burn": k, "next_burn_s": b.t_start_s}
+                msg = f"waiting for burn {k} of {len(burns)} at t={b.t_start_s:.1f}s"
+                return "waiting_for_burn", msg, values
+            if now < end:
+                values |= {"burn": k, "burn_end_s": end}
+                return "burning", f"burning {k} of {len(burns)} until t={end:.1f}s", values
+        return "coasting", f"coasting to t_f={p.t_final_s:.1f}s", values
+
+    def _track_final(self) -> None:
+        """Judge the plan from the received states at t_f (Eyer & Damaren 2009 Eq. 7).
+
+        Without a state stamped t_f (sim steps off the plan's grid), the last synchronized
+        state before t_f is propagated to t_f with the plan's remaining burns.
+        """
+        assert self.plan is not None
+        sync = self.synchronized_states()
+        if sync is None:
+            return
+        t, stack = sync
+        tf = self.plan.t_final_s
+        pair = stack[[0, self._idx]]
+        if t < tf - SAME_TIME_S:
+            self._pre_final = (t, pair)
+            return
+        if abs(t - tf) <= SAME_TIME_S:
+            final, how = pair, "received state at t_f"
+        elif self._pre_final is not None:
+            t_pre, pre = self._pre_final
+            burns = self.plan.propagator_burns(index=1)
+            final = propagate(pre, t_pre, tf, self.scenario.gravity, burns, PLAN_INTEGRATOR).final
+            how = f"received state at t={t_pre:.1f}s propagated to t_f"
+        else:
+            self.phase, self.reason = "failed", f"no state received before t_f={tf:.1f}s"
+            return
+        rel = relative_state(final[0], final[1], self.scenario.gravity)
         err = rel - self.plan.target_lvlh_final
         m = self.scenario.maneuver
         self.achieved = {
@@ -149,5 +301,60 @@ class GuidanceExecutive:
             "constraints_met": bool(
                 np.all(np.abs(err[:3]) <= m.pos_tol_m) and np.all(np.abs(err[3:]) <= m.vel_tol_mps)
             ),
+            "evaluated": how,
         }
         self.phase = "complete"
+
+    # -- status ---------------------------------------------------------------------------
+
+    def status(self) -> GuidanceStatus:
+        """Level, message and values at now_s; values["stage"] names the stage."""
+        values: dict[str, object] = {"method": self.method, "t_s": float(self.now_s)}
+        if self.plan is not None:
+            p = self.plan
+            values |= {
+                "t0_s": p.t0_s,
+                "t_final_s": p.t_final_s,
+                "dv_planned_mps": p.predicted.dv_total_mps,
+                "predicted_Ex_m": p.predicted.Ex_m,
+            }
+        problem = self.state_problem()
+        if self.phase == "idle":
+            if problem is not None and problem.startswith("no state"):
+                msg = f"idle: {problem}"
+                level = "ok"
+            elif problem is not None:
+                msg, level = f"idle, holding zero thrust: {problem}", "warn"
+            else:
+                msg, level = "idle: waiting for a start request", "ok"
+            if self.start_pending:
+                msg += " (start pending)"
+            return GuidanceStatus(level, msg, {"stage": "idle", **values})
+        if self.phase == "planning":
+            msg = f"planning ({self.method}) from t={self._planning_from_s:.1f}s"
+            values |= {"stage": "planning", "planning_from_s": self._planning_from_s}
+            if problem is not None:
+                return GuidanceStatus("warn", f"{msg}; {problem}", values)
+            return GuidanceStatus("ok", msg, values)
+        if self.phase == "executing":
+            stage, msg, extra = self._burn_stage()
+            p = self.plan
+            assert p is not None
+            frac = (self.now_s - p.t0_s) / max(p.t_final_s - p.t0_s, 1e-9)
+            values |= {"stage": stage, **extra, "progress": min(max(frac, 0.0), 1.0)}
+            return GuidanceStatus("ok", msg, values)
+        if self.phase == "complete":
+            a = self.achieved
+            met = bool(a["constraints_met"])
+            msg = (
+                f"complete: Ex {a['achieved_Ex_m']:.4f} m, Ev {a['achieved_Ev_mps']:.2e} m/s, "
+                f"constraints {'met' if met else 'NOT met'}"
+            )
+            return GuidanceStatus(
+                "ok" if met else "warn", msg, {"stage": "complete", **values, **a}
+            )
+        if self.phase == "failed":
+            return GuidanceStatus("error", f"failed: {self.reason}", {"stage": "failed", **values})
+        return GuidanceStatus(
+            "error", f"holding zero thrust: {self.reason}", {"stage": "holding", **values}
+        )

@@ -1,8 +1,14 @@
-"""formation-guidance: the guidance node shell (parameters -> GuidanceExecutive -> topics).
+"""formation-guidance: the guidance node shell (parameters -> guidance executive -> topics).
 
-Plans in a worker thread once synchronized chief and deputy states arrive (or on the
-``~/start`` std_srvs/Trigger service when autostart is false), publishes the plan as the
-deputy's burn schedule (executed by the sim at exact sim times) and reports on /diagnostics.
+Methods stm and stm_corrected (Eyer & Damaren 2009 two-impulse): on a start request (the
+``/<dep>/guidance/start`` std_srvs/Trigger service, setting parameter ``start`` to true, or
+``autostart`` on the first usable states) it plans from the latest chief and deputy states in
+a worker thread (the executor keeps serving /clock, states and status), publishes the plan
+as the deputy's latched burn schedule (executed by the sim at exact sim times) and reports
+the stage (planning, waiting for burn k, burning, coasting, complete) and the achieved
+errors at t_f on /diagnostics. Bad or stale states hold thrust at zero (the schedule is
+cancelled); a start request while planning or executing is refused.
+
 Methods lyapunov and mean_oe_feedback instead run a control loop on sim time: every
 ``control_period_s`` of deputy states it publishes /<dep>/accel_cmd (ECI) and a status with
 V, its terms and the error states; with stale or non-finite states it commands zero.
@@ -12,108 +18,232 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import time
+from dataclasses import dataclass
 
 from formation_guidance.continuous_guidance import ContinuousConfig, ContinuousGuidanceExecutive
-from formation_guidance.guidance import GuidanceExecutive
+from formation_guidance.guidance import GuidanceExecutive, GuidanceStatus, Planner
 from formation_guidance.scenario import CONTINUOUS_METHODS, load_scenario
 from msgs_py import convert, topics
 from msgs_py.node_common import declare, run_node
 
 NODE_NAME = "formation_guidance"
+IMPULSIVE_METHODS = ("stm", "stm_corrected")
+# Read at start-up only; a later set is refused rather than silently ignored.
+READ_ONLY_PARAMETERS = (
+    "scenario",
+    "deputy",
+    "autostart",
+    "stale_after_s",
+    "plan_lead_s",
+    "control_period_s",
+)
 
 
-def _make_node():
+@dataclass(frozen=True)
+class GuidanceNodeConfig:
+    scenario: str
+    deputy: str
+    method: str
+    autostart: bool  # plan on the first usable states, without a start request
+    stale_after_s: float  # sim s after which a state is stale
+    plan_lead_s: float  # sim s between the states planned from and the plan epoch
+    status_period_s: float  # sim s between periodic statuses
+    status_wall_period_s: float  # wall s between statuses when sim time stands still
+
+
+def _check_method(method: object) -> str:
+    if method not in IMPULSIVE_METHODS + tuple(CONTINUOUS_METHODS):
+        raise ValueError(
+            "parameter method: must be stm, stm_corrected, lyapunov or mean_oe_feedback, "
+            f"got {method!r}"
+        )
+    return str(method)
+
+
+def _make_node(
+    *, context: object = None, cli_args: list[str] | None = None, planner: Planner | None = None
+):
+    """Build the node; ``context``, ``cli_args`` and ``planner`` are for in-process tests."""
+    from rcl_interfaces.msg import SetParametersResult
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from std_srvs.srv import Trigger
 
     class GuidanceNode(Node):
         def __init__(self) -> None:
             super().__init__(
                 NODE_NAME,
+                context=context,
+                cli_args=cli_args,
                 parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
             )
-            self.scenario = load_scenario(declare(self, "scenario", "canx45_ato1000_ato500"))
-            deputy = declare(self, "deputy", self.scenario.deputies[0].name, "deputy to guide")
-            method = declare(self, "method", self.scenario.maneuver.method, "stm | stm_corrected")
-            self.autostart = bool(declare(self, "autostart", True, "plan on first states"))
-            stale = float(declare(self, "stale_after_s", 60.0, "sim s before a state is stale"))
-            self.scenario.deputy(deputy)  # raises with the name when unknown
-            self.continuous = method in CONTINUOUS_METHODS
-            if method not in ("stm", "stm_corrected") and not self.continuous:
-                raise ValueError(
-                    f"parameter method: must be stm, stm_corrected, lyapunov or "
-                    f"mean_oe_feedback, got {method!r}"
-                )
+            self.cfg = self._declare_parameters()
+            self.continuous = self.cfg.method in CONTINUOUS_METHODS
+            self._make_io()
             if self.continuous:
-                cfg = ContinuousConfig.from_scenario(self.scenario, deputy, method, stale)
-                period = float(declare(self, "control_period_s", cfg.control_period_s, "sim s"))
-                if not period > 0:
-                    raise ValueError(f"parameter control_period_s: must be > 0, got {period}")
-                cfg = dataclasses.replace(cfg, control_period_s=period)
-                self.ccore = ContinuousGuidanceExecutive(self.scenario, deputy, cfg)
-                self._last_cmd_t = -1e18
-            self.core = GuidanceExecutive(self.scenario, deputy, method, stale)
-            self.status_name = f"{NODE_NAME}/{deputy}"
+                self._init_continuous()
+            else:
+                self._init_impulsive()
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        # -- parameters -> config ---------------------------------------------------------
+
+        def _declare_parameters(self) -> GuidanceNodeConfig:
+            scenario_name = declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
+            self.scenario = load_scenario(scenario_name)
+            deputy = declare(self, "deputy", self.scenario.deputies[0].name, "deputy to guide")
+            self.scenario.deputy(deputy)  # raises with the name when unknown
+            method = _check_method(
+                declare(self, "method", self.scenario.maneuver.method, "stm | stm_corrected")
+            )
+            autostart = bool(declare(self, "autostart", True, "plan on the first states"))
+            start = bool(declare(self, "start", False, "set true: start request"))
+            cfg = GuidanceNodeConfig(
+                scenario=scenario_name,
+                deputy=deputy,
+                method=method,
+                autostart=autostart or start,
+                stale_after_s=float(declare(self, "stale_after_s", 60.0, "sim s")),
+                plan_lead_s=float(declare(self, "plan_lead_s", 0.0, "sim s")),
+                status_period_s=float(declare(self, "status_period_s", 10.0, "sim s")),
+                status_wall_period_s=float(declare(self, "status_wall_period_s", 1.0, "wall s")),
+            )
+            for key in ("stale_after_s", "status_period_s", "status_wall_period_s"):
+                if not getattr(cfg, key) > 0:
+                    raise ValueError(f"parameter {key}: must be > 0, got {getattr(cfg, key)}")
+            if not cfg.plan_lead_s >= 0:
+                raise ValueError(f"parameter plan_lead_s: must be >= 0, got {cfg.plan_lead_s}")
+            return cfg
+
+        def _on_set_parameters(self, params: list) -> SetParametersResult:
+            for p in params:
+                if p.name in READ_ONLY_PARAMETERS:
+                    return SetParametersResult(
+                        successful=False, reason=f"{p.name} is read at start-up only"
+                    )
+                if p.name == "method":
+                    why = self._set_method(p.value)
+                    if why:
+                        return SetParametersResult(successful=False, reason=why)
+                if p.name == "start" and p.value is True:
+                    ok, msg = self._start()
+                    if not ok:
+                        return SetParametersResult(successful=False, reason=msg)
+            return SetParametersResult(successful=True)
+
+        # -- topics and services from the one table ---------------------------------------
+
+        def _make_io(self) -> None:
+            deputy = self.cfg.deputy
             table = {s.name: s for s in topics.topic_table(self.scenario.chief_name, [deputy])}
-            sched = table[topics.burn_schedule_topic(deputy)]
-            self.schedule_pub = self.create_publisher(
-                sched.msg_class, sched.name, topics.rclpy_qos(sched.qos)
-            )
-            cmd = table[topics.accel_cmd_topic(deputy)]
-            self.cmd_pub = self.create_publisher(
-                cmd.msg_class, cmd.name, topics.rclpy_qos(cmd.qos)
-            )
-            diag = table[topics.DIAGNOSTICS]
-            self.diag_pub = self.create_publisher(
-                diag.msg_class, diag.name, topics.rclpy_qos(diag.qos)
-            )
+
+            def pub(name: str):
+                s = table[name]
+                return self.create_publisher(s.msg_class, s.name, topics.rclpy_qos(s.qos))
+
+            def sub(name: str, cb) -> None:
+                s = table[name]
+                self.create_subscription(s.msg_class, s.name, cb, topics.rclpy_qos(s.qos))
+
+            self.schedule_pub = pub(topics.burn_schedule_topic(deputy))
+            self.cmd_pub = pub(topics.accel_cmd_topic(deputy))
+            self.diag_pub = pub(topics.DIAGNOSTICS)
             for name in (self.scenario.chief_name, deputy):
-                spec = table[topics.state_topic(name)]
-                self.create_subscription(
-                    spec.msg_class, spec.name, self._on_state, topics.rclpy_qos(spec.qos)
+                sub(topics.state_topic(name), self._on_state)
+            sub(topics.CLOCK, self._on_clock)
+            srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
+            self.create_service(srv.srv_class, srv.name, self._on_start_service)
+            self.status_name = f"{NODE_NAME}/{deputy}"
+
+        def _publish_status(self, now: float, status: GuidanceStatus) -> None:
+            self.diag_pub.publish(
+                convert.diagnostics_from_status(
+                    now, self.status_name, status.level, status.message, status.values
                 )
-            clk = table[topics.CLOCK]
-            self.create_subscription(
-                clk.msg_class, clk.name, self._on_clock, topics.rclpy_qos(clk.qos)
             )
-            self.create_service(Trigger, "~/start", self._on_start)
-            self._requested = self.autostart
-            self._last_report = -1e18
-            self._reported_done = False
-            self._lock = threading.Lock()
+
+        # -- callbacks: message -> core -> messages ---------------------------------------
 
         def _on_state(self, msg) -> None:
             s = convert.state_from_odometry(msg)
             if self.continuous:
-                self.ccore.on_state(s.name, s.t_s, s.vector)
-                period = self.ccore.config.control_period_s
-                if s.name == self.core.deputy and s.t_s - self._last_cmd_t >= period - 1e-6:
-                    self._control(s.t_s)
-                return
-            with self._lock:
-                self.core.on_state(s.name, s.t_s, s.vector)
-            if self._requested:
-                self._maybe_plan()
-            if self.core.phase == "executing":
-                self._tick(s.t_s)
+                self._continuous_state(s)
+            else:
+                self._impulsive_state(s)
 
-        def _on_start(self, _req, resp):
-            self._requested = True
-            started = self._maybe_plan()
-            resp.success = started or self.core.phase != "waiting"
-            resp.message = f"phase: {self.core.phase}"
+        def _on_clock(self, msg) -> None:
+            now = convert.seconds_from_clock(msg)
+            if self.continuous:
+                self._continuous_clock(now)
+            else:
+                self._tick(now)
+
+        def _on_start_service(self, _req, resp):
+            resp.success, resp.message = self._start()
             return resp
 
-        def _maybe_plan(self) -> bool:
+        # -- two-impulse mode (stm, stm_corrected) ----------------------------------------
+
+        def _init_impulsive(self) -> None:
+            self._lock = threading.Lock()  # the core is shared with the planning worker
+            self.core = GuidanceExecutive(
+                self.scenario,
+                self.cfg.deputy,
+                self.cfg.method,
+                self.cfg.stale_after_s,
+                self.cfg.plan_lead_s,
+                **({"planner": planner} if planner is not None else {}),
+            )
+            self.core.start_pending = self.cfg.autostart
+            self._last_report: tuple[float, float, str] | None = None  # sim, wall, message
+            # Statuses keep coming while sim time stands still (a holding sim, planning).
+            self.create_timer(
+                self.cfg.status_wall_period_s,
+                self._heartbeat,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
+
+        def _set_method(self, method: object) -> str:
+            try:
+                method = _check_method(method)
+            except ValueError as exc:
+                return str(exc)
+            if self.continuous or method not in IMPULSIVE_METHODS:
+                return "method can change only between stm and stm_corrected"
             with self._lock:
-                start = self.core.start_planning()
-            if start is None:
-                return False
-            t0, states0 = start
+                if self.core.phase in ("planning", "executing"):
+                    return f"method cannot change while {self.core.phase}"
+                self.core.method = method
+            return ""
+
+        def _start(self) -> tuple[bool, str]:
+            """A start request (service or parameter): (accepted, message)."""
+            if self.continuous:
+                return False, f"method {self.cfg.method} runs continuously; nothing to start"
+            with self._lock:
+                decision = self.core.request_start()
+                status = self.core.status()
+                now = self.core.now_s
+            if decision.accepted:
+                self._spawn_planner(decision.t0_s, decision.states0)
+            else:
+                self.get_logger().warn(decision.message)
+                status = GuidanceStatus("warn", decision.message, status.values)
+            self._publish_status(now, status)
+            return decision.accepted, decision.message
+
+        def _impulsive_state(self, s) -> None:
+            with self._lock:
+                self.core.on_state(s.name, s.t_s, s.vector)
+                decision = self.core.request_start(wait=True) if self.core.start_pending else None
+            if decision is not None and decision.accepted:
+                self._spawn_planner(decision.t0_s, decision.states0)
+            self._tick(s.t_s)
+
+        def _spawn_planner(self, t0: float, states0) -> None:
             self.get_logger().info(f"planning {self.core.method} from t={t0:.1f}s")
             threading.Thread(target=self._plan_worker, args=(t0, states0), daemon=True).start()
-            return True
 
         def _plan_worker(self, t0: float, states0) -> None:
             from formation_guidance.errors import FormationError
@@ -125,57 +255,87 @@ def _make_node():
                     self.core.plan_failed(str(exc))
                 self.get_logger().error(f"planning failed: {exc}")
                 return
-            burns = [
-                convert.ScheduledBurn(b.t_start_s, b.duration_s, b.accel_eci_mps2)
-                for b in plan.burns
-            ]
-            self.schedule_pub.publish(
-                convert.schedule_from_burns(self.core.deputy, plan.t0_s, burns)
-            )
+            if not self.context.ok():
+                return
             with self._lock:
-                self.core.plan_ready(plan)
-            ev = plan.predicted
-            self.get_logger().info(
-                f"plan published: {len(burns)} burns, dv={ev.dv_total_mps:.5f} m/s, "
-                f"predicted Ex={ev.Ex_m:.4f} m"
+                # Decide and publish under the lock so a cancel cannot overtake the schedule.
+                decision = self.core.plan_ready(plan)
+                if decision.execute:
+                    burns = [
+                        convert.ScheduledBurn(b.t_start_s, b.duration_s, b.accel_eci_mps2)
+                        for b in plan.burns
+                    ]
+                    self.schedule_pub.publish(
+                        convert.schedule_from_burns(self.core.deputy, plan.t0_s, burns)
+                    )
+            log = self.get_logger()
+            (log.info if decision.execute else log.error)(decision.message)
+
+        def _tick(self, now: float) -> None:
+            with self._lock:
+                self.core.on_clock(now)
+                cancel = self.core.check()
+                if cancel:
+                    self.schedule_pub.publish(
+                        convert.schedule_from_burns(self.cfg.deputy, now, [])
+                    )
+                status = self.core.status()
+            if cancel:
+                self.get_logger().error(status.message)
+            self._report(now, status)
+
+        def _heartbeat(self) -> None:
+            with self._lock:
+                status = self.core.status()
+                now = self.core.now_s
+            if self._last_report is None or (
+                time.monotonic() - self._last_report[1] >= self.cfg.status_wall_period_s
+            ):
+                self._report(now if now > -1e300 else 0.0, status, force=True)
+
+        def _report(self, now: float, status: GuidanceStatus, force: bool = False) -> None:
+            """Publish on a change of message, every status_period_s of sim time, or forced."""
+            last = self._last_report
+            if (
+                force
+                or last is None
+                or status.message != last[2]
+                or now - last[0] >= self.cfg.status_period_s
+            ):
+                self._publish_status(now, status)
+                self._last_report = (now, time.monotonic(), status.message)
+
+        # -- continuous mode (lyapunov, mean_oe_feedback) ---------------------------------
+
+        def _init_continuous(self) -> None:
+            cfg = ContinuousConfig.from_scenario(
+                self.scenario, self.cfg.deputy, self.cfg.method, self.cfg.stale_after_s
             )
+            period = float(declare(self, "control_period_s", cfg.control_period_s, "sim s"))
+            if not period > 0:
+                raise ValueError(f"parameter control_period_s: must be > 0, got {period}")
+            cfg = dataclasses.replace(cfg, control_period_s=period)
+            self.ccore = ContinuousGuidanceExecutive(self.scenario, self.cfg.deputy, cfg)
+            self._last_cmd_t = -1e18
+
+        def _continuous_state(self, s) -> None:
+            self.ccore.on_state(s.name, s.t_s, s.vector)
+            period = self.ccore.config.control_period_s
+            if s.name == self.cfg.deputy and s.t_s - self._last_cmd_t >= period - 1e-6:
+                self._control(s.t_s)
+
+        def _continuous_clock(self, now: float) -> None:
+            # States stop arriving or go stale: command zero thrust and say why.
+            if now - self._last_cmd_t > self.ccore.config.stale_after_s:
+                self._control(now)
 
         def _control(self, now: float) -> None:
             out = self.ccore.step(now)
             self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
             self._last_cmd_t = now
-            self.diag_pub.publish(
-                convert.diagnostics_from_status(
-                    now, self.status_name, out.level, out.message, out.values
-                )
-            )
+            self._publish_status(now, GuidanceStatus(out.level, out.message, out.values))
             if out.holding:
                 self.get_logger().warn(out.message, throttle_duration_sec=5.0)
-
-        def _on_clock(self, msg) -> None:
-            now = convert.seconds_from_clock(msg)
-            if self.continuous:
-                # States stop arriving or go stale: command zero thrust and say why.
-                if now - self._last_cmd_t > self.ccore.config.stale_after_s:
-                    self._control(now)
-                return
-            self._tick(now)
-
-        def _tick(self, now: float) -> None:
-            with self._lock:
-                status, cancel = self.core.on_time(now)
-            if cancel:
-                self.schedule_pub.publish(convert.schedule_from_burns(self.core.deputy, now, []))
-                self.get_logger().error(status.message)
-            done = status.message == "complete"
-            if now - self._last_report >= 10.0 or cancel or (done and not self._reported_done):
-                self._reported_done = self._reported_done or done
-                self.diag_pub.publish(
-                    convert.diagnostics_from_status(
-                        now, self.status_name, status.level, status.message, status.values
-                    )
-                )
-                self._last_report = now
 
     return GuidanceNode()
 

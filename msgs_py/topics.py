@@ -17,7 +17,20 @@ States, relative states and /clock are published once per sim step (``step_s`` s
   the plan as piecewise-constant ECI thrust acceleration (``msgs_py.convert``), executed by
   the sim at exact sim times; an empty schedule cancels.
 - ``/diagnostics`` (diagnostic_msgs/msg/DiagnosticArray, sim and guidance): level, message
-  and key/values (progress, dv, predicted and achieved errors).
+  and key/values. The two-impulse guidance status (name ``formation_guidance/<dep>``) has
+  ``stage`` = idle | planning | waiting_for_burn | burning | coasting | complete | failed |
+  holding, ``t_s`` (sim s), and once planned ``t0_s``, ``t_final_s``, ``dv_planned_mps``,
+  ``predicted_Ex_m``, ``burn``/``n_burns``, ``progress``; when complete the achieved errors
+  at t_f from the received states: ``achieved_Ex_m``, ``achieved_Ev_mps``,
+  ``pos_err_{x,y,z}_m``, ``vel_err_{x,y,z}_mps`` (chief LVLH), ``constraints_met``.
+
+Services (guidance; in ``service_table``):
+
+- ``/<dep>/guidance/start`` (std_srvs/srv/Trigger): start request: plan from the latest
+  chief and deputy states (in a worker thread), publish the burn schedule, execute. Refused
+  (success false, the reason in message and on /diagnostics) while planning or executing,
+  or when the states are missing, non-finite or stale. Setting the guidance node's
+  parameter ``start`` to true is the same request.
 
 Visualization (published by ``formation-viz``, formation_guidance/viz_node.py, from the
 topics above; for Foxglove, docs/foxglove_layout.json, and RViz; latched):
@@ -59,6 +72,11 @@ def accel_cmd_topic(deputy: str) -> str:
 def burn_schedule_topic(deputy: str) -> str:
     """Scheduled constant-acceleration burns for one deputy."""
     return f"/{deputy}/burn_schedule"
+
+
+def start_service(deputy: str) -> str:
+    """Start request of one deputy's two-impulse guidance (std_srvs/srv/Trigger)."""
+    return f"/{deputy}/guidance/start"
 
 
 def relative_path_topic(deputy: str) -> str:
@@ -104,7 +122,7 @@ class TopicSpec:
 
 
 def message_class(type_name: str) -> Any:
-    """Import the Python class of ``pkg/msg/Type``."""
+    """Import the Python class of ``pkg/msg/Type`` (or ``pkg/srv/Type``)."""
     pkg, kind, cls = type_name.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), cls)
 
@@ -130,6 +148,23 @@ def topic_table(chief: str, deputies: list[str] | tuple[str, ...]) -> list[Topic
     rows += [TopicSpec(relative_path_topic(dep), "nav_msgs/msg/Path", VIZ_QOS) for dep in deputies]
     rows.append(TopicSpec(FORMATION_MARKERS, "visualization_msgs/msg/MarkerArray", VIZ_QOS))
     return rows
+
+
+@dataclass(frozen=True)
+class ServiceSpec:
+    """One service: name and type."""
+
+    name: str
+    type_name: str  # "pkg/srv/Type"
+
+    @property
+    def srv_class(self) -> type:
+        return message_class(self.type_name)
+
+
+def service_table(deputies: list[str] | tuple[str, ...]) -> list[ServiceSpec]:
+    """Every service of a scenario with these deputies."""
+    return [ServiceSpec(start_service(dep), "std_srvs/srv/Trigger") for dep in deputies]
 
 
 def rclpy_qos(spec: QosSpec) -> Any:
