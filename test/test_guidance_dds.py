@@ -1,0 +1,157 @@
+"""The stm_corrected mode over DDS: formation-sim and formation-guidance as separate processes.
+
+The guidance waits (autostart false) until this test calls its std_srvs/Trigger start
+service; the sim holds at t = 0 until the plan arrives on the burn schedule, then runs as fast
+as possible. The test sees the plan, the stages on /diagnostics in order and a final
+'complete' whose achieved errors (from the states the guidance received) meet the tolerances.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+from common import init_test_context, ros_test_env, wait_for
+from test_guidance import DEPUTY, SCENARIO
+
+from msgs_py import convert, topics
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+STATUS_NAME = f"formation_guidance/{DEPUTY}"
+
+
+def _stop(p: subprocess.Popen | None) -> None:
+    if p is not None and p.poll() is None:
+        p.send_signal(signal.SIGINT)  # as formation demo stops nodes
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=10)
+
+
+def test_start_service_plans_executes_and_reports(tmp_path) -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import Trigger
+
+    scenario_file = tmp_path / "short.yaml"
+    scenario_file.write_text(yaml.safe_dump(SCENARIO))
+    env = ros_test_env()
+    logs = {n: tmp_path / f"{n}.log" for n in ("guidance", "sim")}
+
+    def output() -> str:
+        return "\n".join(
+            f"--- {p.name}\n{p.read_text(errors='replace')[-3000:]}"
+            for p in logs.values()
+            if p.exists()
+        )
+
+    common_args = ["--ros-args", "-p", f"scenario:={scenario_file}"]
+    guidance = subprocess.Popen(
+        [
+            sys.executable, "-m", "formation_guidance.guidance_node", *common_args,
+            "-p", "autostart:=false", "-p", "status_wall_period_s:=0.2",
+        ],
+        env=env, stdout=logs["guidance"].open("w"), stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    sim = None
+    context = init_test_context()
+    node = rclpy.create_node("guidance_dds_listener", context=context)
+    table = {s.name: s for s in topics.topic_table("chief", [DEPUTY])}
+    statuses: list[dict] = []
+    schedules: list = []
+
+    def on_diag(msg) -> None:
+        statuses.extend(
+            s for s in convert.status_from_diagnostics(msg) if s["name"] == STATUS_NAME
+        )
+
+    subs = ((topics.DIAGNOSTICS, on_diag), (topics.burn_schedule_topic(DEPUTY), schedules.append))
+    for name, cb in subs:
+        s = table[name]
+        node.create_subscription(s.msg_class, name, cb, topics.rclpy_qos(s.qos))
+    client = node.create_client(Trigger, topics.start_service(DEPUTY))
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(node)
+
+    def spin_until(cond, timeout: float, what: str):
+        def step():
+            ex.spin_once(timeout_sec=0.05)
+            return cond()
+
+        return wait_for(step, timeout, message=lambda: f"{what}\n{output()}")
+
+    try:
+        spin_until(lambda: node.count_publishers(topics.DIAGNOSTICS) >= 1, 60, "no guidance")
+        sim = subprocess.Popen(
+            [
+                sys.executable, "-m", "formation_sim.sim_node", *common_args,
+                "-p", "step_s:=10.0", "-p", "real_time_factor:=0.0",
+                "-p", "min_subscribers:=1", "-p", "hold_until_schedule:=true",
+                "-p", "hold_timeout_s:=90.0",
+            ],
+            env=env, stdout=logs["sim"].open("w"), stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        # Without a start request the guidance only reports that it waits for one.
+        spin_until(
+            lambda: any(s["message"] == "idle: waiting for a start request" for s in statuses),
+            60,
+            "guidance never had usable states",
+        )
+        assert not schedules
+        spin_until(lambda: client.service_is_ready(), 30, "no start service")
+        future = client.call_async(Trigger.Request())
+        spin_until(future.done, 30, "start service did not answer")
+        resp = future.result()
+        assert resp.success, resp.message
+        assert resp.message == "planning (stm_corrected) from t=0.0s"
+        spin_until(lambda: sim.poll() is not None, 120, "sim did not finish")
+        assert sim.returncode == 0, output()
+        spin_until(
+            lambda: any(s["values"].get("stage") == "complete" for s in statuses),
+            30,
+            "no complete status",
+        )
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        _stop(sim)
+        _stop(guidance)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+    assert len(schedules) == 1
+    _, t0, burns = convert.burns_from_schedule(schedules[0])
+    assert t0 == 0.0 and len(burns) == 2
+    # Stages in order, each burn seen, nothing else in between.
+    stages = [s["values"]["stage"] for s in statuses]
+    order = ["idle", "planning", "waiting_for_burn", "burning", "coasting", "complete"]
+    dedup = [s for i, s in enumerate(stages) if i == 0 or s != stages[i - 1]]
+    assert dedup == [
+        "idle", "planning", "waiting_for_burn", "burning", "waiting_for_burn", "burning",
+        "coasting", "complete",
+    ], dedup  # fmt: skip
+    assert set(stages) == set(order)
+    burning = {
+        s["message"].split(" until")[0] for s in statuses if s["values"]["stage"] == "burning"
+    }
+    assert burning == {"burning 1 of 2", "burning 2 of 2"}
+    final = next(s for s in statuses if s["values"]["stage"] == "complete")
+    v = final["values"]
+    assert final["level"] == 0, final
+    assert v["evaluated"] == "received state at t_f"
+    assert float(v["t_s"]) == pytest.approx(1500.0)
+    for c in "xyz":
+        assert abs(float(v[f"pos_err_{c}_m"])) <= 2.5
+        assert abs(float(v[f"vel_err_{c}_mps"])) <= 0.1
+    assert v["constraints_met"] == "True"
+    # The sim flew the plan: the achieved overshoot is the predicted one (same model).
+    assert float(v["achieved_Ex_m"]) == pytest.approx(float(v["predicted_Ex_m"]), abs=1e-3)

@@ -1,0 +1,181 @@
+"""The guidance node shell in this process, fed by this test's publishers: planning runs in a
+worker thread while the executor keeps serving /clock and publishing status; the start
+parameter path; replanning refused; a non-finite state cancels the schedule."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+import yaml
+from common import init_test_context, wait_for
+from test_guidance import DEPUTY, SCENARIO
+
+from formation_guidance.planning import plan_maneuver
+from formation_guidance.scenario import load_scenario
+from msgs_py import convert, topics
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture()
+def ros(tmp_path):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from formation_guidance.guidance_node import _make_node
+
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(SCENARIO))
+    scenario = load_scenario(path)
+    release = threading.Event()
+    calls = []
+
+    def planner(*args, **kwargs):
+        calls.append(kwargs)
+        release.wait(timeout=60)  # the test decides when planning ends
+        return plan_maneuver(*args, **kwargs)
+
+    context = init_test_context()
+    args = ["--ros-args", "-p", f"scenario:={path}", "-p", "autostart:=false"]
+    args += ["-p", "status_wall_period_s:=0.05", "-p", "method:=stm"]
+    node = _make_node(context=context, cli_args=args, planner=planner)
+    test = rclpy.create_node("guidance_node_test", context=context)
+    table = {s.name: s for s in topics.topic_table("chief", [DEPUTY])}
+
+    def pub(name):
+        s = table[name]
+        return test.create_publisher(s.msg_class, name, topics.rclpy_qos(s.qos))
+
+    got = {"status": [], "schedule": []}
+
+    def on_diag(msg):
+        got["status"] += [
+            s for s in convert.status_from_diagnostics(msg) if s["name"] == node.status_name
+        ]
+
+    for name, cb in (
+        (topics.DIAGNOSTICS, on_diag),
+        (topics.burn_schedule_topic(DEPUTY), got["schedule"].append),
+    ):
+        s = table[name]
+        test.create_subscription(s.msg_class, name, cb, topics.rclpy_qos(s.qos))
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(node)
+    ex.add_node(test)
+    pubs = {
+        n: pub(n) for n in (topics.CLOCK, topics.state_topic("chief"), topics.state_topic(DEPUTY))
+    }
+
+    def send(t: float, states: np.ndarray) -> None:
+        pubs[topics.CLOCK].publish(convert.clock_from_seconds(t))
+        for name, x in (("chief", states[0]), (DEPUTY, states[1])):
+            pubs[topics.state_topic(name)].publish(
+                convert.odometry_from_state(t, name, x[:3], x[3:])
+            )
+
+    def until(cond, timeout=30.0, what=""):
+        def step():
+            ex.spin_once(timeout_sec=0.02)
+            return cond()
+
+        return wait_for(step, timeout, message=lambda: f"{what}; statuses: {got['status'][-5:]}")
+
+    wait_for(
+        lambda: ex.spin_once(timeout_sec=0.02) or test.count_subscribers(topics.CLOCK) >= 1,
+        30,
+    )
+    ns = type("Ros", (), {})()
+    ns.__dict__.update(
+        node=node, test=test, ex=ex, got=got, send=send, until=until, release=release,
+        calls=calls, scenario=scenario,
+    )  # fmt: skip
+    try:
+        yield ns
+    finally:
+        release.set()
+        ex.shutdown()
+        node.destroy_node()
+        test.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def _stages(got) -> list[str]:
+    return [s["values"].get("stage") for s in got["status"]]
+
+
+def _set_start(node, value: bool):
+    from rclpy.parameter import Parameter
+
+    return node.set_parameters([Parameter("start", Parameter.Type.BOOL, value)])[0]
+
+
+def test_executor_keeps_serving_while_planning(ros) -> None:
+    x = ros.scenario.initial_states()
+    ros.send(0.0, x)
+    ros.until(lambda: "idle" in _stages(ros.got), what="no idle status")
+    result = _set_start(ros.node, True)  # the parameter path
+    assert result.successful, result.reason
+    ros.until(lambda: ros.calls, what="planner not called")
+    # Planning is blocked in its worker; the executor still takes /clock and states and
+    # keeps publishing statuses stamped with the sim time it hears.
+    for t in (1.0, 2.0, 3.0):
+        ros.send(t, x)
+        ros.until(
+            lambda t=t: any(
+                s["values"].get("stage") == "planning" and float(s["values"]["t_s"]) == t
+                for s in ros.got["status"]
+            ),
+            what=f"no planning status at t={t}",
+        )
+    assert not ros.got["schedule"]
+    refused = _set_start(ros.node, True)
+    assert not refused.successful and refused.reason.startswith("start refused: already planning")
+    ros.release.set()
+    ros.until(lambda: ros.got["schedule"], what="no schedule after planning")
+    _, t0, burns = convert.burns_from_schedule(ros.got["schedule"][0])
+    assert t0 == 0.0 and len(burns) == 2  # planned from the states it had at the start
+    ros.send(4.0, x)
+    ros.until(lambda: "waiting_for_burn" in _stages(ros.got), what="no execution status")
+    refused = _set_start(ros.node, True)
+    assert not refused.successful and "a plan is executing" in refused.reason
+    ros.until(
+        lambda: any(
+            "start refused: a plan is executing" in s["message"] for s in ros.got["status"]
+        ),
+        what="refusal not on the status topic",
+    )
+
+
+def test_non_finite_state_cancels_the_schedule(ros) -> None:
+    ros.release.set()
+    x = ros.scenario.initial_states()
+    ros.send(0.0, x)
+    ros.until(lambda: "idle" in _stages(ros.got), what="no idle status")
+    assert _set_start(ros.node, True).successful
+    ros.until(lambda: ros.got["schedule"], what="no schedule")
+    bad = x.copy()
+    bad[1, 4] = np.nan
+    ros.send(10.0, bad)
+    ros.until(lambda: len(ros.got["schedule"]) >= 2, what="no cancel")
+    _, _, burns = convert.burns_from_schedule(ros.got["schedule"][-1])
+    assert burns == []
+    ros.until(
+        lambda: any(
+            s["message"] == "holding zero thrust: state of deputy1 is not finite"
+            for s in ros.got["status"]
+        ),
+        what="no holding status",
+    )
+
+
+def test_read_only_parameters_are_refused(ros) -> None:
+    from rclpy.parameter import Parameter
+
+    r = ros.node.set_parameters([Parameter("plan_lead_s", Parameter.Type.DOUBLE, 5.0)])[0]
+    assert not r.successful and r.reason == "plan_lead_s is read at start-up only"
+    r = ros.node.set_parameters([Parameter("method", Parameter.Type.STRING, "bogus")])[0]
+    assert not r.successful and "parameter method" in r.reason
+    r = ros.node.set_parameters([Parameter("method", Parameter.Type.STRING, "stm_corrected")])[0]
+    assert r.successful and ros.node.core.method == "stm_corrected"
