@@ -95,6 +95,7 @@ class GuidanceExecutive:
         self.plan: Plan | None = None
         self.reason = ""
         self.start_pending = False
+        self.late = ""  # why the executing plan was late, when allowed to execute late
         self.achieved: dict[str, object] = {}
         self.now_s = -np.inf  # latest sim time seen (clock or state stamp)
         self._names = (self.scenario.chief_name, self.deputy)
@@ -182,6 +183,7 @@ class GuidanceExecutive:
         self.plan = None
         self.achieved = {}
         self.reason = ""
+        self.late = ""
         self._pre_final = None
         self._planning_from_s = t0
         return StartDecision(True, f"planning ({self.method}) from t={t0:.1f}s", t0, states0)
@@ -197,8 +199,12 @@ class GuidanceExecutive:
             self.scenario, self.deputy, states0=states0, t0_s=t0_s, method=self.method
         )
 
-    def plan_ready(self, plan: Plan) -> ExecuteDecision:
-        """A finished plan: execute it unless states went bad or its first burn is past."""
+    def plan_ready(self, plan: Plan, allow_late: bool = False) -> ExecuteDecision:
+        """A finished plan: execute it unless states went bad or its first burn is past.
+
+        ``allow_late`` executes a late plan anyway (replaying recorded states, where sim time
+        ran on during planning); the status then says it was late and warns.
+        """
         if self.phase != "planning":
             return ExecuteDecision(False, f"plan discarded: phase is {self.phase}")
         problem = self.state_problem()
@@ -206,21 +212,27 @@ class GuidanceExecutive:
             self.phase, self.reason = "holding", problem
             return ExecuteDecision(False, f"plan not executed, holding zero thrust: {problem}")
         first = min((b.t_start_s for b in plan.burns), default=plan.t_final_s)
+        late = ""
         if self.now_s > first + SAME_TIME_S:
-            self.phase = "failed"
-            self.reason = (
+            late = (
                 f"plan late: ready at t={self.now_s:.1f}s, its first burn was due at "
-                f"t={first:.1f}s (raise plan_lead_s, or let the sim hold until the schedule)"
+                f"t={first:.1f}s"
             )
-            return ExecuteDecision(False, self.reason)
+            if not allow_late:
+                self.phase = "failed"
+                self.reason = f"{late} (raise plan_lead_s, or let the sim hold for the schedule)"
+                return ExecuteDecision(False, self.reason)
         self.plan = plan
         self.phase = "executing"
+        self.late = late
         ev = plan.predicted
         m = self.scenario.maneuver
         msg = (
             f"executing {len(plan.burns)} burns: dv {ev.dv_total_mps:.5f} m/s, "
             f"predicted Ex {ev.Ex_m:.4f} m"
         )
+        if late:
+            msg += f" ({late}, executed anyway)"
         if not ev.meets(m.pos_tol_m, m.vel_tol_mps):
             msg += " (predicted outside tolerances)"
         return ExecuteDecision(True, msg)
@@ -342,6 +354,8 @@ class GuidanceExecutive:
             assert p is not None
             frac = (self.now_s - p.t0_s) / max(p.t_final_s - p.t0_s, 1e-9)
             values |= {"stage": stage, **extra, "progress": min(max(frac, 0.0), 1.0)}
+            if self.late:
+                return GuidanceStatus("warn", f"{msg} ({self.late})", values)
             return GuidanceStatus("ok", msg, values)
         if self.phase == "complete":
             a = self.achieved

@@ -36,6 +36,7 @@ READ_ONLY_PARAMETERS = (
     "autostart",
     "stale_after_s",
     "plan_lead_s",
+    "execute_late_plans",
     "control_period_s",
 )
 
@@ -48,6 +49,7 @@ class GuidanceNodeConfig:
     autostart: bool  # plan on the first usable states, without a start request
     stale_after_s: float  # sim s after which a state is stale
     plan_lead_s: float  # sim s between the states planned from and the plan epoch
+    execute_late_plans: bool  # publish a plan whose first burn is past (replays)
     status_period_s: float  # sim s between periodic statuses
     status_wall_period_s: float  # wall s between statuses when sim time stands still
 
@@ -106,6 +108,9 @@ def _make_node(
                 autostart=autostart or start,
                 stale_after_s=float(declare(self, "stale_after_s", 60.0, "sim s")),
                 plan_lead_s=float(declare(self, "plan_lead_s", 0.0, "sim s")),
+                execute_late_plans=bool(
+                    declare(self, "execute_late_plans", False, "publish late plans")
+                ),
                 status_period_s=float(declare(self, "status_period_s", 10.0, "sim s")),
                 status_wall_period_s=float(declare(self, "status_wall_period_s", 1.0, "wall s")),
             )
@@ -259,7 +264,7 @@ def _make_node(
                 return
             with self._lock:
                 # Decide and publish under the lock so a cancel cannot overtake the schedule.
-                decision = self.core.plan_ready(plan)
+                decision = self.core.plan_ready(plan, self.cfg.execute_late_plans)
                 if decision.execute:
                     burns = [
                         convert.ScheduledBurn(b.t_start_s, b.duration_s, b.accel_eci_mps2)

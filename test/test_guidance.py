@@ -261,3 +261,15 @@ def test_off_grid_final_time_is_judged_by_propagating_the_last_state(scenario) -
     assert core.phase == "complete" and a["evaluated"].startswith("received state at t=1500.0s")
     assert a["achieved_Ex_m"] == pytest.approx(plan.predicted.Ex_m, abs=1e-3)
     assert a["constraints_met"] is True
+
+
+def test_late_plan_may_be_executed_when_allowed(scenario, plan0) -> None:
+    core = GuidanceExecutive(scenario, DEPUTY, "stm", planner=lambda *a, **k: plan0)
+    x = scenario.initial_states()
+    _feed(core, 0.0, x)
+    d = core.request_start()
+    _feed(core, 20.0, x)
+    e = core.plan_ready(core.compute_plan(d.t0_s, d.states0), allow_late=True)
+    assert e.execute and "plan late: ready at t=20.0s" in e.message
+    status = core.status()
+    assert core.phase == "executing" and status.level == "warn" and "plan late" in status.message

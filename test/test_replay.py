@@ -185,9 +185,12 @@ def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path
             "msgs_py.recorder_node", f"bag:={replayed}", f"scenario:={scenario_file}",
             f"topics:=['{schedule}']",
         )  # fmt: skip
+        # The player runs on while the guidance plans (no sim holds for the schedule), so
+        # the plan is late by construction: publish it anyway, as recorded.
         guidance = start(
-            "formation_guidance.guidance_node", f"scenario:={scenario_file}", f"deputy:={DEPUTY}"
-        )
+            "formation_guidance.guidance_node", f"scenario:={scenario_file}", f"deputy:={DEPUTY}",
+            "execute_late_plans:=true",
+        )  # fmt: skip
         procs = [recorder, guidance]
         # Guidance and this test's listener subscribe to the states; wait for both.
         player = start(
