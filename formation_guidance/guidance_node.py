@@ -17,6 +17,7 @@ V, its terms and the error states; with stale or non-finite states it commands z
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -255,10 +256,11 @@ def _make_node(
 
             try:
                 plan = self.core.compute_plan(t0, states0)
-            except FormationError as exc:
+            except Exception as exc:  # any failure must leave "planning", or the node sticks
+                why = str(exc) if isinstance(exc, FormationError) else repr(exc)
                 with self._lock:
-                    self.core.plan_failed(str(exc))
-                self.get_logger().error(f"planning failed: {exc}")
+                    self.core.plan_failed(why)
+                self.get_logger().error(f"planning failed: {why}")
                 return
             if not self.context.ok():
                 return
@@ -296,7 +298,7 @@ def _make_node(
             if self._last_report is None or (
                 time.monotonic() - self._last_report[1] >= self.cfg.status_wall_period_s
             ):
-                self._report(now if now > -1e300 else 0.0, status, force=True)
+                self._report(now if math.isfinite(now) else 0.0, status, force=True)
 
         def _report(self, now: float, status: GuidanceStatus, force: bool = False) -> None:
             """Publish on a change of message, every status_period_s of sim time, or forced."""

@@ -30,11 +30,14 @@ def ros(tmp_path):
     path.write_text(yaml.safe_dump(SCENARIO))
     scenario = load_scenario(path)
     release = threading.Event()
+    fail = threading.Event()
     calls = []
 
     def planner(*args, **kwargs):
         calls.append(kwargs)
         release.wait(timeout=60)  # the test decides when planning ends
+        if fail.is_set():
+            raise np.linalg.LinAlgError("Singular matrix")
         return plan_maneuver(*args, **kwargs)
 
     context = init_test_context()
@@ -89,7 +92,7 @@ def ros(tmp_path):
     ns = type("Ros", (), {})()
     ns.__dict__.update(
         node=node, test=test, ex=ex, got=got, send=send, until=until, release=release,
-        calls=calls, scenario=scenario,
+        fail=fail, calls=calls, scenario=scenario,
     )  # fmt: skip
     try:
         yield ns
@@ -179,3 +182,20 @@ def test_read_only_parameters_are_refused(ros) -> None:
     assert not r.successful and "parameter method" in r.reason
     r = ros.node.set_parameters([Parameter("method", Parameter.Type.STRING, "stm_corrected")])[0]
     assert r.successful and ros.node.core.method == "stm_corrected"
+
+
+def test_any_planner_exception_ends_planning_with_a_status(ros) -> None:
+    ros.fail.set()
+    ros.release.set()
+    ros.send(0.0, ros.scenario.initial_states())
+    ros.until(lambda: "idle" in _stages(ros.got), what="no idle status")
+    assert _set_start(ros.node, True).successful
+    ros.until(
+        lambda: any(
+            s["values"].get("stage") == "failed"
+            and s["message"] == "failed: LinAlgError('Singular matrix')"
+            for s in ros.got["status"]
+        ),
+        what="no failed status",
+    )
+    assert not ros.got["schedule"]
