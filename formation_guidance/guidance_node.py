@@ -295,8 +295,9 @@ def _make_node(
             with self._lock:
                 status = self.core.status()
                 now = self.core.now_s
+            # Skip only when a status went out within the last half period (gaps <= 1 period).
             if self._last_report is None or (
-                time.monotonic() - self._last_report[1] >= self.cfg.status_wall_period_s
+                time.monotonic() - self._last_report[1] >= 0.5 * self.cfg.status_wall_period_s
             ):
                 self._report(now if math.isfinite(now) else 0.0, status, force=True)
 
