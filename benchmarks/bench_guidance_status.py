@@ -55,7 +55,7 @@ def one_run(scenario: str, method: str, domain: int) -> tuple[float, float, int]
     deadline = time.monotonic() + 180.0
     try:
         # Start the sim (and so the planning) once this listener hears the guidance.
-        while node.count_publishers(topics.DIAGNOSTICS) < 1 and time.monotonic() < deadline:
+        while not seen and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
         sim = subprocess.Popen(
             [*base, "formation_sim.sim_node", *args, "-p", "min_subscribers:=1",
@@ -74,9 +74,11 @@ def one_run(scenario: str, method: str, domain: int) -> tuple[float, float, int]
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     planning = [t for t, st in seen if st == "planning"]
-    after = [t for t, st in seen if st not in ("idle", "planning")]
-    if not planning or not after:
-        raise SystemExit(f"error: no planning or execution status seen ({len(seen)} statuses)")
+    after = [(t, st) for t, st in seen if st not in ("idle", "planning")]
+    if not planning or not after or after[0][1] == "failed":
+        stages = sorted({st for _, st in seen})
+        raise SystemExit(f"error: no planning then execution status; stages seen {stages}")
+    after = [t for t, _ in after]
     stamps = [*planning, after[0]]
     gaps = [b - a for a, b in itertools.pairwise(stamps)]
     return after[0] - planning[0], max(gaps), len(planning)
@@ -89,7 +91,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=3)
     a = ap.parse_args()
     ensure_localhost_discovery()
-    domain = os.getpid() % 50 + 50  # not the tests' 100-199
+    domain = os.getpid() % 30 + 200  # not the tests' 100-199
     rows = [one_run(a.scenario, a.method, domain) for _ in range(a.runs)]
     print(f"{a.scenario} ({a.method}), heartbeat {HEARTBEAT_S} s, {a.runs} runs")
     for k, (plan_s, gap_s, n) in enumerate(rows, start=1):

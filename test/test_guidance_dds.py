@@ -88,7 +88,8 @@ def test_start_service_plans_executes_and_reports(tmp_path) -> None:
         return wait_for(step, timeout, message=lambda: f"{what}\n{output()}")
 
     try:
-        spin_until(lambda: node.count_publishers(topics.DIAGNOSTICS) >= 1, 60, "no guidance")
+        # The guidance reports (heartbeat) before any state: start the sim once heard.
+        spin_until(lambda: statuses, 60, "no guidance status")
         sim = subprocess.Popen(
             [
                 sys.executable, "-m", "formation_sim.sim_node", *common_args,
