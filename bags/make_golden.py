@@ -37,6 +37,7 @@ class Golden:
     builtin: str  # built-in scenario it derives from
     overrides: dict  # maneuver keys replaced in the copy
     topics: list[str]
+    lockstep: bool = False  # fly with ``formation demo --lockstep`` (every command on time)
 
 
 GOLDENS = {
@@ -48,6 +49,7 @@ GOLDENS = {
         "sengupta_lowe_pco1000_pco2000_a0_j2j6",
         {"periods": 1, "control_period_s": SIM_STEP_S},
         CONTINUOUS_TOPICS,
+        lockstep=True,
     ),
 }
 
@@ -70,7 +72,7 @@ def make(name: str) -> None:
             sys.executable, "-m", "formation_guidance.cli", "demo",
             "--scenario", str(scenario_file), "--bag", str(flight),
             "--sim-step", str(SIM_STEP_S), "--no-plots",
-        ]  # fmt: skip
+        ] + (["--lockstep"] if spec.lockstep else [])  # fmt: skip
         # Exit 1 means the flight missed its tolerances: still a valid record to replay (plain
         # stm does, see bags/README.md); anything else is a failure to fly.
         proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
@@ -90,7 +92,7 @@ def make(name: str) -> None:
     (HERE / f"{name}.made.txt").write_text(
         f"# How bags/{name}/ was made (bags/make_golden.py)\n"
         f"$ formation demo --scenario bags/{scenario_file.name} --bag FLIGHT "
-        f"--sim-step {SIM_STEP_S:g} --no-plots\n"
+        f"--sim-step {SIM_STEP_S:g} --no-plots{' --lockstep' if spec.lockstep else ''}\n"
         + "".join(
             ln + "\n"
             for ln in proc.stdout.splitlines()

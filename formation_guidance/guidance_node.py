@@ -238,8 +238,12 @@ def _make_node(
                 # The sim offers its first states again until answered: the ack was lost.
                 self._ack(t)
                 return
-            out = self.cmd_pub if self.continuous else self.schedule_pub
-            if out.get_subscription_count() < 1 or self.ack_pub.get_subscription_count() < 1:
+            out, needed = (
+                (self.cmd_pub, max(1, self.min_cmd_subscribers))
+                if self.continuous
+                else (self.schedule_pub, 1)
+            )
+            if out.get_subscription_count() < needed or self.ack_pub.get_subscription_count() < 1:
                 # Discovery is per topic: a command sent before the sim's subscription matched
                 # would be lost while its ack arrived. Wait; the sim offers these states again.
                 return
