@@ -339,7 +339,7 @@ def optimize_stm(
             best = (key, x, u, e, feas, dv)
     _, x, u, e, feas, dv = best
     return StmSolution(
-        float(x[0]),
+        max(float(x[0]), 0.0),  # the margins allow -1e-9 s; t1 = 0 must not round below t0
         float(x[1]),
         u,
         e,

@@ -285,3 +285,17 @@ def test_every_builtin_canx45_scenario_loads():
     sc = load_scenario(PCO_PCO)
     assert sc.t_final_s == pytest.approx(0.5 * sc.period_s)
     assert dv_total(np.zeros(6)) == 0.0
+
+
+def test_stm_plans_from_a_later_epoch_with_burns_inside_the_manoeuvre():
+    """Planning from t0 = 1000 s (the guidance node's start request): an optimum at t1 = 0
+    must not round below t0 in the absolute/relative conversion."""
+    from formation_guidance.guidance import plan_epoch_states
+
+    s = load_scenario("canx45_ato1000_ato500")
+    t0, x0 = plan_epoch_states(s.initial_states(), 0.0, 1000.0, (0, 1), s)
+    plan = plan_maneuver(s, s.deputies[0].name, states0=x0, t0_s=t0, method="stm")
+    assert plan.t0_s == t0 == 1000.0
+    assert plan.t_final_s == pytest.approx(t0 + s.t_final_s)
+    assert t0 <= plan.burns[0].t_start_s < plan.burns[1].t_start_s
+    assert plan.burns[1].t_start_s + plan.burns[1].duration_s <= plan.t_final_s + 1e-9
