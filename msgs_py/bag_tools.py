@@ -276,7 +276,23 @@ def _checked_records(file: Path, index_problems: list[str]) -> Iterator[Any]:
         for record in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
             if isinstance(record, Chunk):
                 stream, length = get_chunk_data_stream(record, validate_crc=True)
+                if length != record.uncompressed_size:
+                    index_problems.append(
+                        f"chunk uncompressed_size {record.uncompressed_size} but it holds "
+                        f"{length} bytes"
+                    )
                 expected = _chunk_message_index(stream.read(length))
+                # The chunk's time range is outside its CRC; readers seek by it.
+                times = [t for entries in expected.values() for t, _ in entries]
+                if times and (record.message_start_time, record.message_end_time) != (
+                    min(times),
+                    max(times),
+                ):
+                    index_problems.append(
+                        f"chunk time range [{record.message_start_time}, "
+                        f"{record.message_end_time}] does not match its messages "
+                        f"[{min(times)}, {max(times)}]"
+                    )
                 yield from breakup_chunk(record, validate_crc=False)  # CRC checked just above
             elif isinstance(record, MessageIndex):
                 listed = set(record.records)
@@ -335,6 +351,7 @@ def check_bag(path: str | os.PathLike[str], max_problems: int = 20) -> CheckRepo
         problems.append(str(exc))
         return report
     counts: Counter[str] = Counter()
+    recorded_meta: list[str] = []  # the rosbag2 metadata records' YAML, outside any CRC
     factory = DecoderFactory()
     any_aborted = False
     for file in files:
@@ -377,6 +394,7 @@ def check_bag(path: str | os.PathLike[str], max_problems: int = 20) -> CheckRepo
                     report.messages += 1
                 elif isinstance(record, Metadata) and record.name == METADATA_RECORD:
                     saw["rosbag2"] = METADATA_KEY in record.metadata
+                    recorded_meta.append(record.metadata.get(METADATA_KEY, ""))
                 elif isinstance(record, Statistics):
                     stats = record
                 elif isinstance(record, DataEnd):
@@ -434,7 +452,35 @@ def check_bag(path: str | os.PathLike[str], max_problems: int = 20) -> CheckRepo
                 counts[channels[cid].topic] += n
     if not any_aborted:
         _check_metadata_yaml(Path(path), counts, problems)
+        if len(files) == 1 and recorded_meta:
+            # rosbag2 writes one at open and the final one at close: the last one counts.
+            _check_metadata_record(Path(path), files[0], recorded_meta[-1], problems)
     return report
+
+
+# Per-file fields: a split bag's files each list themselves.
+_PER_FILE_METADATA = ("relative_file_paths", "files")
+
+
+def _check_metadata_record(path: Path, file: Path, text: str, problems: list[str]) -> None:
+    """The MCAP's rosbag2 metadata record (not covered by any CRC) says what metadata.yaml
+    says: rosbag2 writes both from one BagMetadata at close."""
+    meta = path / METADATA_FILE
+    if not (path.is_dir() and meta.is_file()):
+        return
+    try:
+        record = yaml.safe_load(text)
+        record = record.get("rosbag2_bagfile_information", record)
+        listed = yaml.safe_load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+    except (yaml.YAMLError, KeyError, TypeError, AttributeError) as exc:
+        problems.append(f"{file.name}: corrupted: rosbag2 metadata record unreadable: {exc}")
+        return
+    for key in sorted(set(record) | set(listed)):
+        if key not in _PER_FILE_METADATA and record.get(key) != listed.get(key):
+            problems.append(
+                f"{file.name}: corrupted: rosbag2 metadata record differs from "
+                f"{METADATA_FILE} in {key!r}"
+            )
 
 
 def _check_schema(
