@@ -22,16 +22,23 @@ from formation_guidance.elements import OrbitalElements
 from formation_guidance.kepler import true_from_mean
 
 
+def _orbit_geometry(el: OrbitalElements, mu: float) -> tuple[float, ...]:
+    """(p, h, r, eta, sin f, cos f, sin theta, cos theta) of Eq. 2.21, theta = argp + f."""
+    e = el.e
+    f = float(true_from_mean(el.M_rad, e))
+    p = el.a_m * (1 - e * e)
+    r = p / (1 + e * math.cos(f))
+    th = el.argp_rad + f
+    return (
+        p, math.sqrt(mu * p), r, math.sqrt(1 - e * e),
+        math.sin(f), math.cos(f), math.sin(th), math.cos(th),
+    )  # fmt: skip
+
+
 def gauss_matrix(el: OrbitalElements, mu: float) -> NDArray:
     """d[a, e, i, RAAN, argp, M]/dt per unit (r, theta, h) acceleration, Eq. 2.21 (6 x 3)."""
-    a, e, i, w = el.a_m, el.e, el.i_rad, el.argp_rad
-    f = float(true_from_mean(el.M_rad, e))
-    p = a * (1 - e * e)
-    h = math.sqrt(mu * p)
-    r = p / (1 + e * math.cos(f))
-    eta = math.sqrt(1 - e * e)
-    th = w + f
-    sf, cf, st, ct = math.sin(f), math.cos(f), math.sin(th), math.cos(th)
+    a, e, i = el.a_m, el.e, el.i_rad
+    p, h, r, eta, sf, cf, st, ct = _orbit_geometry(el, mu)
     return np.array(
         [
             [2 * a * a / h * e * sf, 2 * a * a / h * p / r, 0.0],
@@ -88,13 +95,7 @@ def nonsingular_gauss_matrix(el: OrbitalElements, mu: float) -> NDArray:
     Eq. 2.21 combined so the 1 / e terms cancel analytically (psi = argp + M uses
     (1 - eta) / e = e / (1 + eta); q1, q2 use e d_argp)."""
     a, e, i, w = el.a_m, el.e, el.i_rad, el.argp_rad
-    f = float(true_from_mean(el.M_rad, e))
-    p = a * (1 - e * e)
-    h = math.sqrt(mu * p)
-    r = p / (1 + e * math.cos(f))
-    eta = math.sqrt(1 - e * e)
-    th = w + f
-    sf, cf, st, ct = math.sin(f), math.cos(f), math.sin(th), math.cos(th)
+    p, h, r, eta, sf, cf, st, ct = _orbit_geometry(el, mu)
     si, ci = math.sin(i), math.cos(i)
     raan_h = r * st / (h * si)
     de = np.array([p * sf / h, ((p + r) * cf + r * e) / h, 0.0])
