@@ -302,6 +302,8 @@ def run_demo(
             params: dict[str, object] = {"scenario": scen_arg, "deputy": dep, "lockstep": lockstep}
             if continuous:
                 params["min_cmd_subscribers"] = 2  # the sim and the recorder
+            else:
+                params["min_schedule_subscribers"] = 3  # the sim, the recorder and the viz
             start(f"guidance_{dep}", "formation_guidance.guidance_node", params)
         start("viz", "formation_guidance.viz_node", {"scenario": scen_arg})
         start(

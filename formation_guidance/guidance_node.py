@@ -34,6 +34,7 @@ from msgs_py import convert, topics
 from msgs_py.node_common import declare, run_node
 
 NODE_NAME = "formation_guidance"
+SCHEDULE_WAIT_S = 10.0  # wall s a finished plan waits for min_schedule_subscribers
 IMPULSIVE_METHODS = ("stm", "stm_corrected")
 # Read at start-up only; a later set is refused rather than silently ignored.
 READ_ONLY_PARAMETERS = (
@@ -46,6 +47,7 @@ READ_ONLY_PARAMETERS = (
     "control_period_s",
     "lockstep",
     "min_cmd_subscribers",
+    "min_schedule_subscribers",
 )
 
 
@@ -61,6 +63,7 @@ class GuidanceNodeConfig:
     status_period_s: float  # sim s between periodic statuses
     status_wall_period_s: float  # wall s between statuses when sim time stands still
     lockstep: bool  # ack each sim step on /lockstep/ack after acting on it
+    min_schedule_subscribers: int  # burn_schedule readers to wait for (wall s, bounded)
 
 
 def _check_method(method: object) -> str:
@@ -128,6 +131,14 @@ def _make_node(
                 status_period_s=float(declare(self, "status_period_s", 10.0, "sim s")),
                 status_wall_period_s=float(declare(self, "status_wall_period_s", 1.0, "wall s")),
                 lockstep=bool(declare(self, "lockstep", False, "ack each sim step")),
+                min_schedule_subscribers=int(
+                    declare(
+                        self,
+                        "min_schedule_subscribers",
+                        1,
+                        "burn_schedule readers before publishing",
+                    )
+                ),
             )
             for key in ("stale_after_s", "status_period_s", "status_wall_period_s"):
                 if not getattr(cfg, key) > 0:
@@ -336,6 +347,16 @@ def _make_node(
                 self.get_logger().error(f"planning failed: {why}")
                 self._ack_plan()  # answered: the sim coasts on, the failure is on diagnostics
                 return
+            # The schedule is latched, but a reader that matches only after this node has
+            # exited (a short flight, a loaded machine) never gets it: wait for the readers
+            # the launcher asked for (the sim, a recorder, a viewer), at most SCHEDULE_WAIT_S.
+            deadline = time.monotonic() + SCHEDULE_WAIT_S
+            while (
+                self.context.ok()
+                and self.schedule_pub.get_subscription_count() < self.cfg.min_schedule_subscribers
+                and time.monotonic() < deadline
+            ):
+                time.sleep(0.02)
             if not self.context.ok():
                 return
             with self._lock:
