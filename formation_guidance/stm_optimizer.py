@@ -24,6 +24,8 @@ from scipy import ndimage, optimize
 from formation_guidance.errors import PlanningError
 from formation_guidance.two_impulse import TwoImpulseProblem, dv_total, rotation_about
 
+TOL_MARGIN = 1e-5  # relative tightening of the tolerances inside the search (see _Sqp)
+
 
 @dataclass(frozen=True)
 class DesignSpace:
@@ -149,7 +151,9 @@ class _Sqp:
         self.p = problem
         self.h = fd_step_s
         tol = np.r_[np.full(3, problem.pos_tol_m), np.full(3, problem.vel_tol_mps)]
-        self.tol = tol
+        # The search integrator and the plan integrator that re-flies the optimum differ by
+        # ~1e-6 m; an optimum on the constraint boundary must stay inside it when re-flown.
+        self.tol = tol * (1.0 - TOL_MARGIN)
         self.debug = False
 
     def lin(self, x: NDArray) -> NDArray:
@@ -171,7 +175,8 @@ class _Sqp:
         return p.overshoot([(tuple(p.t0_s + x), self.lin(x)) for x in xs])
 
     def violation(self, e: NDArray) -> float:
-        return float(self.p.violation(e)[0])
+        """Largest scaled excess over the (margined) tolerances; <= 0 is feasible."""
+        return float(np.max(np.abs(np.ravel(e)) / self.tol) - 1.0)
 
     def run(self, x0: NDArray, max_iter: int, radius_s: float) -> tuple[NDArray, NDArray, int]:
         x = np.asarray(x0, float)
