@@ -29,7 +29,7 @@ from formation_sim.propagator import Burn, IntegratorSettings, propagate, propag
 # relative-state error is ~1e-6 m against PLAN_INTEGRATOR for the CanX-4&5 cases).
 PLAN_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
 SEARCH_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-9, atol=1e-3)
-EPHEMERIS_STEP_S = 1.0
+EPHEMERIS_STEP_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -204,8 +204,9 @@ class TwoImpulseProblem:
     def dcms(self, times_s: Sequence[float]) -> NDArray:
         """ECI -> LVLH rotations (K, 3, 3) of the chief at absolute times in [t0, tf].
 
-        The chief is propagated once (PLAN_INTEGRATOR) on a 1 s grid and interpolated by
-        cubic Hermite in (r, v) and (v, a): direction errors < 1e-9 rad (test/test_stm.py).
+        The chief is propagated once (PLAN_INTEGRATOR) on a 30 s grid and interpolated by
+        quintic Hermite in (r, v, a), a from the gravity model: errors ~h^6 n^6 r, direction
+        errors < 1e-9 rad (test/test_stm.py), for 1/30 of the steps of a 1 s grid.
         """
         if self._ephemeris is None:
             grid = np.unique(np.r_[np.arange(self.t0_s, self.tf_s, EPHEMERIS_STEP_S), self.tf_s])
@@ -221,10 +222,30 @@ class TwoImpulseProblem:
         k = np.clip(np.searchsorted(grid, t, side="right") - 1, 0, grid.size - 2)
         h = (grid[k + 1] - grid[k])[:, None]
         s = (t[:, None] - grid[k][:, None]) / h
-        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
-        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
-        r = h00 * x[k, :3] + h10 * h * x[k, 3:] + h01 * x[k + 1, :3] + h11 * h * x[k + 1, 3:]
-        v = h00 * x[k, 3:] + h10 * h * acc[k] + h01 * x[k + 1, 3:] + h11 * h * acc[k + 1]
+        s2, s3, s4, s5 = s**2, s**3, s**4, s**5
+        # Quintic Hermite basis on [0, 1] for (p0, h v0, h^2 a0, p1, h v1, h^2 a1), and d/ds.
+        basis = (
+            1 - 10 * s3 + 15 * s4 - 6 * s5,
+            s - 6 * s3 + 8 * s4 - 3 * s5,
+            0.5 * (s2 - 3 * s3 + 3 * s4 - s5),
+            10 * s3 - 15 * s4 + 6 * s5,
+            -4 * s3 + 7 * s4 - 3 * s5,
+            0.5 * (s3 - 2 * s4 + s5),
+        )
+        d_basis = (
+            -30 * s2 + 60 * s3 - 30 * s4,
+            1 - 18 * s2 + 32 * s3 - 15 * s4,
+            0.5 * (2 * s - 9 * s2 + 12 * s3 - 5 * s4),
+            30 * s2 - 60 * s3 + 30 * s4,
+            -12 * s2 + 28 * s3 - 15 * s4,
+            0.5 * (3 * s2 - 8 * s3 + 5 * s4),
+        )
+        nodes = (
+            x[k, :3], h * x[k, 3:], h * h * acc[k],
+            x[k + 1, :3], h * x[k + 1, 3:], h * h * acc[k + 1],
+        )  # fmt: skip
+        r = sum(b * c for b, c in zip(basis, nodes, strict=True))
+        v = sum(b * c for b, c in zip(d_basis, nodes, strict=True)) / h
         return np.array([dcm_lvlh_eci(ri, vi) for ri, vi in zip(r, v, strict=True)])
 
     def burns(

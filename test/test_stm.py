@@ -124,10 +124,12 @@ def test_linear_impulses_match_eq14_and_nan_on_the_ridge(pco_problem):
 
 def test_burn_directions_from_the_ephemeris_are_exact(pco_problem):
     p = pco_problem
-    times = np.array([0.57, 123.4567, 1639.69, p.tf_s])
+    rng = np.random.default_rng(7)
+    times = np.sort(np.r_[0.57, 15.0, 123.4567, 1639.69, rng.uniform(0.0, p.tf_s, 50), p.tf_s])
     exact = propagate(p.chief0, p.t0_s, p.tf_s, p.model, (), PLAN_INTEGRATOR, t_eval=times)
     for C, s in zip(p.dcms(times), exact.states[:, 0], strict=True):
-        # Cubic Hermite on a 1 s grid: error ~ h^4 |r''''| / 384 ~ 1e-12 rad; 1e-9 is slack.
+        # Quintic Hermite on a 30 s grid: ~h^6 n^6 r / 46080 ~ 1e-7 m, ~1e-13 rad measured;
+        # 1e-9 rad is what the planner promises.
         np.testing.assert_allclose(C, dcm_lvlh_eci(s[:3], s[3:]), rtol=0, atol=1e-9)
     with pytest.raises(PlanningError, match="outside"):
         p.dcms([p.tf_s + 1.0])
