@@ -304,6 +304,25 @@ def _checked_records(file: Path, index_problems: list[str]) -> Iterator[Any]:
                 yield record
 
 
+# Opcodes of the MCAP spec (header 0x01 ... data end 0x0F). Readers skip others, so a flipped
+# opcode silently drops a record; nothing that writes rosbag2 bags writes any other.
+_KNOWN_OPCODES = frozenset(range(0x01, 0x10))
+
+
+def _check_opcodes(file: Path, problems: list[str]) -> None:
+    """Every top-level record has a known opcode (a damaged one would be skipped)."""
+    data = file.read_bytes()
+    offset, end = len(MCAP_MAGIC), len(data) - len(MCAP_MAGIC)
+    while offset + _RECORD_PREFIX.size <= end:
+        opcode, length = _RECORD_PREFIX.unpack_from(data, offset)
+        if opcode not in _KNOWN_OPCODES:
+            problems.append(
+                f"{file.name}: corrupted: unknown record opcode {opcode:#04x} at {offset}"
+            )
+            return
+        offset += _RECORD_PREFIX.size + length
+
+
 def _ends_with_magic(file: Path) -> bool:
     with file.open("rb") as f:
         f.seek(0, os.SEEK_END)
@@ -437,6 +456,7 @@ def check_bag(path: str | os.PathLike[str], max_problems: int = 20) -> CheckRepo
             )
         else:
             _check_summary_crc(file, problems)
+            _check_opcodes(file, problems)
         if not saw["rosbag2"]:
             problems.append(f"{file.name}: no 'rosbag2' metadata record")
         if stats is not None and saw["footer"]:
