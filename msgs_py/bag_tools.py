@@ -478,13 +478,10 @@ def check_bag(path: str | os.PathLike[str], max_problems: int = 20) -> CheckRepo
     return report
 
 
-# Per-file fields: a split bag's files each list themselves.
-_PER_FILE_METADATA = ("relative_file_paths", "files")
-
-
 def _check_metadata_record(path: Path, file: Path, text: str, problems: list[str]) -> None:
     """The MCAP's rosbag2 metadata record (not covered by any CRC) says what metadata.yaml
-    says: rosbag2 writes both from one BagMetadata at close."""
+    says: rosbag2 writes both from one BagMetadata at close (single-file bags: the files of
+    a split bag each describe themselves)."""
     meta = path / METADATA_FILE
     if not (path.is_dir() and meta.is_file()):
         return
@@ -496,7 +493,7 @@ def _check_metadata_record(path: Path, file: Path, text: str, problems: list[str
         problems.append(f"{file.name}: corrupted: rosbag2 metadata record unreadable: {exc}")
         return
     for key in sorted(set(record) | set(listed)):
-        if key not in _PER_FILE_METADATA and record.get(key) != listed.get(key):
+        if record.get(key) != listed.get(key):
             problems.append(
                 f"{file.name}: corrupted: rosbag2 metadata record differs from "
                 f"{METADATA_FILE} in {key!r}"
