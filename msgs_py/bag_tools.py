@@ -773,9 +773,11 @@ def filter_bag(
     dst: str | os.PathLike[str],
     topics: Iterable[str],
     compression: str = "zstd",
+    max_per_topic: int | None = None,
 ) -> dict[str, int]:
     """Copy the raw messages of ``topics`` (log and publish times, recorded QoS kept) into a
-    new bag folder, like ``ros2 bag convert`` with a topic filter. Returns counts per topic."""
+    new bag folder, like ``ros2 bag convert`` with a topic filter; with ``max_per_topic``
+    only the first that many of each. Returns counts per topic."""
     from mcap.reader import make_reader
 
     from msgs_py.bag import BagWriter
@@ -789,6 +791,11 @@ def filter_bag(
                 for schema, channel, message in reader.iter_messages(
                     topics=wanted, log_time_order=True
                 ):
+                    if (
+                        max_per_topic is not None
+                        and writer.counts().get(channel.topic, 0) >= max_per_topic
+                    ):
+                        continue
                     if not writer.has_topic(channel.topic):
                         qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", ""))
                         spec = TopicSpec(channel.topic, schema.name if schema else "", QosSpec())

@@ -36,7 +36,7 @@ from formation_guidance.guidance import GuidanceExecutive
 from formation_guidance.scenario import Scenario, load_scenario
 from formation_sim.simulator import SimSettings, Simulator
 from msgs_py.bag import read_messages
-from msgs_py.bag_tools import check_bag, diff_bags
+from msgs_py.bag_tools import check_bag, diff_bags, filter_bag
 from msgs_py.topics import (
     CLOCK,
     DIAGNOSTICS,
@@ -64,6 +64,7 @@ SCHEDULE_DIFF_ATOL = 1e-12
 # player's writers; messages in between would be lost (volatile). Not a speed assumption:
 # matching is local and quick, this is a margin for a loaded machine.
 MATCH_DELAY_S = 2.0
+FIRST_STATES = 40  # states per topic the live replay plays: well inside a reader's queue
 # Lyapunov replay: same core, same inputs, so ~0 on one machine (bags/README.md).
 CMD_RTOL = 1e-9  # per ECI component, relative (formation bag diff)
 CMD_ATOL_MPS2 = 1e-15
@@ -168,10 +169,11 @@ def test_diff_of_the_two_goldens_finds_the_schedule() -> None:
 @pytest.mark.parametrize("name", GOLDENS[:1])
 def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path) -> None:
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from msgs_py.topics import LATCHED_QOS, rclpy_qos
+    from msgs_py.topics import LATCHED_QOS, STREAM_QOS, rclpy_qos
 
     scenario_file = BAGS / f"{name}.scenario.yaml"
     env = ros_test_env()
@@ -200,6 +202,15 @@ def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path
     node = rclpy.create_node("replay_test_listener", context=context)
     got: list[object] = []
     node.create_subscription(MultiDOFJointTrajectory, schedule, got.append, rclpy_qos(LATCHED_QOS))
+    # The node's wall-clock heartbeat says its executor spins: states played after that are
+    # taken as they come, not piled up (and dropped) behind a node still starting up.
+    heard: list[object] = []
+    node.create_subscription(
+        DiagnosticArray,
+        DIAGNOSTICS,
+        lambda m: heard.extend(s for s in m.status if s.name == f"formation_guidance/{DEPUTY}"),
+        rclpy_qos(STREAM_QOS),
+    )
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     procs = []
@@ -215,10 +226,15 @@ def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path
             "execute_late_plans:=true",
         )  # fmt: skip
         procs = [recorder, guidance]
-        # Guidance and this test's listener subscribe to the states; wait for both.
+        wait_for(lambda: executor.spin_once(timeout_sec=0.05) or heard, 90.0, message=output)
+        # Only the first states (the plan comes from them): played as fast as possible, a
+        # whole flight's 200 states per topic can overflow the reader queue (keep_last 100) of
+        # a node on a loaded machine before it has taken the first, and it plans later.
+        first = tmp_path / "first_states"
+        played = [CLOCK, state_topic("chief"), state_topic(DEPUTY)]
+        filter_bag(BAGS / name, first, played, max_per_topic=FIRST_STATES)
         player = start(
-            "msgs_py.player_node", f"bag:={BAGS / name}", "rate:=0.0",
-            f"topics:=['{CLOCK}', '{state_topic('chief')}', '{state_topic(DEPUTY)}']",
+            "msgs_py.player_node", f"bag:={first}", "rate:=0.0",
             "wait_for_subscribers:=1", "wait_timeout_s:=60.0", f"start_delay_s:={MATCH_DELAY_S}",
         )  # fmt: skip
         procs.append(player)
