@@ -320,7 +320,8 @@ def _make_node(
             else:
                 self.get_logger().warn(decision.message)
                 status = GuidanceStatus("warn", decision.message, status.values)
-            self._publish_status(now, status)
+            # Before the first /clock the core's time is -inf: stamp such a status 0.
+            self._publish_status(now if math.isfinite(now) else 0.0, status)
             return decision.accepted, decision.message
 
         def _impulsive_state(self, s) -> None:

@@ -108,6 +108,14 @@ def _stages(got) -> list[str]:
     return [s["values"].get("stage") for s in got["status"]]
 
 
+def _until_idle_with_states(ros) -> None:
+    # The wall-clock heartbeat says "idle" before any state is in; a start needs both states.
+    ros.until(
+        lambda: "idle" in _stages(ros.got) and ros.node.core.synchronized_states() is not None,
+        what="no idle status with both states",
+    )
+
+
 def _set_start(node, value: bool):
     from rclpy.parameter import Parameter
 
@@ -117,7 +125,7 @@ def _set_start(node, value: bool):
 def test_executor_keeps_serving_while_planning(ros) -> None:
     x = ros.scenario.initial_states()
     ros.send(0.0, x)
-    ros.until(lambda: "idle" in _stages(ros.got), what="no idle status")
+    _until_idle_with_states(ros)
     result = _set_start(ros.node, True)  # the parameter path
     assert result.successful, result.reason
     ros.until(lambda: ros.calls, what="planner not called")
@@ -155,7 +163,7 @@ def test_non_finite_state_cancels_the_schedule(ros) -> None:
     ros.release.set()
     x = ros.scenario.initial_states()
     ros.send(0.0, x)
-    ros.until(lambda: "idle" in _stages(ros.got), what="no idle status")
+    _until_idle_with_states(ros)
     assert _set_start(ros.node, True).successful
     ros.until(lambda: ros.got["schedule"], what="no schedule")
     bad = x.copy()
@@ -188,7 +196,7 @@ def test_any_planner_exception_ends_planning_with_a_status(ros) -> None:
     ros.fail.set()
     ros.release.set()
     ros.send(0.0, ros.scenario.initial_states())
-    ros.until(lambda: "idle" in _stages(ros.got), what="no idle status")
+    _until_idle_with_states(ros)
     assert _set_start(ros.node, True).successful
     ros.until(
         lambda: any(
@@ -199,3 +207,12 @@ def test_any_planner_exception_ends_planning_with_a_status(ros) -> None:
         what="no failed status",
     )
     assert not ros.got["schedule"]
+
+
+def test_a_start_before_any_state_or_clock_is_refused_not_raised(ros) -> None:
+    r = _set_start(ros.node, True)
+    assert not r.successful and "no state of chief received yet" in r.reason
+    ros.until(
+        lambda: any("start refused" in s["message"] for s in ros.got["status"]),
+        what="no refusal status",
+    )
