@@ -221,22 +221,17 @@ def _make_node():
                 n = self.count_subscribers(topics.state_topic(self.scenario.chief_name))
                 if n < self.cfg.min_subscribers:
                     return f"waiting for {self.cfg.min_subscribers} subscribers (have {n})"
-            if self.cfg.hold_until_schedule:
+            for wanted, heard, what in (
+                (self.cfg.hold_until_schedule, self._scheduled, "burn schedules"),
+                (self.cfg.hold_until_command, self._commanded, "the first acceleration commands"),
+            ):
                 missing = [
                     d.name
                     for d in self.scenario.deputies
-                    if d.target is not None and d.name not in self._scheduled
+                    if d.target is not None and d.name not in heard
                 ]
-                if missing:
-                    return f"waiting for burn schedules of {', '.join(missing)}"
-            if self.cfg.hold_until_command:
-                missing = [
-                    d.name
-                    for d in self.scenario.deputies
-                    if d.target is not None and d.name not in self._commanded
-                ]
-                if missing:
-                    return f"waiting for the first acceleration commands of {', '.join(missing)}"
+                if wanted and missing:
+                    return f"waiting for {what} of {', '.join(missing)}"
             return None
 
         def spin(self) -> None:
