@@ -1,8 +1,11 @@
-"""Shared test helpers: polling waits and a loopback-only ROS environment per test run."""
+"""Shared test helpers: polling waits, stopping node processes, and a loopback-only ROS
+environment per test run."""
 
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
 import time
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -34,6 +37,21 @@ def wait_for(
             text = message() if callable(message) else message
             raise TimeoutError(f"condition not met within {timeout} s. {text}".rstrip())
         time.sleep(interval)
+
+
+def stop_process(proc: subprocess.Popen | None, timeout: float = 15.0) -> bool:
+    """Stop a node process as ``formation demo`` does (SIGINT), killing it if it ignores
+    that for ``timeout`` s. True if it was not running or exited on SIGINT."""
+    if proc is None or proc.poll() is not None:
+        return True
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=timeout)
+        return True
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=10)
+        return False
 
 
 def ros_test_env(domain_id: int = TEST_DOMAIN_ID) -> dict[str, str]:

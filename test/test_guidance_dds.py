@@ -8,14 +8,13 @@ as possible. The test sees the plan, the stages on /diagnostics in order and a f
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 import time
 
 import pytest
 import yaml
-from common import init_test_context, ros_test_env, wait_for
+from common import init_test_context, ros_test_env, stop_process, wait_for
 from test_guidance import DEPUTY, SCENARIO
 
 from msgs_py import convert, topics
@@ -23,16 +22,6 @@ from msgs_py import convert, topics
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 STATUS_NAME = f"formation_guidance/{DEPUTY}"
-
-
-def _stop(p: subprocess.Popen | None) -> None:
-    if p is not None and p.poll() is None:
-        p.send_signal(signal.SIGINT)  # as formation demo stops nodes
-        try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(timeout=10)
 
 
 def test_start_service_plans_executes_and_reports(tmp_path) -> None:
@@ -123,8 +112,8 @@ def test_start_service_plans_executes_and_reports(tmp_path) -> None:
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
     finally:
-        _stop(sim)
-        _stop(guidance)
+        stop_process(sim)
+        stop_process(guidance)
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -3,14 +3,14 @@ the test listening on /diagnostics (V, errors) and /deputy1/accel_cmd."""
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
 import yaml
-from common import init_test_context, ros_test_env, wait_for
+from common import init_test_context, ros_test_env, stop_process, wait_for
 
 from formation_guidance.scenario import load_scenario
 
@@ -97,23 +97,17 @@ def test_lyapunov_mode_over_dds(scenario_file, tmp_path) -> None:
             return sim.poll() is not None
 
         wait_for(finished, 120, message=lambda: "sim did not finish")
-        end = __import__("time").monotonic() + 1.0
-        while __import__("time").monotonic() < end:
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         assert sim.returncode == 0, (tmp_path / "sim.log").read_text()
     finally:
         for p in (sim, guidance):
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGINT)  # as formation demo stops nodes
-                try:
-                    p.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait(timeout=10)
-                    pytest.fail(
-                        f"{p.args[2]} ignored SIGTERM: "
-                        + (tmp_path / "guidance.log").read_text()[-3000:]
-                    )
+            if not stop_process(p, timeout=10):
+                pytest.fail(
+                    f"{p.args[2]} ignored SIGINT: "
+                    + (tmp_path / "guidance.log").read_text()[-3000:]
+                )
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)

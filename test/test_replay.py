@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from common import init_test_context, ros_test_env, wait_for
+from common import init_test_context, ros_test_env, stop_process, wait_for
 
 from formation_guidance.guidance import GuidanceExecutive
 from formation_guidance.scenario import Scenario, load_scenario
@@ -248,12 +248,7 @@ def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path
         assert recorder.wait(timeout=20) == 0, output()
     finally:
         for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+            stop_process(p, timeout=10)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)

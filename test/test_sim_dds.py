@@ -5,7 +5,6 @@ and a propagation failure (ERROR on /diagnostics, non-zero exit, a clean bag).""
 from __future__ import annotations
 
 import copy
-import signal
 import subprocess
 import sys
 import time
@@ -14,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from common import init_test_context, ros_test_env, wait_for
+from common import init_test_context, ros_test_env, stop_process, wait_for
 
 from formation_guidance.scenario import load_scenario
 from formation_sim.simulator import NavigationError, SimSettings, Simulator
@@ -37,16 +36,6 @@ def _start(module: str, params: dict[str, object], log: Path) -> subprocess.Pope
     return subprocess.Popen(
         args, env=ros_test_env(), stdout=log.open("w"), stderr=subprocess.STDOUT
     )
-
-
-def _stop(proc: subprocess.Popen | None) -> None:
-    if proc is not None and proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=10)
 
 
 class Listener:
@@ -179,7 +168,7 @@ def test_ring_lockstep_over_dds_equals_offline_bit_for_bit(tmp_path) -> None:
             lambda: any(s["message"] == "finished" for s in listener.statuses), 10, "no finish"
         )
     finally:
-        _stop(sim)
+        stop_process(sim)
         listener.close()
 
     # The same scenario and command sequence, offline (no ROS): the Simulator core.
@@ -268,7 +257,7 @@ def test_lyapunov_guidance_answers_in_lockstep_bit_for_bit(tmp_path) -> None:
         )
     finally:
         for p in procs.values():
-            _stop(p)
+            stop_process(p)
         listener.close()
     sim_log = (tmp_path / "sim.log").read_text()[-3000:]
     assert listener.statuses[-1]["values"]["late_commands"] == "0", sim_log
@@ -305,7 +294,7 @@ def test_lockstep_timeout_names_the_node_that_did_not_answer(tmp_path) -> None:
             lambda: any(s["level"] == 2 for s in listener.statuses), 5, "no ERROR status"
         )
     finally:
-        _stop(sim)
+        stop_process(sim)
         listener.close()
     assert sim.returncode == 5
     err = next(s for s in listener.statuses if s["level"] == 2)
@@ -359,8 +348,8 @@ def test_nan_in_propagation_stops_with_error_status_and_a_clean_bag(tmp_path) ->
             lambda: any(s["level"] == 2 for s in listener.statuses), 5, "no ERROR status"
         )
     finally:
-        _stop(procs.get("sim"))
-        _stop(procs.get("recorder"))
+        stop_process(procs.get("sim"))
+        stop_process(procs.get("recorder"))
         listener.close()
     assert procs["sim"].returncode == 4, (tmp_path / "sim.log").read_text()
     err = next(s for s in listener.statuses if s["level"] == 2)
@@ -410,7 +399,7 @@ def test_real_time_factor_paces_the_sim(tmp_path) -> None:
         listener.spin_until(lambda: sim.poll() is not None, 60, log.read_text)
         listener.spin_until(lambda: arrivals and arrivals[-1][0] == 300.0, 5, "no last clock")
     finally:
-        _stop(sim)
+        stop_process(sim)
         listener.close()
     assert sim.returncode == 0, log.read_text()
     running = [(t, w) for t, w in arrivals if t > 0]
