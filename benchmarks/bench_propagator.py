@@ -21,8 +21,7 @@ import time
 
 import numpy as np
 
-from formation_guidance.scenario import load_scenario
-from formation_sim.propagator import (
+from formation_guidance.propagator import (
     ENSEMBLE_INTEGRATOR,
     Burn,
     IntegratorSettings,
@@ -31,6 +30,7 @@ from formation_sim.propagator import (
     propagate_ensemble,
     propagate_reference,
 )
+from formation_guidance.scenario import load_scenario
 
 BURNS = (
     Burn(1, 4.35, 51.57, (4e-4, 6e-4, 3e-4)),

@@ -43,9 +43,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from formation_guidance.offline import plan_scenario, simulate_scenario
+    from formation_guidance.offline import plan_scenario
     from formation_guidance.planning import plan_from_dict
     from formation_guidance.scenario import load_scenario
+    from formation_sim.offline import simulate_scenario
 
     scenario = load_scenario(args.scenario)
     if args.plan:

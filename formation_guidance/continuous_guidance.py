@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_guidance import methods
 from formation_guidance.errors import ScenarioError
 from formation_guidance.formation_design import (
     DESIRED_KINDS,
@@ -31,7 +32,7 @@ from formation_guidance.gravity import gravity_accel
 from formation_guidance.lyapunov import LyapunovGains, lyapunov_control
 from formation_guidance.mean_elements import mean_elements_from_eci, propagate_mean
 from formation_guidance.mean_oe_feedback import default_gain_matrix, mean_oe_feedback
-from formation_guidance.scenario import CONTINUOUS_METHODS, Scenario
+from formation_guidance.scenario import Scenario
 
 GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
 
@@ -60,7 +61,7 @@ class ContinuousConfig:
     ) -> ContinuousConfig:
         opts = scenario.maneuver.options
         method = method or scenario.maneuver.method
-        if method not in CONTINUOUS_METHODS:
+        if not methods.is_continuous(method):
             raise ScenarioError(f"maneuver.method: {method!r} is not a continuous method")
         d = scenario.deputy(deputy)
         if d.target is None or d.target.type != "pco_elements":
@@ -273,70 +274,3 @@ class ContinuousGuidanceExecutive:
         for c, uc in zip(("r", "theta", "h"), u, strict=True):
             values[f"u_{c}_mps2"] = float(uc)
         return u[0] * xh + u[1] * yh + u[2] * zh, values
-
-
-@dataclass
-class ContinuousRun:
-    """History of an offline closed-loop run: one row per control step."""
-
-    t_s: NDArray
-    accel_eci_mps2: NDArray
-    values: list[dict]
-    rel_deputy_lvlh: NDArray  # (K, 6) deputy in the chief's LVLH
-    rel_desired_lvlh: NDArray  # (K, 6) desired state in the chief's LVLH
-    dv_used_mps: float
-    states_eci: NDArray | None = None  # (K, 1 + N, 6) true ECI states of every spacecraft
-
-    def series(self, key: str) -> NDArray:
-        return np.array([float(v.get(key, np.nan)) for v in self.values])
-
-
-def fly_continuous(
-    scenario: Scenario,
-    deputy: str | None = None,
-    t_end_s: float | None = None,
-    method: str | None = None,
-) -> ContinuousRun:
-    """Fly the closed loop offline: the Simulator core (J2-J6 truth, zero-order hold of each
-    command over one control period) and the same executive the guidance node runs."""
-    from formation_sim.simulator import SimSettings, Simulator
-
-    dep = scenario.deputy(deputy).name
-    cfg = ContinuousConfig.from_scenario(scenario, dep, method)
-    ex = ContinuousGuidanceExecutive(scenario, dep, cfg)
-    dt = cfg.control_period_s
-    sim = Simulator(scenario, SimSettings(step_s=dt, cmd_timeout_s=2 * dt))
-    idx = scenario.deputy_index(dep)
-    t_end = scenario.t_final_s if t_end_s is None else t_end_s
-    ts, us, vals, rel_d, rel_s, xs = [], [], [], [], [], []
-    while True:
-        s = sim.states
-        xs.append(s.copy())
-        ex.on_state(scenario.chief_name, sim.t_s, s[0])
-        ex.on_state(dep, sim.t_s, s[idx])
-        out = ex.step(sim.t_s)
-        x_des = ex.desired.state(sim.t_s)
-        rel = lvlh_from_eci(
-            s[0, :3],
-            s[0, 3:],
-            np.array([s[idx, :3], x_des[:3]]),
-            np.array([s[idx, 3:], x_des[3:]]),
-        )
-        ts.append(sim.t_s)
-        us.append(out.accel_eci_mps2)
-        vals.append(out.values)
-        rel_d.append(np.concatenate([rel[0][0], rel[1][0]]))
-        rel_s.append(np.concatenate([rel[0][1], rel[1][1]]))
-        if sim.t_s >= t_end - 1e-9:
-            break
-        sim.set_command(dep, sim.t_s, out.accel_eci_mps2, "eci")
-        sim.step(min(dt, t_end - sim.t_s))
-    return ContinuousRun(
-        np.array(ts),
-        np.array(us),
-        vals,
-        np.array(rel_d),
-        np.array(rel_s),
-        sim.ledgers[dep].dv_used_mps,
-        np.array(xs),
-    )

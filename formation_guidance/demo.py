@@ -18,8 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from formation_guidance import methods
 from formation_guidance.report import PAPER_FIGURES, FlightResult, summary_table
-from formation_guidance.scenario import CONTINUOUS_METHODS, Scenario, load_scenario
+from formation_guidance.scenario import Scenario, load_scenario
 from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
@@ -118,7 +119,7 @@ class _ClockWatcher:
 
 def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
     """Judge each guided deputy from the bag: last relative state vs target, dv from schedule."""
-    from formation_guidance.planning import relative_state
+    from formation_guidance.frames import relative_state
     from msgs_py.bag import read_messages
 
     wanted = {topics.DIAGNOSTICS}
@@ -145,7 +146,7 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
     last_state = last_truth or last_state
     out = []
     tc, xc = last_state[scenario.chief_name]
-    continuous = scenario.maneuver.method in CONTINUOUS_METHODS
+    continuous = methods.is_continuous(scenario.maneuver.method)
     for d in scenario.deputies:
         if d.target is None or d.name not in last_state:
             continue
@@ -196,7 +197,7 @@ def final_truth(bag: Path, scenario: Scenario) -> dict[str, tuple[float, np.ndar
 
 def _coast_report(bag: Path, scenario: Scenario) -> tuple[bool, float]:
     """Method none: every spacecraft reached the end; prints each deputy's final range."""
-    from formation_guidance.planning import relative_state
+    from formation_guidance.frames import relative_state
 
     last = final_truth(bag, scenario)
     t_end = scenario.t_final_s
@@ -217,7 +218,7 @@ def _desired_lvlh(scenario: Scenario, deputy: str, chief_x: np.ndarray, t_s: flo
     """The desired relative state at t_s, built as the guidance node builds it (from the
     scenario's initial chief state, the sim's start) and propagated in the truth model."""
     from formation_guidance.continuous_guidance import ContinuousConfig, desired_trajectory
-    from formation_guidance.planning import relative_state
+    from formation_guidance.frames import relative_state
 
     cfg = ContinuousConfig.from_scenario(scenario, deputy)
     x0 = scenario.initial_states()[0]
@@ -284,7 +285,7 @@ def run_demo(
         )
 
     guided = [d.name for d in scenario.deputies if d.target is not None]
-    continuous = scenario.maneuver.method in CONTINUOUS_METHODS
+    continuous = methods.is_continuous(scenario.maneuver.method)
     # Continuous control without lockstep is paced so each command lands in its own step.
     if lockstep:
         pacing = 0.0

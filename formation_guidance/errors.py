@@ -25,3 +25,11 @@ class PropagationError(FormationError):
         super().__init__(message)
         self.spacecraft = spacecraft
         self.t_s = t_s
+
+
+class ParameterError(FormationError, ValueError):
+    """A node parameter is invalid; the message names the parameter."""
+
+
+class BagError(FormationError):
+    """A bag cannot be written or read as asked (bad path, unknown topic, closed writer)."""

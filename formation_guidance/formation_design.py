@@ -24,6 +24,7 @@ from formation_guidance.mean_elements import (
     mean_rates,
     propagate_mean,
 )
+from formation_guidance.propagator import propagate
 
 
 def pco_element_differences(
@@ -149,8 +150,6 @@ class DesiredTrajectory:
         if self.kind == "mean":
             el = propagate_mean(self.mean0, t_s - self.t0_s, m.mu, self._j2, m.re_m)
             return np.concatenate(eci_from_mean_elements(el, m.mu, self._j2, m.re_m))
-        from formation_sim.propagator import propagate
-
         if t_s < self._t - 1e-9:
             self.__post_init__()
         if t_s > self._t:

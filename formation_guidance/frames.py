@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_guidance.gravity import GravityModel, gravity_accel
+
 
 def dcm_lvlh_eci(r_c_eci_m: NDArray, v_c_eci_mps: NDArray) -> NDArray:
     """ECI -> LVLH rotation; rows x_hat, y_hat, z_hat in ECI (Sengupta 2003 Eq. 3.2 transposed)."""
@@ -70,6 +72,13 @@ def eci_from_lvlh(
     r_d = r_c_eci_m + rho @ C
     v_d = v_c_eci_mps + (rho_dot + np.cross(w, rho)) @ C
     return r_d, v_d
+
+
+def relative_state(chief: NDArray, deputy: NDArray, model: GravityModel) -> NDArray:
+    """Deputy LVLH state [r_m, v_mps] (6,) from ECI states, Sengupta 2003 Eqs 3.3-3.4."""
+    a_c = gravity_accel(chief[:3], model)
+    rho, rho_dot = lvlh_from_eci(chief[:3], chief[3:], deputy[:3], deputy[3:], a_c)
+    return np.concatenate([rho, rho_dot])
 
 
 def euler_parameters_313(raan_rad: float, i_rad: float, theta_rad: float) -> NDArray:

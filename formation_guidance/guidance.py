@@ -19,9 +19,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.errors import FormationError
-from formation_guidance.planning import PLAN_INTEGRATOR, Plan, plan_maneuver, relative_state
+from formation_guidance.frames import relative_state
+from formation_guidance.planning import PLAN_INTEGRATOR, Plan, plan_maneuver
+from formation_guidance.propagator import propagate
 from formation_guidance.scenario import Scenario
-from formation_sim.propagator import propagate
 
 # Phases of the executive; while executing, the reported stage is one of the burn stages.
 PHASES = ("idle", "planning", "executing", "complete", "failed", "holding")
@@ -296,7 +297,7 @@ class GuidanceExecutive:
             final, how = pair, "received state at t_f"
         elif self._pre_final is not None:
             t_pre, pre = self._pre_final
-            burns = self.plan.propagator_burns(index=1)
+            burns = self.plan.burns
             final = propagate(pre, t_pre, tf, self.scenario.gravity, burns, PLAN_INTEGRATOR).final
             how = f"received state at t={t_pre:.1f}s propagated to t_f"
         else:

@@ -27,15 +27,16 @@ import threading
 import time
 from dataclasses import dataclass
 
+from formation_guidance import methods
 from formation_guidance.continuous_guidance import ContinuousConfig, ContinuousGuidanceExecutive
+from formation_guidance.errors import ParameterError, ScenarioError
 from formation_guidance.guidance import GuidanceExecutive, GuidanceStatus, Planner
-from formation_guidance.scenario import CONTINUOUS_METHODS, load_scenario
+from formation_guidance.scenario import load_scenario
 from msgs_py import convert, topics
 from msgs_py.node_common import declare, run_node
 
 NODE_NAME = "formation_guidance"
 SCHEDULE_WAIT_S = 10.0  # wall s a finished plan waits for min_schedule_subscribers
-IMPULSIVE_METHODS = ("stm", "stm_corrected")
 # Read at start-up only; a later set is refused rather than silently ignored.
 READ_ONLY_PARAMETERS = (
     "scenario",
@@ -67,12 +68,10 @@ class GuidanceNodeConfig:
 
 
 def _check_method(method: object) -> str:
-    if method not in IMPULSIVE_METHODS + tuple(CONTINUOUS_METHODS):
-        raise ValueError(
-            "parameter method: must be stm, stm_corrected, lyapunov or mean_oe_feedback, "
-            f"got {method!r}"
-        )
-    return str(method)
+    try:
+        return methods.method(method, "parameter method", node=True).name
+    except ScenarioError as exc:
+        raise ParameterError(str(exc)) from None
 
 
 def _make_node(
@@ -93,7 +92,7 @@ def _make_node(
                 parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
             )
             self.cfg = self._declare_parameters()
-            self.continuous = self.cfg.method in CONTINUOUS_METHODS
+            self.continuous = methods.is_continuous(self.cfg.method)
             self._make_io()
             if self.continuous:
                 self._init_continuous()
@@ -142,9 +141,9 @@ def _make_node(
             )
             for key in ("stale_after_s", "status_period_s", "status_wall_period_s"):
                 if not getattr(cfg, key) > 0:
-                    raise ValueError(f"parameter {key}: must be > 0, got {getattr(cfg, key)}")
+                    raise ParameterError(f"parameter {key}: must be > 0, got {getattr(cfg, key)}")
             if not cfg.plan_lead_s >= 0:
-                raise ValueError(f"parameter plan_lead_s: must be >= 0, got {cfg.plan_lead_s}")
+                raise ParameterError(f"parameter plan_lead_s: must be >= 0, got {cfg.plan_lead_s}")
             return cfg
 
         def _on_set_parameters(self, params: list) -> SetParametersResult:
@@ -299,7 +298,7 @@ def _make_node(
                 method = _check_method(method)
             except ValueError as exc:
                 return str(exc)
-            if self.continuous or method not in IMPULSIVE_METHODS:
+            if self.continuous or methods.is_continuous(method):
                 return "method can change only between stm and stm_corrected"
             with self._lock:
                 if self.core.phase in ("planning", "executing"):
@@ -364,12 +363,8 @@ def _make_node(
                 # Decide and publish under the lock so a cancel cannot overtake the schedule.
                 decision = self.core.plan_ready(plan, self.cfg.execute_late_plans)
                 if decision.execute:
-                    burns = [
-                        convert.ScheduledBurn(b.t_start_s, b.duration_s, b.accel_eci_mps2)
-                        for b in plan.burns
-                    ]
                     self.schedule_pub.publish(
-                        convert.schedule_from_burns(self.core.deputy, plan.t0_s, burns)
+                        convert.schedule_from_burns(self.core.deputy, plan.t0_s, plan.burns)
                     )
             self._ack_plan()  # the sim waits at the planning step for this schedule
             log = self.get_logger()
@@ -423,7 +418,7 @@ def _make_node(
             )
             period = float(declare(self, "control_period_s", cfg.control_period_s, "sim s"))
             if not period > 0:
-                raise ValueError(f"parameter control_period_s: must be > 0, got {period}")
+                raise ParameterError(f"parameter control_period_s: must be > 0, got {period}")
             cfg = dataclasses.replace(cfg, control_period_s=period)
             self.ccore = ContinuousGuidanceExecutive(self.scenario, self.cfg.deputy, cfg)
             # The first command must not be lost to a subscriber still matching (the sim

@@ -16,29 +16,27 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_guidance import methods
 from formation_guidance.errors import PlanningError
+from formation_guidance.frames import relative_state
 from formation_guidance.gravity import GravityModel
+from formation_guidance.propagator import Burn, IntegratorSettings
 from formation_guidance.scenario import Scenario
 from formation_guidance.two_impulse import (
     PLAN_INTEGRATOR,
     SEARCH_INTEGRATOR,
     Evaluation,
-    PlannedBurn,
     TwoImpulseProblem,
-    relative_state,
 )
-from formation_sim.propagator import Burn, IntegratorSettings
 
 __all__ = [
     "PLAN_INTEGRATOR",
     "Evaluation",
     "Plan",
-    "PlannedBurn",
     "correct_two_impulse",
     "plan_from_dict",
     "plan_maneuver",
     "plan_two_impulse",
-    "relative_state",
 ]
 
 
@@ -53,15 +51,16 @@ class Plan:
     t_final_s: float
     chief0: NDArray
     deputy0: NDArray
-    burns: list[PlannedBurn]
+    burns: list[Burn]
     target_lvlh_final: NDArray
     predicted: Evaluation
     model: GravityModel
     integrator: IntegratorSettings = PLAN_INTEGRATOR
     extra: dict[str, Any] = field(default_factory=dict)
 
-    def propagator_burns(self, index: int = 1) -> list[Burn]:
-        return [b.propagator_burn(index) for b in self.burns]
+    def burns_on(self, index: int) -> list[Burn]:
+        """The plan's burns on row ``index`` of another state stack (a scenario's)."""
+        return [b.on(index) for b in self.burns]
 
     def to_dict(self) -> dict[str, Any]:
         p = self.predicted
@@ -128,7 +127,8 @@ def plan_from_dict(d: dict[str, Any]) -> Plan:
         chief0=state(d["chief0"]),
         deputy0=state(d["deputy0"]),
         burns=[
-            PlannedBurn(
+            Burn(
+                1,
                 float(b["t_start_s"]),
                 float(b["duration_s"]),
                 np.array(b["accel_eci_mps2"], dtype=float),
@@ -362,4 +362,5 @@ def plan_maneuver(
         impulses = finite_burn_times(bl.impulses, spec.thruster.accel_max_mps2, problem.tf_s)
         info = {"baseline": {"kind": bl.kind, "impulse_times_s": [t for t, _ in bl.impulses]}}
         return plan_from_impulses(problem, scenario, deputy, method, impulses, info)
-    raise PlanningError(f"method '{method}' has no planner (known: stm, stm_corrected, baseline)")
+    known = ", ".join(methods.names("impulsive"))
+    raise PlanningError(f"method '{method}' has no planner (known: {known})")

@@ -15,45 +15,18 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from formation_guidance import methods
 from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements, eci_from_elements, elements_from_eci
 from formation_guidance.errors import ScenarioError
-from formation_guidance.formations import ato_state, pco_state
+from formation_guidance.formations import FormationSpec
 from formation_guidance.frames import eci_from_lvlh
 from formation_guidance.gravity import SUPPORTED_DEGREES, GravityModel, gravity_accel
+from formation_guidance.problem import GuidanceSpec, Thruster
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
-METHODS = ("stm", "stm_corrected", "baseline", "none", "lyapunov", "mean_oe_feedback")
-CONTINUOUS_METHODS = ("lyapunov", "mean_oe_feedback")
 FORMATION_TYPES = ("ato", "pco", "lvlh", "eci", "elements_delta", "pco_elements")
 MIN_PERIGEE_ALT_M = 100e3
-
-
-@dataclass(frozen=True)
-class FormationSpec:
-    """A deputy's relative orbit: type plus its parameters (SI, radians)."""
-
-    type: str
-    params: dict[str, Any] = field(default_factory=dict)
-
-    def lvlh_state(self, n: float, t_s: float) -> NDArray:
-        """Reference LVLH state [r_m, v_mps] at time t (only for ato, pco, lvlh)."""
-        if self.type == "ato":
-            return ato_state(self.params["separation_m"])
-        if self.type == "pco":
-            return pco_state(self.params["radius_m"], self.params["phase_rad"], n, t_s)
-        if self.type == "lvlh":
-            return np.concatenate([self.params["r_m"], self.params["v_mps"]])
-        raise ScenarioError(f"a '{self.type}' formation has no LVLH reference state")
-
-
-@dataclass(frozen=True)
-class Thruster:
-    """Thrust acceleration limit (m/s^2); optional mass (kg) and Isp (s)."""
-
-    accel_max_mps2: float
-    mass_kg: float | None = None
-    isp_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -144,6 +117,29 @@ class Scenario:
     def deputy_index(self, name: str) -> int:
         """Index of a deputy in the state stack (the chief is 0)."""
         return 1 + [d.name for d in self.deputies].index(self.deputy(name).name)
+
+    def guidance_spec(self, deputy: str | None = None, method: str | None = None) -> GuidanceSpec:
+        """The onboard guidance task of one deputy (the scenario's method unless ``method``):
+        the one place a scenario is translated for the planners and executives. The window is
+        fixed to the scenario's ``t_final_s`` (periods of the chief's orbit at t = 0)."""
+        d = self.deputy(deputy)
+        if d.target is None:
+            raise ScenarioError(f"deputy '{d.name}' has no target")
+        m = self.maneuver
+        return GuidanceSpec(
+            deputy=d.name,
+            method=method or m.method,
+            target=d.target,
+            thruster=d.thruster,
+            gravity=self.gravity,
+            duration_s=self.t_final_s,
+            periods=None,
+            pos_tol_m=m.pos_tol_m,
+            vel_tol_mps=m.vel_tol_mps,
+            options=dict(m.options),
+            chief=self.chief_name,
+            name=self.name,
+        )
 
     def initial_states(self) -> NDArray:
         """ECI states (1 + N, 6) of the chief and every deputy at t = 0."""
@@ -478,11 +474,7 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
         deputies.append(DeputySpec(dname, initial, target, thruster, nav))
 
     man = _mapping(data.get("maneuver", {}), "maneuver")
-    method = man.get("method", "stm")
-    if method not in METHODS:
-        raise ScenarioError(
-            f"maneuver.method: must be one of {', '.join(METHODS)}, got {method!r}"
-        )
+    method = methods.method(man.get("method", "stm")).name
     if "periods" in man and "duration_s" in man:
         raise ScenarioError("maneuver: give either periods or duration_s, not both")
     duration = _number(man, "duration_s", "maneuver", default=None, lo=0.0, lo_open=True)

@@ -19,38 +19,17 @@ from numpy.typing import NDArray
 
 from formation_guidance.elements import elements_from_eci
 from formation_guidance.errors import PlanningError
-from formation_guidance.frames import dcm_lvlh_eci, lvlh_from_eci
+from formation_guidance.frames import dcm_lvlh_eci, relative_state
 from formation_guidance.gravity import GravityModel, gravity_accel
 from formation_guidance.hcw import SINGULAR_CONDITION, hcw_stm
+from formation_guidance.propagator import Burn, IntegratorSettings, propagate, propagate_ensemble
 from formation_guidance.scenario import Scenario
-from formation_sim.propagator import Burn, IntegratorSettings, propagate, propagate_ensemble
 
 # Every returned plan is flown with PLAN_INTEGRATOR; searches use SEARCH_INTEGRATOR (its
 # relative-state error is ~1e-6 m against PLAN_INTEGRATOR for the CanX-4&5 cases).
 PLAN_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
 SEARCH_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-9, atol=1e-3)
 EPHEMERIS_STEP_S = 30.0
-
-
-@dataclass(frozen=True)
-class PlannedBurn:
-    """One burn of a plan: constant ECI acceleration over [t_start, t_start + duration]."""
-
-    t_start_s: float
-    duration_s: float
-    accel_eci_mps2: NDArray
-    dv_lvlh_mps: NDArray
-
-    @property
-    def t_end_s(self) -> float:
-        return self.t_start_s + self.duration_s
-
-    @property
-    def dv_mps(self) -> float:
-        return float(np.linalg.norm(self.accel_eci_mps2)) * self.duration_s
-
-    def propagator_burn(self, index: int) -> Burn:
-        return Burn(index, self.t_start_s, self.duration_s, tuple(self.accel_eci_mps2))
 
 
 @dataclass(frozen=True)
@@ -82,13 +61,6 @@ class Evaluation:
             np.all(np.abs(self.pos_err_m) <= pos_tol_m)
             and np.all(np.abs(self.vel_err_mps) <= vel_tol_mps)
         )
-
-
-def relative_state(chief: NDArray, deputy: NDArray, model: GravityModel) -> NDArray:
-    """Deputy LVLH state [r_m, v_mps] (6,) from ECI states, Sengupta 2003 Eqs 3.3-3.4."""
-    a_c = gravity_accel(chief[:3], model)
-    rho, rho_dot = lvlh_from_eci(chief[:3], chief[3:], deputy[:3], deputy[3:], a_c)
-    return np.concatenate([rho, rho_dot])
 
 
 def dv_total(u: NDArray) -> NDArray:
@@ -254,7 +226,7 @@ class TwoImpulseProblem:
         *,
         accel_scale: float = 1.0,
         rot: NDArray | None = None,
-    ) -> list[PlannedBurn]:
+    ) -> list[Burn]:
         """Finite burns for LVLH impulses (t_i absolute, dv_i): Eyer & Damaren 2009 Eq. 6.
 
         T_on = |dv| / U_max along dv, fixed in ECI from the chief's LVLH at the burn start.
@@ -270,7 +242,7 @@ class TwoImpulseProblem:
             mag = float(np.linalg.norm(dv))
             d = dv / mag if rot is None else rot @ (dv / mag)
             accel = accel_scale * self.accel_max_mps2 * (C.T @ d)
-            out.append(PlannedBurn(t, mag / self.accel_max_mps2, accel, dv))
+            out.append(Burn(1, t, mag / self.accel_max_mps2, accel, dv))
         return out
 
     def timing_margins(self, t_imp: NDArray, u: NDArray) -> NDArray:
@@ -291,14 +263,14 @@ class TwoImpulseProblem:
 
     def evaluate(
         self,
-        burn_sets: Sequence[Sequence[PlannedBurn]],
+        burn_sets: Sequence[Sequence[Burn]],
         settings: IntegratorSettings | None = None,
     ) -> list[Evaluation]:
         """Fly each burn set from (chief0, deputy0) to tf, one ensemble: outcome vs target."""
         if not burn_sets:
             return []
         states0 = np.broadcast_to(np.array([self.chief0, self.deputy0]), (len(burn_sets), 2, 6))
-        prop = [[b.propagator_burn(1) for b in bs] for bs in burn_sets]
+        prop = [[b.on(1) for b in bs] for bs in burn_sets]
         final = propagate_ensemble(
             states0, self.t0_s, self.tf_s, self.model, prop, settings or self.settings
         )

@@ -55,10 +55,10 @@ class BurnArrow:
     (unit, LVLH at the start) and its delta-v (m/s)."""
 
     deputy: str
-    t_start_s: float
     r_lvlh_m: NDArray
     direction_lvlh: NDArray
     dv_mps: float
+    t_start_s: float | None = None  # None when read back from a marker, which has no time
 
 
 def burn_arrow(
@@ -75,7 +75,7 @@ def burn_arrow(
     norm = float(np.linalg.norm(a))
     direction = dcm_lvlh_eci(chief_eci[:3], chief_eci[3:]) @ (a / norm) if norm > 0 else a
     return BurnArrow(
-        deputy, t_start_s, np.asarray(r_lvlh_m, dtype=float), direction, norm * duration_s
+        deputy, np.asarray(r_lvlh_m, dtype=float), direction, norm * duration_s, t_start_s
     )
 
 

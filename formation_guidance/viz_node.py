@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from formation_guidance.errors import ParameterError
+from formation_guidance.propagator import Burn
 from formation_guidance.scenario import load_scenario
 from formation_guidance.viz import BurnArrow, TrajectoryHistory, burn_arrow, target_orbits
 from msgs_py import convert, topics, viz_msgs
@@ -33,7 +35,7 @@ def _make_node():
             max_points = int(declare(self, "path_max_points", 5000, "oldest dropped beyond"))
             self.publish_every_s = float(declare(self, "publish_every_s", 100.0, "sim s"))
             if every < 0 or max_points < 2 or not self.publish_every_s > 0:
-                raise ValueError(
+                raise ParameterError(
                     "parameters path_every_s >= 0, path_max_points >= 2, publish_every_s > 0: "
                     f"got {every}, {max_points}, {self.publish_every_s}"
                 )
@@ -43,7 +45,7 @@ def _make_node():
             self.histories = {d: TrajectoryHistory(every, max_points) for d in self.deputies}
             self.current: dict[str, np.ndarray] = {}
             self.targets = {d: x[:, :3] for d, x in target_orbits(sc).items()}
-            self.pending: dict[str, list[convert.ScheduledBurn]] = {d: [] for d in self.deputies}
+            self.pending: dict[str, list[Burn]] = {d: [] for d in self.deputies}
             self.arrows: list[BurnArrow] = []
             self.chief_state: np.ndarray | None = None
             self.t_s = 0.0
@@ -119,10 +121,7 @@ def _make_node():
                 chief=self.scenario.chief_name,
                 deputies=dict(self.current),
                 target_orbits=self.targets,
-                burns=tuple(
-                    viz_msgs.SceneBurn(a.deputy, a.r_lvlh_m, a.direction_lvlh, a.dv_mps)
-                    for a in self.arrows
-                ),
+                burns=tuple(self.arrows),
             )
             self.marker_pub.publish(viz_msgs.marker_array_from_scene(scene))
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from formation_guidance.errors import ParameterError
+
 
 @dataclass
 class LockstepBarrier:
@@ -24,7 +26,7 @@ class LockstepBarrier:
 
     def __post_init__(self) -> None:
         if len(set(self.expected)) != len(self.expected):
-            raise ValueError(f"parameter lockstep_nodes: repeated id in {list(self.expected)}")
+            raise ParameterError(f"parameter lockstep_nodes: repeated id in {list(self.expected)}")
 
     def ack(self, node_id: str, t_s: float) -> bool:
         """Record an ack; returns False (ignored) for an unregistered id."""

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from formation_guidance.errors import ParameterError
 from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
 from formation_sim.simulator import NavigationError, RealTimePacer, SimSettings, Simulator
@@ -86,19 +87,19 @@ def _make_node():
                 cfg, lockstep_nodes=nodes or default_lockstep_nodes(self.scenario)
             )
             if cfg.lockstep and not cfg.lockstep_nodes:
-                raise ValueError(
+                raise ParameterError(
                     "parameter lockstep_nodes: lockstep needs at least one node id to wait for"
                 )
             if cfg.lockstep and cfg.real_time_factor > 0:
-                raise ValueError("parameter real_time_factor: must be 0 with lockstep")
+                raise ParameterError("parameter real_time_factor: must be 0 with lockstep")
             if not cfg.lockstep_timeout_s > 0:
-                raise ValueError(
+                raise ParameterError(
                     f"parameter lockstep_timeout_s: must be > 0, got {cfg.lockstep_timeout_s}"
                 )
             if not cfg.step_s > 0 or not np.isfinite(cfg.step_s):
-                raise ValueError(f"parameter step_s: must be > 0, got {cfg.step_s}")
+                raise ParameterError(f"parameter step_s: must be > 0, got {cfg.step_s}")
             if cfg.real_time_factor < 0:
-                raise ValueError(
+                raise ParameterError(
                     f"parameter real_time_factor: must be >= 0, got {cfg.real_time_factor}"
                 )
             self.cfg = cfg
@@ -168,9 +169,7 @@ def _make_node():
         def _on_schedule(self, deputy: str, msg) -> None:
             self._callbacks_run += 1
             _, _, burns = convert.burns_from_schedule(msg)
-            late = self.sim.set_schedule(
-                deputy, [(b.t_start_s, b.duration_s, b.accel_eci_mps2) for b in burns]
-            )
+            late = self.sim.set_schedule(deputy, burns)
             self._scheduled.add(deputy)
             self.get_logger().info(
                 f"{deputy}: schedule of {len(burns)} burns received at t={self.sim.t_s:.1f}s"
@@ -182,7 +181,7 @@ def _make_node():
             self._pubs[topics.CLOCK].publish(convert.clock_from_seconds(t))
             truth = self.sim.states
             states = self.nav.measure(t, truth)
-            from formation_guidance.planning import relative_state
+            from formation_guidance.frames import relative_state
 
             for k, name in enumerate(self.sim.names):
                 x, xt = states[k], truth[k]

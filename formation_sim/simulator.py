@@ -21,7 +21,9 @@ runs out.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,8 +31,8 @@ from numpy.typing import NDArray
 
 from formation_guidance.errors import PropagationError
 from formation_guidance.frames import dcm_lvlh_eci
+from formation_guidance.propagator import Burn, IntegratorSettings, propagate
 from formation_guidance.scenario import Scenario
-from formation_sim.propagator import Burn, IntegratorSettings, propagate
 
 SIM_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
 G0_MPS2 = 9.80665  # standard gravity, defines Isp in seconds
@@ -95,22 +97,23 @@ class Simulator:
             return th.accel_max_mps2
         return th.accel_max_mps2 * th.mass_kg / self.ledgers[self.names[idx]].mass_kg
 
-    def set_schedule(self, deputy: str, burns: list[tuple[float, float, NDArray]]) -> int:
-        """Replace a deputy's scheduled burns (t_start, duration, accel ECI). Returns how many
-        burn-seconds already lay in the past and are dropped (counted as late)."""
+    def set_schedule(self, deputy: str, burns: Sequence[Burn]) -> int:
+        """Replace a deputy's scheduled burns (their ``index`` is ignored: they are the
+        deputy's). Returns how many burns already lay (partly) in the past: those parts are
+        dropped and counted as late."""
         idx = self.scenario.deputy_index(deputy)
         kept = []
         late = 0
-        for t0, dur, acc in burns:
-            acc = self._saturate(idx, np.asarray(acc, dtype=float))
-            t1 = t0 + dur
-            if t1 <= self.t_s:
+        for b in burns:
+            acc = self._saturate(idx, np.asarray(b.accel_eci_mps2, dtype=float))
+            b = dataclasses.replace(b, index=idx, accel_eci_mps2=acc)
+            if b.t_end_s <= self.t_s:
                 late += 1
                 continue
-            if t0 < self.t_s:
+            if b.t_start_s < self.t_s:
                 late += 1
-                t0 = self.t_s
-            kept.append(Burn(idx, float(t0), float(t1 - t0), tuple(acc)))
+                b = b.within(self.t_s, b.t_end_s)
+            kept.append(b)
         self.ledgers[deputy].late_burns += late
         self.schedules[idx] = kept
         return late
@@ -138,10 +141,7 @@ class Simulator:
         """Every burn segment active within [t0, t1]: scheduled ones and held commands."""
         out: list[Burn] = []
         for sched in self.schedules.values():
-            for b in sched:
-                lo, hi = max(b.t_start_s, t0), min(b.t_end_s, t1)
-                if hi > lo:
-                    out.append(Burn(b.index, lo, hi - lo, b.accel_eci_mps2))
+            out += [part for b in sched if (part := b.within(t0, t1)) is not None]
         for idx, cmd in self.commands.items():
             # Held from its stamp (or t0) until the timeout, exactly: the propagator splits there.
             lo, hi = max(t0, cmd.t_s), min(t1, cmd.t_s + self.settings.cmd_timeout_s)

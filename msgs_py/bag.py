@@ -26,6 +26,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
+from formation_guidance.errors import BagError
 from msgs_py.topics import QosSpec, TopicSpec
 
 METADATA_FILE = "metadata.yaml"
@@ -66,10 +67,6 @@ _ROS_NAME = r"[a-zA-Z][a-zA-Z0-9_]*"
 _TYPE_NAME = re.compile(rf"^({_ROS_NAME})/(?:({_ROS_NAME})/)?({_ROS_NAME})$")
 _MAX_RECURSION_DEPTH = 50  # ROSBAG2_CPP_LOCAL_MESSAGE_DEFINITION_SOURCE_MAX_RECURSION_DEPTH
 _DELIMITER = "=" * 80 + "\n"
-
-
-class BagError(Exception):
-    """A bag cannot be written or read as asked (bad path, unknown topic, closed writer)."""
 
 
 # ---------------------------------------------------------------------------------------------

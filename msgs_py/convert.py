@@ -7,7 +7,7 @@ accelerations in m/s^2, times in s since the scenario epoch (= ROS sim time).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +20,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from formation_guidance.propagator import Burn
 from msgs_py.topics import ECI_FRAME
 
 DIAG_LEVELS = {
@@ -142,17 +143,8 @@ def vector_from_accel_cmd(msg: Vector3Stamped) -> tuple[float, str, NDArray]:
     return seconds_from_time(msg.header.stamp), msg.header.frame_id, _arr(msg.vector)
 
 
-@dataclass(frozen=True)
-class ScheduledBurn:
-    """A constant ECI acceleration (m/s^2) over [t_start_s, t_start_s + duration_s]."""
-
-    t_start_s: float
-    duration_s: float
-    accel_eci_mps2: NDArray
-
-
 def schedule_from_burns(
-    deputy: str, t0_s: float, burns: list[ScheduledBurn]
+    deputy: str, t0_s: float, burns: Sequence[Burn]
 ) -> MultiDOFJointTrajectory:
     """Burn schedule as a piecewise-constant acceleration profile.
 
@@ -175,8 +167,10 @@ def schedule_from_burns(
     return msg
 
 
-def burns_from_schedule(msg: MultiDOFJointTrajectory) -> tuple[str, float, list[ScheduledBurn]]:
-    """(deputy, t0 s, burns) of a burn schedule; the inverse of ``schedule_from_burns``."""
+def burns_from_schedule(msg: MultiDOFJointTrajectory) -> tuple[str, float, list[Burn]]:
+    """(deputy, t0 s, burns) of a burn schedule; the inverse of ``schedule_from_burns``.
+
+    The burns are on row 1 (a chief/deputy pair) and carry no planned impulse."""
     t0 = seconds_from_time(msg.header.stamp)
     deputy = msg.joint_names[0] if msg.joint_names else ""
     burns = []
@@ -186,7 +180,7 @@ def burns_from_schedule(msg: MultiDOFJointTrajectory) -> tuple[str, float, list[
         if np.any(a != 0.0):
             ta = t0 + seconds_from_duration(cur.time_from_start)
             tb = t0 + seconds_from_duration(nxt.time_from_start)
-            burns.append(ScheduledBurn(ta, tb - ta, a))
+            burns.append(Burn(1, ta, tb - ta, a))
     return deputy, t0, burns
 
 

@@ -36,8 +36,8 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-# Importing msgs_py (this module's package) has already defaulted the discovery range to
-# LOCALHOST; main() makes sure again right before rclpy.init.
+# rcl reads the discovery range at init, not at import: main() defaults it to LOCALHOST
+# right before rclpy.init.
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException

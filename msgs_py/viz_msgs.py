@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from formation_guidance.viz import BurnArrow
 from msgs_py.convert import seconds_from_time, time_from_seconds
 
 ARROW_M_PER_MPS = 2000.0  # a 0.05 m/s burn draws as a 100 m arrow at formation scale
@@ -54,16 +55,6 @@ def positions_from_path(msg: Path) -> tuple[list[float], NDArray]:
 
 
 @dataclass(frozen=True)
-class SceneBurn:
-    """A burn arrow: deputy, start position (m), unit direction and delta-v (m/s), LVLH."""
-
-    deputy: str
-    r_lvlh_m: NDArray
-    direction_lvlh: NDArray
-    dv_mps: float
-
-
-@dataclass(frozen=True)
 class FormationScene:
     """What ``/formation/markers`` shows, LVLH of the chief (m)."""
 
@@ -72,7 +63,7 @@ class FormationScene:
     chief: str
     deputies: dict[str, NDArray]  # name -> current relative position
     target_orbits: dict[str, NDArray] = field(default_factory=dict)  # name -> (N, 3)
-    burns: tuple[SceneBurn, ...] = ()
+    burns: tuple[BurnArrow, ...] = ()
 
 
 def _color(rgba: tuple[float, float, float, float]) -> ColorRGBA:
@@ -144,7 +135,7 @@ def scene_from_marker_array(msg: MarkerArray) -> FormationScene:
     t_s, frame, chief = 0.0, "", ""
     deputies: dict[str, NDArray] = {}
     targets: dict[str, NDArray] = {}
-    burns: list[SceneBurn] = []
+    burns: list[BurnArrow] = []
     for m in msg.markers:
         t_s, frame = seconds_from_time(m.header.stamp), m.header.frame_id
         if m.ns == "chief":
@@ -159,6 +150,6 @@ def scene_from_marker_array(msg: MarkerArray) -> FormationScene:
             length = float(np.linalg.norm(tip - start))
             direction = (tip - start) / length if length > 0 else np.zeros(3)
             burns.append(
-                SceneBurn(m.text.split(" ")[0], start, direction, length / ARROW_M_PER_MPS)
+                BurnArrow(m.text.split(" ")[0], start, direction, length / ARROW_M_PER_MPS)
             )
     return FormationScene(t_s, frame, chief, deputies, targets, tuple(burns))

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from formation_guidance.continuous_guidance import fly_continuous
 from formation_guidance.report import SENGUPTA_TWO_IMPULSE_MPS
 from formation_guidance.scenario import builtin_scenarios, load_scenario
+from formation_sim.closed_loop import fly_continuous
 
 
 def run_case(name: str, accel_max: float | None, out: Path, method: str | None = None) -> None:

@@ -170,8 +170,9 @@ def test_diff_reports_missing_messages(bag: Path, tmp_path: Path) -> None:
 
 def test_plot_writes_pngs(tmp_path: Path) -> None:
     """A bag with a relative trajectory and a schedule gives four non-empty PNGs."""
+    from formation_guidance.propagator import Burn
     from msgs_py.bag_plot import plot_flight, read_flight
-    from msgs_py.convert import ScheduledBurn, odometry_from_state, schedule_from_burns
+    from msgs_py.convert import odometry_from_state, schedule_from_burns
 
     path = tmp_path / "rel"
     table = {s.name: s for s in topic_table("chief", ["deputy1"])}
@@ -180,7 +181,7 @@ def test_plot_writes_pngs(tmp_path: Path) -> None:
             writer.add_topic(table[name])
         import numpy as np
 
-        burns = [ScheduledBurn(10.0, 5.0, np.array([1e-3, 0.0, 0.0]))]
+        burns = [Burn(1, 10.0, 5.0, (1e-3, 0.0, 0.0))]
         writer.write(
             "/deputy1/burn_schedule",
             serialize_message(schedule_from_burns("deputy1", 0.0, burns)),

@@ -16,7 +16,7 @@ from formation_guidance.frames import (
     lvlh_from_eci,
 )
 from formation_guidance.gravity import GravityModel, gravity_accel
-from formation_sim.propagator import propagate
+from formation_guidance.propagator import propagate
 
 PROPERTY = settings(max_examples=60, deadline=None)
 J2_MODEL = GravityModel.with_degrees([2])

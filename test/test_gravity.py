@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements, eci_from_elements
 from formation_guidance.gravity import GravityModel, gravity_accel, zonal_potential
-from formation_sim.propagator import propagate
+from formation_guidance.propagator import propagate
 
 PROPERTY = settings(max_examples=60, deadline=None)
 SUBSETS = [[], [2], [3], [2, 4], [5, 6], [2, 3, 4, 5, 6]]

@@ -9,8 +9,8 @@ import pytest
 from formation_guidance.errors import PlanningError
 from formation_guidance.guidance import GuidanceExecutive, plan_epoch_states
 from formation_guidance.planning import PLAN_INTEGRATOR, plan_maneuver
+from formation_guidance.propagator import propagate
 from formation_guidance.scenario import load_scenario
-from formation_sim.propagator import propagate
 from formation_sim.simulator import SimSettings, Simulator
 
 DEPUTY = "deputy1"
@@ -219,7 +219,7 @@ def test_planning_failure_is_reported(scenario) -> None:
 def _fly(scenario, core: GuidanceExecutive, plan, step_s: float, t_end: float) -> Simulator:
     """The sim core executes the schedule; the executive sees every step's states."""
     sim = Simulator(scenario, SimSettings(step_s=step_s, cmd_timeout_s=2 * step_s))
-    sim.set_schedule(DEPUTY, [(b.t_start_s, b.duration_s, b.accel_eci_mps2) for b in plan.burns])
+    sim.set_schedule(DEPUTY, plan.burns)
     while sim.t_s < t_end - 1e-9 and core.phase == "executing":
         sim.step(min(step_s, t_end - sim.t_s))
         _feed(core, sim.t_s, sim.states)
@@ -233,7 +233,7 @@ def test_complete_with_achieved_errors_from_received_states(scenario, plan0) -> 
     assert core.phase == "complete" and sim.t_s == pytest.approx(plan0.t_final_s)
     a = core.achieved
     assert a["evaluated"] == "received state at t_f"
-    from formation_guidance.planning import relative_state
+    from formation_guidance.frames import relative_state
 
     err = relative_state(sim.states[0], sim.states[1], scenario.gravity) - plan0.target_lvlh_final
     assert a["achieved_Ex_m"] == pytest.approx(np.linalg.norm(err[:3]), rel=1e-12)

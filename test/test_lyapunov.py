@@ -9,11 +9,7 @@ import numpy as np
 import pytest
 
 from formation_guidance.constants import MU_EARTH
-from formation_guidance.continuous_guidance import (
-    ContinuousConfig,
-    ContinuousGuidanceExecutive,
-    fly_continuous,
-)
+from formation_guidance.continuous_guidance import ContinuousConfig, ContinuousGuidanceExecutive
 from formation_guidance.elements import OrbitalElements, eci_from_elements, elements_from_eci
 from formation_guidance.errors import ScenarioError
 from formation_guidance.formation_design import (
@@ -43,8 +39,9 @@ from formation_guidance.mean_elements import (
     osculating_from_mean,
     propagate_mean,
 )
+from formation_guidance.propagator import Burn, IntegratorSettings, propagate
 from formation_guidance.scenario import builtin_scenarios, load_scenario
-from formation_sim.propagator import Burn, IntegratorSettings, propagate
+from formation_sim.closed_loop import fly_continuous
 
 LOW_E = OrbitalElements(7100e3, 0.005, math.radians(70), 0.0, 0.0, 0.0)
 HIGH_E = OrbitalElements(42095.7e3, 0.8182, math.radians(50), 0.0, 0.0, math.pi)

@@ -12,15 +12,15 @@ import yaml
 from formation_guidance import cli
 from formation_guidance.errors import PlanningError
 from formation_guidance.frames import dcm_lvlh_eci
-from formation_guidance.offline import simulate_scenario
 from formation_guidance.planning import (
     PLAN_INTEGRATOR,
     correct_two_impulse,
     plan_from_dict,
     plan_two_impulse,
 )
+from formation_guidance.propagator import propagate
 from formation_guidance.scenario import builtin_scenarios, load_scenario
-from formation_sim.propagator import propagate
+from formation_sim.offline import simulate_scenario
 
 BUILTIN = "canx45_ato1000_ato500"
 T1, T2 = 4.35, 4768.73  # Eyer & Damaren 2009 Table 4 impulse times (s)
@@ -69,7 +69,7 @@ def test_two_burns_with_consistent_durations_and_directions(plan, scenario):
         # documented to 1e-9 rad); this propagation rounds differently, so 1e-10 rad.
         C = dcm_lvlh_eci(chief[:3], chief[3:])
         np.testing.assert_allclose(
-            C @ b.accel_eci_mps2 / accel_max, b.dv_lvlh_mps / dv, rtol=0, atol=1e-10
+            C @ b.accel_eci_mps2 / accel_max, np.asarray(b.dv_lvlh_mps) / dv, rtol=0, atol=1e-10
         )
         assert b.dv_mps == pytest.approx(dv, rel=1e-14)
     total = sum(np.linalg.norm(b.dv_lvlh_mps) for b in plan.burns)

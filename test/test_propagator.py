@@ -13,8 +13,7 @@ from formation_guidance.elements import OrbitalElements, eci_from_elements, elem
 from formation_guidance.errors import PropagationError
 from formation_guidance.gravity import GravityModel, gravity_accel, zonal_potential
 from formation_guidance.mean_elements import mean_elements_from_eci
-from formation_guidance.scenario import load_scenario
-from formation_sim.propagator import (
+from formation_guidance.propagator import (
     METHODS,
     Burn,
     IntegratorSettings,
@@ -23,6 +22,7 @@ from formation_sim.propagator import (
     propagate_ensemble,
     propagate_reference,
 )
+from formation_guidance.scenario import load_scenario
 
 SCIPY_TIGHT = IntegratorSettings(method="scipy_dop853", rtol=1e-13, atol=1e-8)
 BURNS = (

@@ -33,6 +33,7 @@ import pytest
 from common import init_test_context, ros_test_env, stop_process, wait_for
 
 from formation_guidance.guidance import GuidanceExecutive
+from formation_guidance.propagator import Burn
 from formation_guidance.scenario import Scenario, load_scenario
 from formation_sim.simulator import SimSettings, Simulator
 from msgs_py.bag import read_messages
@@ -144,7 +145,7 @@ def test_offline_sim_reproduces_recorded_states(name: str) -> None:
     sim = Simulator(scenario, SimSettings(step_s=step, cmd_timeout_s=2 * step))
     # The recorded initial states are the scenario's (what the sim started from).
     np.testing.assert_allclose(states[DEPUTY][0][1], sim.states[1], rtol=0, atol=1e-9)
-    sim.set_schedule(DEPUTY, burns)
+    sim.set_schedule(DEPUTY, [Burn(1, *b) for b in burns])
     worst_r = worst_v = 0.0
     for (tc, xc), (td, xd) in zip(chief, deputy, strict=True):
         assert tc == td

@@ -12,7 +12,7 @@ import yaml
 from formation_guidance.constants import MU_EARTH, R_EARTH
 from formation_guidance.elements import elements_from_eci
 from formation_guidance.errors import FormationError, ScenarioError
-from formation_guidance.planning import relative_state
+from formation_guidance.frames import relative_state
 from formation_guidance.scenario import builtin_scenarios, load_scenario
 
 BUILTIN = "canx45_ato1000_ato500"

@@ -211,7 +211,7 @@ def test_ring_lockstep_over_dds_equals_offline_bit_for_bit(tmp_path) -> None:
 
 @pytest.mark.slow
 def test_lyapunov_guidance_answers_in_lockstep_bit_for_bit(tmp_path) -> None:
-    from formation_guidance.continuous_guidance import fly_continuous
+    from formation_sim.closed_loop import fly_continuous
 
     data = copy.deepcopy(load_scenario("sengupta_lowe_pco1000_pco2000_a0_j2j6").source)
     t_end = 200.0

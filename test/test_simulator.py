@@ -12,9 +12,9 @@ import pytest
 
 from formation_guidance.errors import PropagationError
 from formation_guidance.frames import dcm_lvlh_eci
+from formation_guidance.propagator import Burn, propagate
 from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
-from formation_sim.propagator import Burn, propagate
 from formation_sim.simulator import (
     G0_MPS2,
     SIM_INTEGRATOR,
@@ -41,7 +41,7 @@ def _with_thruster(scenario, **thruster):
 def test_scheduled_burn_runs_at_its_sim_time_not_at_step_ticks(canx) -> None:
     t0, dur, acc = 123.456, 7.89, np.array([2e-4, -5e-4, 3e-4])
     sim = Simulator(canx, SimSettings(step_s=10.0))
-    sim.set_schedule("deputy1", [(t0, dur, acc)])
+    sim.set_schedule("deputy1", [Burn(1, t0, dur, acc)])
     while sim.t_s < 300.0 - 1e-9:
         sim.step()
     ref = propagate(
@@ -71,7 +71,9 @@ def test_schedule_already_past_is_cut_and_counted_late(canx) -> None:
     sim = Simulator(canx, SimSettings(step_s=10.0))
     sim.step()
     sim.step()  # t = 20
-    late = sim.set_schedule("deputy1", [(5.0, 10.0, [1e-4, 0, 0]), (15.0, 10.0, [1e-4, 0, 0])])
+    late = sim.set_schedule(
+        "deputy1", [Burn(1, 5.0, 10.0, (1e-4, 0, 0)), Burn(1, 15.0, 10.0, (1e-4, 0, 0))]
+    )
     assert late == 2
     assert [(b.t_start_s, b.duration_s) for b in sim.schedules[1]] == [(20.0, 5.0)]
 

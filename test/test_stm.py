@@ -22,8 +22,8 @@ from formation_guidance.errors import PlanningError
 from formation_guidance.formations import pco_state
 from formation_guidance.frames import dcm_lvlh_eci
 from formation_guidance.hcw import solve_two_impulse
-from formation_guidance.offline import simulate_scenario
 from formation_guidance.planning import plan_from_dict, plan_maneuver
+from formation_guidance.propagator import propagate
 from formation_guidance.scenario import builtin_scenarios, load_scenario
 from formation_guidance.stm_optimizer import (
     DesignSpace,
@@ -38,7 +38,7 @@ from formation_guidance.two_impulse import (
     dv_total,
     rotation_about,
 )
-from formation_sim.propagator import propagate
+from formation_sim.offline import simulate_scenario
 
 ATO_ATO, ATO_PCO, PCO_PCO = "canx45_ato1000_ato500", "canx45_ato500_pco50", "canx45_pco50_pco100"
 # Eyer & Damaren 2009 Table 3 baseline delta-v (m/s), as printed.

@@ -11,12 +11,11 @@ import pytest
 
 from formation_guidance.frames import dcm_lvlh_eci
 from formation_guidance.scenario import load_scenario
-from formation_guidance.viz import TrajectoryHistory, burn_arrow, target_orbits
+from formation_guidance.viz import BurnArrow, TrajectoryHistory, burn_arrow, target_orbits
 from msgs_py import topics
 from msgs_py.viz_msgs import (
     ARROW_M_PER_MPS,
     FormationScene,
-    SceneBurn,
     marker_array_from_scene,
     path_from_positions,
     positions_from_path,
@@ -78,7 +77,7 @@ def test_marker_array_round_trip() -> None:
         chief="chief",
         deputies={"deputy1": np.array([1.0, 900.0, -2.0]), "deputy2": np.array([0.0, -5.0, 3.0])},
         target_orbits={"deputy1": np.array([[0.0, 500.0, 0.0], [1.0, 501.0, 0.0]])},
-        burns=(SceneBurn("deputy1", np.array([0.0, 1000.0, 0.0]), direction, 0.0437),),
+        burns=(BurnArrow("deputy1", np.array([0.0, 1000.0, 0.0]), direction, 0.0437),),
     )
     msg = marker_array_from_scene(scene)
     assert {m.ns for m in msg.markers} == {"chief", "deputy", "target_orbit", "burn", "label"}

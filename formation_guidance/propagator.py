@@ -10,6 +10,7 @@ call (``propagate_ensemble``). Figures: benchmarks/bench_propagator.py.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 from collections.abc import Sequence
@@ -25,12 +26,27 @@ from formation_guidance.gravity import GravityModel, gravity_accel, zonal_coeffi
 
 @dataclass(frozen=True)
 class Burn:
-    """Constant ECI acceleration (m/s^2) on spacecraft ``index`` of the state stack."""
+    """The one burn type, from planner to schedule message to simulator: a constant ECI
+    acceleration (m/s^2) over [t_start_s, t_start_s + duration_s] on spacecraft ``index`` of
+    the state stack (1: the deputy of a chief/deputy pair).
+
+    ``dv_lvlh_mps`` is the LVLH impulse the burn flies when it was planned from one (Eyer &
+    Damaren 2009 Eq. 6: T_on = |dv| / U_max along dv, fixed in ECI at the burn start).
+    """
 
     index: int
     t_start_s: float
     duration_s: float
     accel_eci_mps2: tuple[float, float, float]
+    dv_lvlh_mps: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        # Plain float tuples: hashable, comparable, and independent of the caller's arrays.
+        object.__setattr__(self, "t_start_s", float(self.t_start_s))
+        object.__setattr__(self, "duration_s", float(self.duration_s))
+        object.__setattr__(self, "accel_eci_mps2", tuple(map(float, self.accel_eci_mps2)))
+        if self.dv_lvlh_mps is not None:
+            object.__setattr__(self, "dv_lvlh_mps", tuple(map(float, self.dv_lvlh_mps)))
 
     @property
     def t_end_s(self) -> float:
@@ -40,6 +56,17 @@ class Burn:
     def dv_mps(self) -> float:
         """Delta-v magnitude of the burn, |a| * duration."""
         return float(np.linalg.norm(self.accel_eci_mps2)) * self.duration_s
+
+    def on(self, index: int) -> Burn:
+        """The same burn on spacecraft ``index`` of another state stack."""
+        return dataclasses.replace(self, index=index)
+
+    def within(self, t0_s: float, t1_s: float) -> Burn | None:
+        """The part of the burn inside [t0_s, t1_s], or None when nothing is left."""
+        lo, hi = max(self.t_start_s, t0_s), min(self.t_end_s, t1_s)
+        if hi <= lo:
+            return None
+        return dataclasses.replace(self, t_start_s=lo, duration_s=hi - lo)
 
 
 METHODS = ("picard", "dop853", "rk4", "rk4_quantised", "scipy_dop853")
