@@ -197,15 +197,23 @@ def _run_blocked(code: str, blocked: set[str]) -> subprocess.CompletedProcess:
     )
 
 
-def test_guidance_core_imports_without_the_layers_above():
-    """Every guidance core module imports with formation_sim, msgs_py and ROS absent."""
+@pytest.mark.parametrize(
+    ("files", "blocked"),
+    [
+        (GUIDANCE_CORE, {"formation_sim", "msgs_py", "rclpy", "rosgraph_msgs"}),
+        (SIM_CORE, {"msgs_py", "rclpy"}),
+    ],
+    ids=["guidance core", "sim core"],
+)
+def test_core_imports_without_the_layers_above(files, blocked):
+    """Every module of a core imports in a fresh interpreter with the layers above absent."""
     modules = [
         ".".join(p.relative_to(ROOT).with_suffix("").parts)
-        for p in GUIDANCE_CORE
+        for p in files
         if p.name != "__init__.py"
     ]
     code = f"for m in {modules!r}:\n    __import__(m)\nprint('ok')\n"
-    out = _run_blocked(code, {"formation_sim", "msgs_py", "rclpy", "rosgraph_msgs"})
+    out = _run_blocked(code, blocked)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
 
@@ -227,17 +235,6 @@ def test_guidance_core_plans_onboard_without_simulator():
     n_burns, dv = out.stdout.split()
     assert int(n_burns) >= 2
     assert 0.0 < float(dv) < 1.0
-
-
-def test_sim_core_imports_without_msgs_py_or_ros():
-    modules = [
-        ".".join(p.relative_to(ROOT).with_suffix("").parts)
-        for p in SIM_CORE
-        if p.name != "__init__.py"
-    ]
-    code = f"for m in {modules!r}:\n    __import__(m)\nprint('ok')\n"
-    out = _run_blocked(code, {"msgs_py", "rclpy"})
-    assert out.returncode == 0, out.stderr
 
 
 def test_offline_cli_loads_no_ros():
