@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from formation_guidance import methods
 from formation_guidance.errors import FormationError
 
 
@@ -137,8 +138,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_demo)
     p = sub.add_parser("plan", help="plan a scenario offline (no ROS), write plan JSON")
     p.add_argument("scenario", help="built-in name or path")
+    impulsive = methods.names("impulsive")
     p.add_argument(
-        "--method", default=None, help="stm | stm_corrected | baseline (default: the scenario's)"
+        "--method",
+        default=None,
+        choices=impulsive,
+        help=f"{' | '.join(impulsive)} (default: the scenario's)",
     )
     p.add_argument("-o", "--output", default=None, help="plan JSON path (default stdout)")
     p.set_defaults(func=_cmd_plan)
@@ -175,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     except FormationError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except (OSError, json.JSONDecodeError, KeyError) as exc:
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError, KeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

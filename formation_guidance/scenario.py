@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,6 @@ from formation_guidance.gravity import SUPPORTED_DEGREES, GravityModel, gravity_
 from formation_guidance.problem import GuidanceSpec, Thruster
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
-FORMATION_TYPES = ("ato", "pco", "lvlh", "eci", "elements_delta", "pco_elements")
 MIN_PERIGEE_ALT_M = 100e3
 
 
@@ -182,13 +181,340 @@ class Scenario:
         return np.concatenate([r, v])
 
 
+# --- the key table: one declaration per section, used to validate and to write the docs ------
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "required"
+
+
+REQUIRED: Any = _Required()  # Key.default of a key that must be given
+
+
+@dataclass(frozen=True)
+class Key:
+    """One scenario key: its kind, range, default and meaning.
+
+    ``kind``: number, integer, string, name (identifier-like), bool, choice, method, vector3,
+    zonals, mapping (of ``section``), list (of ``section``), formation, or refused (the
+    key is recognised but not implemented; ``doc`` says why). ``default`` is the value of an
+    absent key (None: none); ``shown`` is how the docs state a default the code derives.
+    """
+
+    name: str
+    kind: str
+    doc: str
+    default: Any = None
+    lo: float | None = None
+    lo_open: bool = False
+    hi: float | None = None
+    choices: tuple[str, ...] = ()
+    section: str = ""
+    shown: str = ""
+
+    @property
+    def unit(self) -> str:
+        """The SI unit the name's suffix declares (DESIGN.md Conventions)."""
+        for suffix, unit in UNIT_SUFFIXES:
+            if self.name.endswith(suffix):
+                return unit
+        return ""
+
+
+UNIT_SUFFIXES = (
+    ("_mps2", "m/s^2"),
+    ("_mps", "m/s"),
+    ("_kg", "kg"),
+    ("_deg", "deg"),
+    ("_s", "s"),
+    ("_m", "m"),
+)
+
+
+@dataclass(frozen=True)
+class Section:
+    """The keys of one mapping in the document; ``path`` is how the docs name it."""
+
+    path: str
+    doc: str
+    keys: tuple[Key, ...]
+
+    def key(self, name: str) -> Key:
+        return next(k for k in self.keys if k.name == name)
+
+
+GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
+# maneuver keys the ManeuverSpec holds itself; every other maneuver key is an option.
+MANEUVER_FIELDS = ("method", "periods", "duration_s", "pos_tol_m", "vel_tol_mps")
+_POS = {"lo": 0.0, "lo_open": True}
+
+SECTIONS: dict[str, Section] = {
+    s.path: s
+    for s in (
+        Section(
+            "scenario",
+            "The document: a mapping with these keys.",
+            (
+                Key(
+                    "name",
+                    "string",
+                    "scenario name (plans and results carry it)",
+                    shown="file stem",
+                ),
+                Key("description", "string", "one line for `formation scenarios`"),
+                Key("chief", "mapping", "the chief's orbit at t = 0", REQUIRED, section="chief"),
+                Key(
+                    "deputies",
+                    "list",
+                    "the deputies, at least one",
+                    REQUIRED,
+                    section="deputies[k]",
+                ),
+                Key("maneuver", "mapping", "what guidance does", section="maneuver", shown="{}"),
+                Key("gravity", "mapping", "the force model", section="gravity", shown="{}"),
+                Key(
+                    "navigation_seed",
+                    "integer",
+                    "seed of the navigation-error generator",
+                    0,
+                    lo=0.0,
+                ),
+                Key(
+                    "formation_target",
+                    "refused",
+                    "multi-deputy polygon targets (Lim & Bang 2008 collocation) are not "
+                    "implemented yet; give each deputy its own target",
+                ),
+            ),
+        ),
+        Section(
+            "chief",
+            "Osculating elements at t = 0 (this form, or the state form below). Give a_m or "
+            "perigee_alt_m, and M_deg or nu_deg, not both of a pair.",
+            (
+                Key("name", "name", "spacecraft name", "chief"),
+                Key("perigee_alt_m", "number", "perigee altitude above re_m (or a_m)"),
+                Key("a_m", "number", "semi-major axis (or perigee_alt_m)", **_POS),
+                Key("e", "number", "eccentricity", REQUIRED, lo=0.0, hi=1.0),
+                Key("i_deg", "number", "inclination", REQUIRED, lo=0.0, hi=180.0 + 1e-12),
+                Key("raan_deg", "number", "right ascension of the ascending node", 0.0),
+                Key("argp_deg", "number", "argument of perigee", 0.0),
+                Key("M_deg", "number", "mean anomaly (or nu_deg)", 0.0),
+                Key("nu_deg", "number", "true anomaly (or M_deg)"),
+                Key(
+                    "navigation",
+                    "mapping",
+                    "navigation error of its published state",
+                    section="navigation",
+                    shown="{}",
+                ),
+            ),
+        ),
+        Section(
+            "chief (state form)",
+            "An ECI state at t = 0 instead of elements (chosen when r_eci_m or v_eci_mps is "
+            "given).",
+            (
+                Key("name", "name", "spacecraft name", "chief"),
+                Key("r_eci_m", "vector3", "ECI position", REQUIRED),
+                Key("v_eci_mps", "vector3", "ECI velocity", REQUIRED),
+                Key(
+                    "navigation",
+                    "mapping",
+                    "navigation error of its published state",
+                    section="navigation",
+                    shown="{}",
+                ),
+            ),
+        ),
+        Section(
+            "navigation",
+            "`chief.navigation`, `deputies[k].navigation`: zero-mean Gaussian error per ECI "
+            "component of the published state (0 = exact).",
+            (
+                Key("pos_sigma_m", "number", "position sigma", 0.0, lo=0.0),
+                Key("vel_sigma_mps", "number", "velocity sigma", 0.0, lo=0.0),
+            ),
+        ),
+        Section(
+            "deputies[k]",
+            "One deputy.",
+            (
+                Key("name", "name", "spacecraft name, unique", shown="deputy<k+1>"),
+                Key("initial", "formation", "its relative orbit at t = 0", REQUIRED),
+                Key(
+                    "target",
+                    "formation",
+                    "the relative orbit to reach (ato, pco, lvlh or pco_elements); needed "
+                    "unless maneuver.method is none",
+                ),
+                Key("thruster", "mapping", "its thruster", section="thruster", shown="{}"),
+                Key(
+                    "navigation",
+                    "mapping",
+                    "navigation error of its published state",
+                    section="navigation",
+                    shown="{}",
+                ),
+            ),
+        ),
+        Section(
+            "thruster",
+            "`deputies[k].thruster`.",
+            (
+                Key("accel_max_mps2", "number", "thrust acceleration limit", 0.0008475, **_POS),
+                Key("mass_kg", "number", "wet mass (with isp_s: mass depletion)", **_POS),
+                Key("isp_s", "number", "specific impulse; needs mass_kg", **_POS),
+            ),
+        ),
+        Section(
+            "maneuver",
+            "What guidance does. The keys after vel_tol_mps are method options "
+            "(`ManeuverSpec.options`, only those given); their defaults are the readers'.",
+            (
+                Key("method", "method", "guidance method (docs/methods/)", "stm"),
+                Key(
+                    "periods",
+                    "number",
+                    "window in chief orbits at t = 0 (or duration_s)",
+                    1.0,
+                    **_POS,
+                ),
+                Key("duration_s", "number", "window length (or periods)", **_POS),
+                Key("pos_tol_m", "number", "per-axis final position tolerance", 2.5, **_POS),
+                Key("vel_tol_mps", "number", "per-axis final velocity tolerance", 0.1, **_POS),
+                Key(
+                    "t1_s",
+                    "number",
+                    "stm, stm_corrected: fixed first impulse time (with t2_s; default: optimised)",
+                    lo=0.0,
+                ),
+                Key("t2_s", "number", "stm, stm_corrected: fixed second impulse time", lo=0.0),
+                Key(
+                    "control_period_s",
+                    "number",
+                    "continuous methods: control period",
+                    10.0,
+                    **_POS,
+                ),
+                Key(
+                    "gains",
+                    "mapping",
+                    "lyapunov: gains (Sengupta 2003 Table 5.4; default: estimated from n)",
+                    section="gains",
+                ),
+                Key(
+                    "desired",
+                    "choice",
+                    "continuous methods: desired motion from the truth or the mean-element model",
+                    "truth",
+                    choices=("truth", "mean"),
+                ),
+                Key(
+                    "desired_at_orbits",
+                    "number",
+                    "continuous methods: the desired motion "
+                    "reaches the target this many orbits on",
+                    0.0,
+                    lo=0.0,
+                ),
+                Key("perturbation_terms", "bool", "lyapunov: cancel the J2 terms", True),
+                Key("oe_gain_scale", "number", "mean_oe_feedback: gain scale", 1.0, **_POS),
+            ),
+        ),
+        Section(
+            "gains",
+            "`maneuver.gains` (Sengupta 2003 Table 5.4): all five, each > 0.",
+            tuple(Key(g, "number", "gain", REQUIRED, **_POS) for g in GAIN_KEYS),
+        ),
+        Section(
+            "gravity",
+            "The force model (point mass plus zonal harmonics J2..J6, DESIGN.md constants).",
+            (
+                Key(
+                    "zonals",
+                    "zonals",
+                    "zonal degrees to include, each of 2..6 once",
+                    SUPPORTED_DEGREES,
+                ),
+                Key("mu", "number", "gravitational parameter (m^3/s^2)", MU_EARTH, **_POS),
+                Key("re_m", "number", "equatorial radius", R_EARTH, **_POS),
+            ),
+        ),
+    )
+}
+
+# A relative orbit (deputies[k].initial, deputies[k].target) by its `type`. Keys ending _deg
+# are stored in FormationSpec.params as radians under _rad.
+FORMATIONS: dict[str, Section] = {
+    s.path: s
+    for s in (
+        Section(
+            "ato",
+            "along-track orbit: ahead of the chief, at rest",
+            (Key("separation_m", "number", "along-track separation (y)", REQUIRED),),
+        ),
+        Section(
+            "pco",
+            "projected circular orbit (Sengupta 2003 Eq. 3.12, HCW)",
+            (
+                Key("radius_m", "number", "projected circle radius", REQUIRED, **_POS),
+                Key("phase_deg", "number", "phase a0 of Eq. 3.12", 0.0),
+            ),
+        ),
+        Section(
+            "pco_elements",
+            "PCO as mean element differences, J2 rate matched (Sengupta 2003 Table 3.2)",
+            (
+                Key("radius_m", "number", "projected circle radius", REQUIRED, **_POS),
+                Key("phase_deg", "number", "phase a0", 0.0),
+            ),
+        ),
+        Section(
+            "lvlh",
+            "a relative state in the chief's LVLH frame",
+            (
+                Key("r_m", "vector3", "LVLH position", REQUIRED),
+                Key("v_mps", "vector3", "LVLH velocity (rate in the rotating frame)", REQUIRED),
+            ),
+        ),
+        Section(
+            "eci",
+            "an absolute ECI state (initial only)",
+            (
+                Key("r_eci_m", "vector3", "ECI position", REQUIRED),
+                Key("v_eci_mps", "vector3", "ECI velocity", REQUIRED),
+            ),
+        ),
+        Section(
+            "elements_delta",
+            "osculating element offsets from the chief (initial only)",
+            (
+                Key("da_m", "number", "semi-major axis offset", 0.0),
+                Key("de", "number", "eccentricity offset", 0.0),
+                Key("di_deg", "number", "inclination offset", 0.0),
+                Key("draan_deg", "number", "RAAN offset", 0.0),
+                Key("dargp_deg", "number", "argument of perigee offset", 0.0),
+                Key("dM_deg", "number", "mean anomaly offset", 0.0),
+            ),
+        ),
+    )
+}
+FORMATION_TYPES = tuple(FORMATIONS)
+TARGET_TYPES = ("ato", "pco", "lvlh", "pco_elements")
+
+
 def builtin_scenarios() -> dict[str, Path]:
     """Built-in scenario names and their files."""
     return {p.stem: p for p in sorted(SCENARIO_DIR.glob("*.yaml"))}
 
 
 def load_scenario(source: str | Path | dict[str, Any]) -> Scenario:
-    """Load and validate a scenario from a built-in name, a YAML path, or a dict."""
+    """Load and validate a scenario from a built-in name, a YAML path, or a dict.
+
+    Every failure is one ScenarioError line: not a file, not UTF-8 text, not YAML, not a
+    mapping, or the first bad key by its path."""
     if isinstance(source, dict):
         return parse_scenario(source)
     builtin = builtin_scenarios()
@@ -197,16 +523,33 @@ def load_scenario(source: str | Path | dict[str, Any]) -> Scenario:
         names = ", ".join(builtin)
         raise ScenarioError(f"scenario '{source}' is neither a file nor a built-in ({names})")
     try:
-        data = yaml.safe_load(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+        raise ScenarioError(f"{path}: not valid YAML: {_yaml_problem(exc)}") from None
     if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: a scenario must be a mapping")
+        got = "an empty document" if data is None else f"a {type(data).__name__}"
+        raise ScenarioError(f"{path}: a scenario must be a mapping, got {got}")
     data.setdefault("name", path.stem)
     return parse_scenario(data)
 
 
-# --- validation helpers: each names the key it checks -------------------------------------
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """One line for a YAML error: what and where (PyYAML's text spans several lines)."""
+    if isinstance(exc, yaml.MarkedYAMLError) and exc.problem_mark is not None:
+        mark = exc.problem_mark
+        return f"{exc.problem} (line {mark.line + 1}, column {mark.column + 1})"
+    return " ".join(str(exc).split())
+
+
+# --- validation: the table above drives it; each message starts with the key's path ---------
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
 
 
 def _mapping(data: Any, key: str) -> dict[str, Any]:
@@ -215,110 +558,222 @@ def _mapping(data: Any, key: str) -> dict[str, Any]:
     return data
 
 
-def _number(
-    data: dict,
-    key: str,
-    path: str,
-    *,
-    default: Any = ...,
-    lo: float | None = None,
-    hi: float | None = None,
-    lo_open: bool = False,
-) -> float:
-    if key not in data:
-        if default is ...:
-            raise ScenarioError(f"{path}.{key}: missing")
-        return default
-    v = data[key]
+def _number(v: Any, path: str, key: Key) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ScenarioError(f"{path}.{key}: must be a number, got {v!r}")
+        raise ScenarioError(f"{path}: must be a number, got {v!r}")
     v = float(v)
     if not math.isfinite(v):
-        raise ScenarioError(f"{path}.{key}: must be finite, got {v!r}")
-    if lo is not None and (v < lo or (lo_open and v == lo)):
-        raise ScenarioError(f"{path}.{key}: must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
-    if hi is not None and v >= hi:
-        raise ScenarioError(f"{path}.{key}: must be < {hi:g}, got {v:g}")
+        raise ScenarioError(f"{path}: must be finite, got {v!r}")
+    lo = key.lo
+    if lo is not None and (v < lo or (key.lo_open and v == lo)):
+        raise ScenarioError(f"{path}: must be {'>' if key.lo_open else '>='} {lo:g}, got {v:g}")
+    if key.hi is not None and v >= key.hi:
+        raise ScenarioError(f"{path}: must be < {key.hi:g}, got {v:g}")
     return v
 
 
-def _vector(data: dict, key: str, path: str) -> NDArray:
-    v = data.get(key)
-    if v is None:
-        raise ScenarioError(f"{path}.{key}: missing")
+def _vector(v: Any, path: str) -> NDArray:
     if not isinstance(v, list) or len(v) != 3:
-        raise ScenarioError(f"{path}.{key}: must be a list of 3 numbers, got {v!r}")
-    arr = np.array([_number({"c": c}, "c", f"{path}.{key}[{i}]") for i, c in enumerate(v)])
-    return arr
+        raise ScenarioError(f"{path}: must be a list of 3 numbers, got {v!r}")
+    any_number = Key("c", "number", "")
+    return np.array([_number(c, f"{path}[{i}]", any_number) for i, c in enumerate(v)])
 
 
-def _reject_unknown(data: dict, allowed: set[str], path: str) -> None:
-    unknown = sorted(set(data) - allowed)
+def _zonals(v: Any, path: str) -> list[int]:
+    if not isinstance(v, list):
+        raise ScenarioError(f"{path}: must be a list of degrees, got {v!r}")
+    for z in v:
+        if isinstance(z, bool) or z not in SUPPORTED_DEGREES:
+            raise ScenarioError(f"{path}: unknown zonal degree {z!r} (supported: 2, 3, 4, 5, 6)")
+    if len(set(v)) != len(v):
+        raise ScenarioError(f"{path}: repeated degree in {v}")
+    return [int(z) for z in v]
+
+
+def _value(v: Any, path: str, key: Key) -> Any:
+    """The checked value of one key (numbers as float); nested mappings by their section."""
+    kind = key.kind
+    if kind == "number":
+        return _number(v, path, key)
+    if kind == "integer":
+        if isinstance(v, bool) or not isinstance(v, int) or (key.lo is not None and v < key.lo):
+            raise ScenarioError(f"{path}: must be an integer >= {key.lo:g}, got {v!r}")
+        return v
+    if kind == "string":
+        if not isinstance(v, str) or not v:
+            raise ScenarioError(f"{path}: must be a non-empty string")
+        return v
+    if kind == "name":
+        if not isinstance(v, str) or not v.isidentifier():
+            raise ScenarioError(f"{path}: must be an identifier-like string, got {v!r}")
+        return v
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise ScenarioError(f"{path}: must be true or false, got {v!r}")
+        return v
+    if kind == "choice":
+        if v not in key.choices:
+            raise ScenarioError(f"{path}: must be one of {', '.join(key.choices)}, got {v!r}")
+        return v
+    if kind == "method":
+        return methods.method(v, path).name
+    if kind == "vector3":
+        return _vector(v, path)
+    if kind == "zonals":
+        return _zonals(v, path)
+    if kind == "mapping" and key.section:
+        return check_section(v, SECTIONS[key.section], path)
+    if kind == "refused":
+        raise ScenarioError(f"{path}: {key.doc}")
+    return v  # mapping without section, list, formation: checked by their parsers
+
+
+def check_section(data: Any, section: Section, path: str) -> dict[str, Any]:
+    """The keys of ``data`` checked against ``section``: an unknown key, a missing required
+    key or a bad value raises ScenarioError naming its path. Returns the given keys' values;
+    absent keys are left out (``_get`` supplies the declared default)."""
+    data = _mapping(data, path or "scenario")
+    allowed = {k.name for k in section.keys if k.kind != "refused"}
+    declared = {k.name for k in section.keys}
+    unknown = sorted(set(data) - declared)
     if unknown:
         raise ScenarioError(
-            f"{path}.{unknown[0]}: unknown key (allowed: {', '.join(sorted(allowed))})"
+            f"{_join(path or 'scenario', unknown[0])}: unknown key "
+            f"(allowed: {', '.join(sorted(allowed))})"
         )
+    out: dict[str, Any] = {}
+    for key in section.keys:
+        if key.name in data:
+            out[key.name] = _value(data[key.name], _join(path, key.name), key)
+        elif key.default == REQUIRED:
+            raise ScenarioError(f"{_join(path, key.name)}: missing")
+    return out
 
 
-def _parse_chief(data: dict, mu: float, re_m: float) -> tuple[NDArray, NDArray]:
+def _get(values: dict[str, Any], section: Section, name: str) -> Any:
+    """A checked value, or the key's declared default (None when it has none)."""
+    return values[name] if name in values else section.key(name).default
+
+
+def _sub(values: dict[str, Any], section: Section, name: str, path: str) -> dict[str, Any]:
+    """A checked nested mapping; an absent one is checked as {} (its required keys)."""
+    if name in values:
+        return values[name]
+    return check_section({}, SECTIONS[section.key(name).section], _join(path, name))
+
+
+def _parse_chief(
+    data: Any, mu: float, re_m: float
+) -> tuple[str, NavigationSpec, NDArray, NDArray]:
+    """The chief's name, navigation and ECI state at t = 0 (elements or state form)."""
     path = "chief"
+    data = _mapping(data, path)
     if "r_eci_m" in data or "v_eci_mps" in data:
-        _reject_unknown(data, {"r_eci_m", "v_eci_mps", "name", "navigation"}, path)
-        r, v = _vector(data, "r_eci_m", path), _vector(data, "v_eci_mps", path)
+        sec = SECTIONS["chief (state form)"]
+        vals = check_section(data, sec, path)
+        r, v = vals["r_eci_m"], vals["v_eci_mps"]
         el = elements_from_eci(r, v, mu)
         if not el.e < 1.0 or el.a_m <= 0:
             raise ScenarioError(f"{path}: the state is not an elliptic orbit (e = {el.e:.4g})")
         if el.a_m * (1 - el.e) - re_m < MIN_PERIGEE_ALT_M:
             raise ScenarioError(f"{path}: perigee altitude below {MIN_PERIGEE_ALT_M / 1e3:g} km")
-        return r, v
-    allowed = {"perigee_alt_m", "a_m", "e", "i_deg", "raan_deg", "argp_deg", "M_deg", "nu_deg"}
-    _reject_unknown(data, allowed | {"name", "navigation"}, path)
-    e = _number(data, "e", path, lo=0.0, hi=1.0)
-    if "a_m" in data and "perigee_alt_m" in data:
-        raise ScenarioError(f"{path}: give either a_m or perigee_alt_m, not both")
-    if "a_m" in data:
-        a = _number(data, "a_m", path, lo=0.0, lo_open=True)
     else:
-        a = (re_m + _number(data, "perigee_alt_m", path)) / (1.0 - e)
+        sec = SECTIONS["chief"]
+        vals = check_section(data, sec, path)
+        r, v = _chief_from_elements(vals, re_m, mu)
+    nav = _navigation(_sub(vals, sec, "navigation", path))
+    return _get(vals, sec, "name"), nav, r, v
+
+
+def _chief_from_elements(vals: dict[str, Any], re_m: float, mu: float) -> tuple[NDArray, NDArray]:
+    path, sec = "chief", SECTIONS["chief"]
+    e = vals["e"]
+    if "a_m" in vals and "perigee_alt_m" in vals:
+        raise ScenarioError(f"{path}: give either a_m or perigee_alt_m, not both")
+    if "a_m" in vals:
+        a = vals["a_m"]
+    elif "perigee_alt_m" in vals:
+        a = (re_m + vals["perigee_alt_m"]) / (1.0 - e)
+    else:
+        raise ScenarioError(f"{path}.perigee_alt_m: missing (or give a_m)")
     if a * (1 - e) - re_m < MIN_PERIGEE_ALT_M:
-        key = "a_m" if "a_m" in data else "perigee_alt_m"
+        key = "a_m" if "a_m" in vals else "perigee_alt_m"
         raise ScenarioError(
             f"{path}.{key}: perigee altitude {(a * (1 - e) - re_m) / 1e3:.1f} km is below "
             f"{MIN_PERIGEE_ALT_M / 1e3:g} km"
         )
-    i = math.radians(_number(data, "i_deg", path, lo=0.0, hi=180.0 + 1e-12))
-    raan = math.radians(_number(data, "raan_deg", path, default=0.0))
-    argp = math.radians(_number(data, "argp_deg", path, default=0.0))
-    if "nu_deg" in data and "M_deg" in data:
+    if "nu_deg" in vals and "M_deg" in vals:
         raise ScenarioError(f"{path}: give either M_deg or nu_deg, not both")
-    if "nu_deg" in data:
+    if "nu_deg" in vals:
         from formation_guidance.kepler import mean_from_true
 
-        M = float(mean_from_true(math.radians(_number(data, "nu_deg", path)), e))
+        M = float(mean_from_true(math.radians(vals["nu_deg"]), e))
     else:
-        M = math.radians(_number(data, "M_deg", path, default=0.0))
-    return eci_from_elements(OrbitalElements(a, e, i, raan, argp, M), mu)
+        M = math.radians(_get(vals, sec, "M_deg"))
+    angles = [math.radians(_get(vals, sec, k)) for k in ("i_deg", "raan_deg", "argp_deg")]
+    return eci_from_elements(OrbitalElements(a, e, *angles, M), mu)
 
 
-def _parse_navigation(data: Any, path: str) -> NavigationSpec:
+def _navigation(vals: dict[str, Any]) -> NavigationSpec:
+    sec = SECTIONS["navigation"]
+    return NavigationSpec(_get(vals, sec, "pos_sigma_m"), _get(vals, sec, "vel_sigma_mps"))
+
+
+def _parse_formation(data: Any, path: str) -> FormationSpec:
+    """A relative orbit by its ``type`` (FORMATIONS); _deg keys are stored as _rad."""
     data = _mapping(data, path)
-    _reject_unknown(data, {"pos_sigma_m", "vel_sigma_mps"}, path)
-    return NavigationSpec(
-        _number(data, "pos_sigma_m", path, default=0.0, lo=0.0),
-        _number(data, "vel_sigma_mps", path, default=0.0, lo=0.0),
+    kind = data.get("type")
+    if kind not in FORMATIONS:
+        raise ScenarioError(
+            f"{path}.type: must be one of {', '.join(FORMATION_TYPES)}, got {kind!r}"
+        )
+    sec = FORMATIONS[kind]
+    type_key = Key("type", "choice", "", REQUIRED, choices=FORMATION_TYPES)
+    vals = check_section(data, Section(sec.path, sec.doc, (type_key, *sec.keys)), path)
+    params = {}
+    for key in sec.keys:
+        v = _get(vals, sec, key.name)
+        if key.name.endswith("_deg"):
+            params[key.name.removesuffix("_deg") + "_rad"] = math.radians(v)
+        else:
+            params[key.name] = v
+    return FormationSpec(kind, params)
+
+
+def _parse_deputy(data: Any, k: int, seen: set[str]) -> DeputySpec:
+    path, sec = f"deputies[{k}]", SECTIONS["deputies[k]"]
+    vals = check_section(data, sec, path)
+    name = vals.get("name", f"deputy{k + 1}")
+    if name in seen:
+        raise ScenarioError(f"{path}.name: duplicate spacecraft name '{name}'")
+    seen.add(name)
+    initial = _parse_formation(data["initial"], f"{path}.initial")
+    target = _parse_formation(data["target"], f"{path}.target") if "target" in data else None
+    if target is not None and target.type not in TARGET_TYPES:
+        raise ScenarioError(f"{path}.target.type: a target must be {', '.join(TARGET_TYPES)}")
+    th_sec = SECTIONS["thruster"]
+    th = _sub(vals, sec, "thruster", path)
+    thruster = Thruster(*(_get(th, th_sec, k.name) for k in th_sec.keys))
+    if thruster.isp_s is not None and thruster.mass_kg is None:
+        raise ScenarioError(f"{path}.thruster.isp_s: needs mass_kg (mass depletion)")
+    nav = _navigation(_sub(vals, sec, "navigation", path))
+    return DeputySpec(name, initial, target, thruster, nav)
+
+
+def _parse_maneuver(vals: dict[str, Any]) -> ManeuverSpec:
+    sec = SECTIONS["maneuver"]
+    if "periods" in vals and "duration_s" in vals:
+        raise ScenarioError("maneuver: give either periods or duration_s, not both")
+    duration = vals.get("duration_s")
+    return ManeuverSpec(
+        method=_get(vals, sec, "method"),
+        periods=None if duration is not None else _get(vals, sec, "periods"),
+        duration_s=duration,
+        pos_tol_m=_get(vals, sec, "pos_tol_m"),
+        vel_tol_mps=_get(vals, sec, "vel_tol_mps"),
+        # Only the options given, checked: their readers apply their own defaults.
+        options={k: v for k, v in vals.items() if k not in MANEUVER_FIELDS},
     )
-
-
-def _reject_non_finite(data: Any, path: str) -> None:
-    """NaN or infinity anywhere in the document (options included) is refused by its key."""
-    if isinstance(data, float) and not math.isfinite(data):
-        raise ScenarioError(f"{path}: must be finite, got {data!r}")
-    if isinstance(data, dict):
-        for k, v in data.items():
-            _reject_non_finite(v, f"{path}.{k}" if path else str(k))
-    elif isinstance(data, list):
-        for k, v in enumerate(data):
-            _reject_non_finite(v, f"{path}[{k}]")
 
 
 def _check_orbit(state: NDArray, mu: float, re_m: float, path: str) -> None:
@@ -337,171 +792,37 @@ def _check_orbit(state: NDArray, mu: float, re_m: float, path: str) -> None:
         )
 
 
-def _parse_formation(data: Any, path: str) -> FormationSpec:
-    data = _mapping(data, path)
-    kind = data.get("type")
-    if kind not in FORMATION_TYPES:
-        raise ScenarioError(
-            f"{path}.type: must be one of {', '.join(FORMATION_TYPES)}, got {kind!r}"
-        )
-    if kind == "ato":
-        _reject_unknown(data, {"type", "separation_m"}, path)
-        return FormationSpec(kind, {"separation_m": _number(data, "separation_m", path)})
-    if kind in ("pco", "pco_elements"):
-        _reject_unknown(data, {"type", "radius_m", "phase_deg"}, path)
-        return FormationSpec(
-            kind,
-            {
-                "radius_m": _number(data, "radius_m", path, lo=0.0, lo_open=True),
-                "phase_rad": math.radians(_number(data, "phase_deg", path, default=0.0)),
-            },
-        )
-    if kind == "lvlh":
-        _reject_unknown(data, {"type", "r_m", "v_mps"}, path)
-        return FormationSpec(
-            kind, {"r_m": _vector(data, "r_m", path), "v_mps": _vector(data, "v_mps", path)}
-        )
-    if kind == "eci":
-        _reject_unknown(data, {"type", "r_eci_m", "v_eci_mps"}, path)
-        return FormationSpec(
-            kind,
-            {
-                "r_eci_m": _vector(data, "r_eci_m", path),
-                "v_eci_mps": _vector(data, "v_eci_mps", path),
-            },
-        )
-    keys = {
-        "da_m": 1.0,
-        "de": 1.0,
-        "di_deg": math.pi / 180,
-        "draan_deg": math.pi / 180,
-        "dargp_deg": math.pi / 180,
-        "dM_deg": math.pi / 180,
-    }
-    _reject_unknown(data, set(keys) | {"type"}, path)
-    params = {}
-    for k, scale in keys.items():
-        params[k.replace("_deg", "_rad")] = scale * _number(data, k, path, default=0.0)
-    return FormationSpec(kind, params)
-
-
 def parse_scenario(data: dict[str, Any]) -> Scenario:
-    """Validate a scenario mapping; raises ScenarioError naming the first bad key."""
-    data = _mapping(data, "scenario")
-    _reject_unknown(
-        data,
-        {
-            "name",
-            "description",
-            "chief",
-            "deputies",
-            "maneuver",
-            "gravity",
-            "formation_target",
-            "navigation_seed",
-        },
-        "scenario",
-    )
-    _reject_non_finite(data, "")
-    seed = data.get("navigation_seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(f"navigation_seed: must be an integer >= 0, got {seed!r}")
-    name = data.get("name", "unnamed")
-    if not isinstance(name, str) or not name:
-        raise ScenarioError("name: must be a non-empty string")
+    """Validate a scenario mapping against SECTIONS; raises ScenarioError naming the first
+    bad key by its path."""
+    top = SECTIONS["scenario"]
+    # Unknown and refused keys first; the nested mappings after, the force model first (the
+    # chief's orbit needs mu and re).
+    shallow = tuple(replace(k, section="") for k in top.keys)
+    vals = check_section(data, Section(top.path, top.doc, shallow), "")
+    grav_sec = SECTIONS["gravity"]
+    grav = check_section(data.get("gravity", {}), grav_sec, "gravity")
+    mu, re_m = _get(grav, grav_sec, "mu"), _get(grav, grav_sec, "re_m")
+    zonals = _get(grav, grav_sec, "zonals")
+    gravity = GravityModel(mu=mu, re_m=re_m, zonals={z: J_ZONAL[z] for z in zonals})
 
-    grav = _mapping(data.get("gravity", {}), "gravity")
-    _reject_unknown(grav, {"zonals", "mu", "re_m"}, "gravity")
-    mu = _number(grav, "mu", "gravity", default=MU_EARTH, lo=0.0, lo_open=True)
-    re_m = _number(grav, "re_m", "gravity", default=R_EARTH, lo=0.0, lo_open=True)
-    zonals = grav.get("zonals", list(SUPPORTED_DEGREES))
-    if not isinstance(zonals, list):
-        raise ScenarioError(f"gravity.zonals: must be a list of degrees, got {zonals!r}")
-    for z in zonals:
-        if isinstance(z, bool) or z not in SUPPORTED_DEGREES:
-            raise ScenarioError(
-                f"gravity.zonals: unknown zonal degree {z!r} (supported: 2, 3, 4, 5, 6)"
-            )
-    if len(set(zonals)) != len(zonals):
-        raise ScenarioError(f"gravity.zonals: repeated degree in {zonals}")
-    gravity = GravityModel(mu=mu, re_m=re_m, zonals={int(z): J_ZONAL[int(z)] for z in zonals})
-
-    if "chief" not in data:
-        raise ScenarioError("chief: missing")
-    chief = _mapping(data["chief"], "chief")
-    chief_name = chief.get("name", "chief")
-    if not isinstance(chief_name, str) or not chief_name.isidentifier():
-        raise ScenarioError(f"chief.name: must be an identifier-like string, got {chief_name!r}")
-    chief_nav = _parse_navigation(chief.get("navigation", {}), "chief.navigation")
-    chief = {k: v for k, v in chief.items() if k != "navigation"}
-    r_c, v_c = _parse_chief(chief, mu, re_m)
-
-    deps_raw = data.get("deputies")
+    chief_name, chief_nav, r_c, v_c = _parse_chief(data["chief"], mu, re_m)
+    deps_raw = data["deputies"]
     if not isinstance(deps_raw, list) or not deps_raw:
         raise ScenarioError("deputies: must be a non-empty list")
-    deputies = []
     seen = {chief_name}
-    for k, d in enumerate(deps_raw):
-        path = f"deputies[{k}]"
-        d = _mapping(d, path)
-        _reject_unknown(d, {"name", "initial", "target", "thruster", "navigation"}, path)
-        dname = d.get("name", f"deputy{k + 1}")
-        if not isinstance(dname, str) or not dname.isidentifier():
-            raise ScenarioError(f"{path}.name: must be an identifier-like string, got {dname!r}")
-        if dname in seen:
-            raise ScenarioError(f"{path}.name: duplicate spacecraft name '{dname}'")
-        seen.add(dname)
-        if "initial" not in d:
-            raise ScenarioError(f"{path}.initial: missing")
-        initial = _parse_formation(d["initial"], f"{path}.initial")
-        target = _parse_formation(d["target"], f"{path}.target") if "target" in d else None
-        if target is not None and target.type not in ("ato", "pco", "lvlh", "pco_elements"):
-            raise ScenarioError(
-                f"{path}.target.type: a target must be ato, pco, lvlh or pco_elements"
-            )
-        th = _mapping(d.get("thruster", {}), f"{path}.thruster")
-        _reject_unknown(th, {"accel_max_mps2", "mass_kg", "isp_s"}, f"{path}.thruster")
-        thruster = Thruster(
-            _number(
-                th, "accel_max_mps2", f"{path}.thruster", default=0.0008475, lo=0.0, lo_open=True
-            ),
-            _number(th, "mass_kg", f"{path}.thruster", default=None, lo=0.0, lo_open=True),
-            _number(th, "isp_s", f"{path}.thruster", default=None, lo=0.0, lo_open=True),
-        )
-        if thruster.isp_s is not None and thruster.mass_kg is None:
-            raise ScenarioError(f"{path}.thruster.isp_s: needs mass_kg (mass depletion)")
-        nav = _parse_navigation(d.get("navigation", {}), f"{path}.navigation")
-        deputies.append(DeputySpec(dname, initial, target, thruster, nav))
-
-    man = _mapping(data.get("maneuver", {}), "maneuver")
-    method = methods.method(man.get("method", "stm")).name
-    if "periods" in man and "duration_s" in man:
-        raise ScenarioError("maneuver: give either periods or duration_s, not both")
-    duration = _number(man, "duration_s", "maneuver", default=None, lo=0.0, lo_open=True)
-    periods = (
-        None
-        if duration is not None
-        else _number(man, "periods", "maneuver", default=1.0, lo=0.0, lo_open=True)
+    deputies = [_parse_deputy(d, k, seen) for k, d in enumerate(deps_raw)]
+    maneuver = _parse_maneuver(
+        check_section(data.get("maneuver", {}), SECTIONS["maneuver"], "maneuver")
     )
-    known = {"method", "periods", "duration_s", "pos_tol_m", "vel_tol_mps"}
-    options = {k: v for k, v in man.items() if k not in known}
-    for k, v in options.items():
-        if isinstance(v, float) and not math.isfinite(v):
-            raise ScenarioError(f"maneuver.{k}: must be finite, got {v!r}")
-    maneuver = ManeuverSpec(
-        method=method,
-        periods=periods,
-        duration_s=duration,
-        pos_tol_m=_number(man, "pos_tol_m", "maneuver", default=2.5, lo=0.0, lo_open=True),
-        vel_tol_mps=_number(man, "vel_tol_mps", "maneuver", default=0.1, lo=0.0, lo_open=True),
-        options=options,
-    )
-    if method != "none":
+    if maneuver.method != "none":
         for k, d in enumerate(deputies):
-            if d.target is None and "formation_target" not in data:
-                raise ScenarioError(f"deputies[{k}].target: missing (method '{method}' needs one)")
+            if d.target is None:
+                raise ScenarioError(
+                    f"deputies[{k}].target: missing (method '{maneuver.method}' needs one)"
+                )
     scenario = Scenario(
-        name=name,
+        name=vals.get("name", "unnamed"),
         chief_name=chief_name,
         chief_r_eci_m=np.asarray(r_c),
         chief_v_eci_mps=np.asarray(v_c),
@@ -510,7 +831,7 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
         gravity=gravity,
         source=data,
         chief_navigation=chief_nav,
-        navigation_seed=seed,
+        navigation_seed=_get(vals, top, "navigation_seed"),
     )
     # Deputies given as ECI states or element offsets can describe any orbit: check them too.
     for k, state in enumerate(scenario.initial_states()[1:]):

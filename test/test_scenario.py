@@ -191,6 +191,32 @@ BAD = [
     ("string number", _set("chief.e", "0.1"), "chief.e"),
     ("bool number", _set("chief.e", True), "chief.e"),
     ("no deputies", _set("deputies", []), "deputies"),
+    ("unknown maneuver key", _set("maneuver.gainz", {}), "maneuver.gainz"),
+    (
+        "unknown thruster key",
+        _set("deputies[0].thruster.acel_max_mps2", 1e-3),
+        "deputies[0].thruster.acel_max_mps2",
+    ),
+    (
+        "unknown gain",
+        _set("maneuver.gains", {"c1_sqrt_c2": 1.0, "c6": 1.0}),
+        "maneuver.gains.c6",
+    ),
+    ("missing gain", _set("maneuver.gains", {"c1_sqrt_c2": 1.0}), "maneuver.gains.c2_n2"),
+    (
+        "unknown formation key",
+        _set("deputies[0].target.phase_deg", 0.0),
+        "deputies[0].target.phase_deg",
+    ),
+    ("unknown desired", _set("maneuver.desired", "osculating"), "maneuver.desired"),
+    ("string option", _set("maneuver.control_period_s", "10"), "maneuver.control_period_s"),
+    ("number as bool", _set("maneuver.perturbation_terms", 1), "maneuver.perturbation_terms"),
+    ("negative impulse time", _set("maneuver.t1_s", -1.0), "maneuver.t1_s"),
+    (
+        "formation_target not implemented",
+        _set("formation_target", {"type": "pco_polygon", "radius_m": 1000}),
+        "formation_target",
+    ),
     (
         "lvlh vector of 2",
         _set("deputies[0].initial", {"type": "lvlh", "r_m": [1, 2], "v_mps": [0, 0, 0]}),
@@ -291,3 +317,67 @@ def test_chief_alternatives_agree(base):
     both["chief"]["a_m"] = el.a_m
     with pytest.raises(ScenarioError, match="either a_m or perigee_alt_m"):
         load_scenario(both)
+
+
+def test_formation_target_refusal_says_what_is_missing(base):
+    data = copy.deepcopy(base)
+    data["formation_target"] = {"type": "pco_polygon", "radius_m": 1000}
+    with pytest.raises(ScenarioError, match=r"Lim & Bang 2008 collocation.*not implemented"):
+        load_scenario(data)
+
+
+def test_options_hold_only_the_checked_keys_given(base):
+    data = copy.deepcopy(base)
+    data["maneuver"].update(t1_s=10, t2_s=1100, desired="mean", perturbation_terms=False)
+    options = load_scenario(data).maneuver.options
+    assert options == {
+        "t1_s": 10.0,
+        "t2_s": 1100.0,
+        "desired": "mean",
+        "perturbation_terms": False,
+    }
+    assert isinstance(options["t1_s"], float)
+
+
+def test_option_defaults_in_the_table_are_the_readers_defaults():
+    from formation_guidance.continuous_guidance import GAIN_KEYS, ContinuousConfig
+    from formation_guidance.scenario import GAIN_KEYS as SCENARIO_GAIN_KEYS
+    from formation_guidance.scenario import SECTIONS
+
+    assert SCENARIO_GAIN_KEYS == GAIN_KEYS
+    data = yaml.safe_load(builtin_scenarios()["sengupta_lowe_pco1000_pco2000_a0_j2j6"].read_text())
+    man = data["maneuver"]
+    for key in ("control_period_s", "desired", "desired_at_orbits", "perturbation_terms"):
+        man.pop(key, None)
+    sc = load_scenario(data)
+    config = ContinuousConfig.from_scenario(sc, "deputy1")
+    table = SECTIONS["maneuver"]
+    for key in ("control_period_s", "desired", "desired_at_orbits", "oe_gain_scale"):
+        assert getattr(config, key) == table.key(key).default, key
+    assert config.perturbation_terms == table.key("perturbation_terms").default
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (bytes(range(256)), "not UTF-8 text"),
+        ("name: café\n".encode("latin-1"), "not UTF-8 text"),
+        (b"chief: [unclosed\n", "not valid YAML"),
+        (b"- 1\n- 2\n", "a scenario must be a mapping, got a list"),
+        (b"", "a scenario must be a mapping, got an empty document"),
+    ],
+    ids=["binary", "latin-1", "yaml syntax", "list", "empty"],
+)
+def test_unreadable_file_is_one_line_and_cli_exits_2(tmp_path, capsys, content, message):
+    from formation_guidance import cli
+
+    path = tmp_path / "bad.yaml"
+    path.write_bytes(content)
+    with pytest.raises(ScenarioError, match=message) as info:
+        load_scenario(path)
+    assert "\n" not in str(info.value)
+    assert cli.main(["plan", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.count("\n") == 1 and message in captured.err, captured.err
+    assert "Traceback" not in captured.err

@@ -18,7 +18,7 @@ import yaml
 
 from formation_guidance import cli
 from formation_guidance.baseline import baseline_maneuver, hcw_fly
-from formation_guidance.errors import PlanningError
+from formation_guidance.errors import PlanningError, ScenarioError
 from formation_guidance.formations import pco_state
 from formation_guidance.frames import dcm_lvlh_eci
 from formation_guidance.hcw import solve_two_impulse
@@ -226,9 +226,9 @@ def test_fixed_times_need_both_keys_as_numbers():
     data["maneuver"]["t1_s"] = 1.0
     with pytest.raises(PlanningError, match="t2_s"):
         plan_maneuver(load_scenario(data), "deputy1", method="stm")
-    data["maneuver"]["t2_s"] = "late"
-    with pytest.raises(PlanningError, match=r"maneuver\.t2_s: must be a number"):
-        plan_maneuver(load_scenario(data), "deputy1", method="stm_corrected")
+    data["maneuver"]["t2_s"] = "late"  # option types are checked when the scenario loads
+    with pytest.raises(ScenarioError, match=r"maneuver\.t2_s: must be a number"):
+        load_scenario(data)
 
 
 # --- formation plan --method, re-simulated ------------------------------------------------
