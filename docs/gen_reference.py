@@ -1,7 +1,11 @@
-"""Generate docs/reference.md (topics and node parameters) from the code, so it stays true.
+"""Generate the reference parts of docs/ from the code, so they stay true.
 
-    .venv/bin/python docs/gen_reference.py           # rewrite docs/reference.md
-    .venv/bin/python docs/gen_reference.py --check   # exit 1 when docs/reference.md is stale
+    .venv/bin/python docs/gen_reference.py           # rewrite the generated pages and parts
+    .venv/bin/python docs/gen_reference.py --check   # exit 1 when one of them is stale
+
+docs/reference.md (topics) is generated whole; docs/parameters.md (node parameters) and
+docs/scenario.md (the scenario key table of formation_guidance.scenario) between their
+``<!-- generated -->`` and ``<!-- end generated -->`` lines, the prose around them by hand.
 
 Topics come from ``msgs_py.topics.topic_table`` (name, type, QoS) with the description of
 each from the bullets of that module's docstring; parameters from the ``declare(...)`` and
@@ -19,6 +23,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 OUT = REPO / "docs" / "reference.md"
+PARAMS_PAGE = REPO / "docs" / "parameters.md"
+SCENARIO_PAGE = REPO / "docs" / "scenario.md"
+BEGIN, END = "<!-- generated -->", "<!-- end generated -->"
 
 # Executable -> node module (setup.py entry points).
 NODES = {
@@ -131,12 +138,13 @@ def render() -> str:
     ]
     for name, type_name, qos, text in topic_rows():
         lines.append(f"| `{name}` | `{type_name}` | {qos} | {_cell(text)} |")
-    lines += ["", "## Node parameters", ""]
-    lines += [
-        "Give them as `--ros-args -p name:=value` or in a params file. Defaults are the",
-        "declared expressions (`self.scenario...` means: from the scenario file).",
-        "",
-    ]
+    lines += ["", "Node parameters: [parameters.md](parameters.md).", ""]
+    return "\n".join(lines)
+
+
+def render_parameters() -> str:
+    """The generated part of docs/parameters.md: each node's declared parameters."""
+    lines = []
     for exe, module in NODES.items():
         params = node_params(REPO / module)
         lines += [f"### `{exe}` (`{module}`)", "", "| parameter | default | meaning |"]
@@ -147,15 +155,93 @@ def render() -> str:
     return "\n".join(lines)
 
 
+def _default(key) -> str:
+    from formation_guidance.scenario import REQUIRED
+
+    if key.shown:
+        return key.shown
+    if key.default is REQUIRED:
+        return "required"
+    if key.default is None:
+        return "-"
+    if isinstance(key.default, bool):
+        return str(key.default).lower()
+    if isinstance(key.default, tuple):
+        return str(list(key.default))
+    return f"{key.default:g}" if isinstance(key.default, float) else str(key.default)
+
+
+def _kind(key) -> str:
+    if key.kind == "choice":
+        return " \\| ".join(key.choices)
+    if key.kind == "method":
+        from formation_guidance.methods import names
+
+        return "method: " + ", ".join(names())
+    rng = ""
+    if key.lo is not None:
+        rng = f" {'>' if key.lo_open else '>='} {key.lo:g}"
+    if key.hi is not None:
+        rng += f", < {round(key.hi):g}"
+    if key.section:
+        return f"mapping ({key.section})" if key.kind == "mapping" else f"list of {key.section}"
+    return key.kind + rng
+
+
+def _key_table(section, prefix: str = "") -> list[str]:
+    lines = [section.doc, "", "| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+    for k in section.keys:
+        doc = k.doc if k.kind != "refused" else f"refused: {k.doc}"
+        row = [f"`{prefix}{k.name}`", _kind(k), k.unit, _default(k), doc]
+        lines.append("| " + " | ".join(_cell(c) for c in row) + " |")
+    return [*lines, ""]
+
+
+def render_scenario_keys() -> str:
+    """The generated part of docs/scenario.md: every key of scenario.SECTIONS and FORMATIONS."""
+    from formation_guidance.scenario import FORMATIONS, SECTIONS
+
+    lines = []
+    for section in SECTIONS.values():
+        lines += [f"### `{section.path}`", "", *_key_table(section)]
+    lines += [
+        "### relative orbits: `deputies[k].initial`, `deputies[k].target`",
+        "",
+        "A mapping with `type` (one of " + ", ".join(f"`{t}`" for t in FORMATIONS) + ")",
+        "and that type's keys.",
+        "",
+    ]
+    for section in FORMATIONS.values():
+        lines += [f"#### `type: {section.path}`", "", *_key_table(section)]
+    return "\n".join(lines)
+
+
+def splice(page: Path, generated: str) -> str:
+    """``page`` with the text between its generated markers replaced by ``generated``."""
+    text = page.read_text()
+    head, rest = text.split(BEGIN + "\n", 1)
+    _, tail = rest.split(END, 1)
+    return f"{head}{BEGIN}\n{generated.rstrip()}\n{END}{tail}"
+
+
+def pages() -> dict[Path, str]:
+    """Each generated page with the text it should have."""
+    return {
+        OUT: render(),
+        PARAMS_PAGE: splice(PARAMS_PAGE, render_parameters()),
+        SCENARIO_PAGE: splice(SCENARIO_PAGE, render_scenario_keys()),
+    }
+
+
 def main(argv: list[str]) -> int:
-    text = render()
+    stale = [page for page, text in pages().items() if page.read_text() != text]
     if "--check" in argv:
-        if not OUT.is_file() or OUT.read_text() != text:
-            print(f"{OUT} is out of date: run docs/gen_reference.py", file=sys.stderr)
-            return 1
-        return 0
-    OUT.write_text(text)
-    print(f"wrote {OUT}")
+        for page in stale:
+            print(f"{page} is out of date: run docs/gen_reference.py", file=sys.stderr)
+        return 1 if stale else 0
+    for page, text in pages().items():
+        page.write_text(text)
+        print(f"wrote {page}")
     return 0
 
 
