@@ -12,14 +12,15 @@ from formation_guidance.scenario import load_scenario
 
 def main() -> None:
     sc = load_scenario("sengupta_lowe_pco1000_pco2000_a0_j2j6")
-    ex = ContinuousGuidanceExecutive(sc, "deputy1", ContinuousConfig.from_scenario(sc, "deputy1"))
+    spec = sc.guidance_spec("deputy1")
+    ex = ContinuousGuidanceExecutive(spec, ContinuousConfig.from_spec(spec))
     s = sc.initial_states()
     ex.on_state("chief", 0.0, s[0])
     ex.on_state("deputy1", 0.0, s[1])
     ex.step(0.0)
     xs = ex.desired.state(0.0)
     p = ex._perturbations(s[1], xs)
-    args = (tuple(s[1]), tuple(xs), tuple(p[0]), tuple(p[1]), ex.config.gains, sc.gravity.mu)
+    args = (tuple(s[1]), tuple(xs), tuple(p[0]), tuple(p[1]), ex.gains, sc.gravity.mu)
     n = 2000
     law, with_grav = [], []
     for _ in range(7):
@@ -30,7 +31,7 @@ def main() -> None:
         t0 = time.perf_counter()
         for _ in range(n):
             pp = ex._perturbations(s[1], xs)
-            lyapunov_control(s[1], xs, pp[0], pp[1], ex.config.gains, sc.gravity.mu)
+            lyapunov_control(s[1], xs, pp[0], pp[1], ex.gains, sc.gravity.mu)
         with_grav.append((time.perf_counter() - t0) / n * 1e6)
     print(
         f"control law (Eqs 5.17, V, errors), given perturbations: {statistics.median(law):.1f} us"

@@ -17,7 +17,8 @@ import time
 import numpy as np
 
 from formation_guidance.scenario import load_scenario
-from formation_guidance.stm_optimizer import correct_impulses, optimize_corrected, optimize_stm
+from formation_guidance.stm_corrected import correct_impulses, optimize_corrected
+from formation_guidance.stm_paper import optimize_stm
 from formation_guidance.two_impulse import TwoImpulseProblem
 
 CASES = {
@@ -48,7 +49,8 @@ def main() -> None:
         sc = load_scenario(name)
 
         def problem(sc=sc):
-            return TwoImpulseProblem.from_scenario(sc, "deputy1")
+            x = sc.initial_states()
+            return TwoImpulseProblem.from_spec(sc.guidance_spec("deputy1"), x[0], x[1])
 
         p = problem()
         u = p.linear_impulses(*t_paper)

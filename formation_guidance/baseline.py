@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from formation_guidance.errors import PlanningError
 from formation_guidance.hcw import hcw_stm
-from formation_guidance.scenario import DeputySpec
+from formation_guidance.problem import GuidanceSpec
 
 
 @dataclass(frozen=True)
@@ -54,11 +54,11 @@ def hcw_fly(n: float, x0: NDArray, t0: float, impulses, tf: float) -> NDArray:
 
 
 def baseline_maneuver(
-    spec: DeputySpec, n: float, x0_lvlh: NDArray, t0_s: float, tf_s: float, periods: float
+    spec: GuidanceSpec, n: float, x0_lvlh: NDArray, t0_s: float, tf_s: float, periods: float
 ) -> BaselineManeuver:
     """Table 1 impulses for a deputy's ATO/PCO initial and target formations."""
-    if spec.target is None:
-        raise PlanningError(f"deputy '{spec.name}': the baseline needs a target")
+    if spec.initial is None:
+        raise PlanningError(f"deputy '{spec.deputy}': the baseline needs its initial formation")
     a, b = spec.initial.type, spec.target.type
     kind = f"{a}->{b}"
     T = 2.0 * math.pi / n

@@ -6,21 +6,23 @@ On the first synchronized chief/deputy states it fixes the desired deputy trajec
 (``formation_design.DesiredTrajectory``, Sengupta 2003 Sec. 5.3.5). A missing, stale or
 non-finite state gives a zero command and a status saying why.
 
-Scenario keys (``maneuver``): control_period_s (10), desired (truth | mean), desired_at_orbits
-(N of Sec. 5.3.5, default 0), perturbation_terms (true), gains: {c1_sqrt_c2, c2_n2,
-c3_sqrt_2c4, c4_n2, c5_n} (Table 5.4 form; default Eqs 5.30-5.31 with c2 = n^2),
-oe_gain_scale (mean_oe_feedback, 1.0).
+Options (``GuidanceSpec.options``, the scenario's ``maneuver`` keys): control_period_s (10),
+desired (truth | mean), desired_at_orbits (N of Sec. 5.3.5, default 0), perturbation_terms
+(true), gains: {c1_sqrt_c2, c2_n2, c3_sqrt_2c4, c4_n2, c5_n} (Table 5.4 form; default
+Eqs 5.30-5.31 with c2 = n^2), oe_gain_scale (mean_oe_feedback, 1.0).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance import methods
+from formation_guidance.elements import elements_from_eci
 from formation_guidance.errors import ScenarioError
 from formation_guidance.formation_design import (
     DESIRED_KINDS,
@@ -29,43 +31,42 @@ from formation_guidance.formation_design import (
 )
 from formation_guidance.frames import lvlh_from_eci
 from formation_guidance.gravity import gravity_accel
+from formation_guidance.guidance_status import GuidanceStatus
 from formation_guidance.lyapunov import LyapunovGains, lyapunov_control
 from formation_guidance.mean_elements import mean_elements_from_eci, propagate_mean
 from formation_guidance.mean_oe_feedback import default_gain_matrix, mean_oe_feedback
-from formation_guidance.scenario import Scenario
+from formation_guidance.problem import GuidanceSpec
+from formation_guidance.state_gate import StateGate, same_time
 
 GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
 
 
 @dataclass(frozen=True)
 class ContinuousConfig:
-    """Validated continuous-control settings of one deputy."""
+    """Validated continuous-control settings of one deputy.
+
+    ``gain_table`` is the Table 5.4 form (multiples of n, n^2), or None for the Eqs 5.30-5.31
+    default; ``gains_for`` turns it into gains for the chief's orbit, known at the first
+    synchronized states (onboard, nothing knows the chief's orbit before navigation does).
+    """
 
     method: str
     control_period_s: float
     desired: str
     desired_at_orbits: float
     perturbation_terms: bool
-    gains: LyapunovGains
+    gain_table: Mapping[str, float] | None
     oe_gain_scale: float
     accel_max_mps2: float
     stale_after_s: float
 
     @classmethod
-    def from_scenario(
-        cls,
-        scenario: Scenario,
-        deputy: str,
-        method: str | None = None,
-        stale_after_s: float = 60.0,
-    ) -> ContinuousConfig:
-        opts = scenario.maneuver.options
-        method = method or scenario.maneuver.method
+    def from_spec(cls, spec: GuidanceSpec, stale_after_s: float = 60.0) -> ContinuousConfig:
+        opts, method = spec.options, spec.method
         if not methods.is_continuous(method):
             raise ScenarioError(f"maneuver.method: {method!r} is not a continuous method")
-        d = scenario.deputy(deputy)
-        if d.target is None or d.target.type != "pco_elements":
-            raise ScenarioError(f"{deputy}.target.type: {method} needs a pco_elements target")
+        if spec.target.type != "pco_elements":
+            raise ScenarioError(f"{spec.deputy}.target.type: {method} needs a pco_elements target")
 
         def num(key: str, default: float, zero_ok: bool = False) -> float:
             v = opts.get(key, default)
@@ -81,44 +82,53 @@ class ContinuousConfig:
         pert = opts.get("perturbation_terms", True)
         if not isinstance(pert, bool):
             raise ScenarioError(f"maneuver.perturbation_terms: must be true/false, got {pert!r}")
-        n = scenario.mean_motion
-        a = scenario.chief_elements.a_m
         raw = opts.get("gains")
-        if raw is None:
-            gains = LyapunovGains.estimate(n, 1.0, a * a)
-        else:
-            if not isinstance(raw, dict) or set(raw) != set(GAIN_KEYS):
+        if raw is not None:
+            if not isinstance(raw, Mapping) or set(raw) != set(GAIN_KEYS):
                 raise ScenarioError(f"maneuver.gains: must give exactly {', '.join(GAIN_KEYS)}")
             for k, v in raw.items():
                 if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
                     raise ScenarioError(f"maneuver.gains.{k}: must be a number > 0, got {v!r}")
-            gains = LyapunovGains.from_table(
-                n, **{k: float(v) for k, v in raw.items()}, attitude_weight_m2=a * a
-            )
+            raw = {k: float(v) for k, v in raw.items()}
         return cls(
             method=method,
             control_period_s=num("control_period_s", 10.0),
             desired=desired,
             desired_at_orbits=num("desired_at_orbits", 0.0, zero_ok=True),
             perturbation_terms=pert,
-            gains=gains,
+            gain_table=raw,
             oe_gain_scale=num("oe_gain_scale", 1.0),
-            accel_max_mps2=d.thruster.accel_max_mps2,
+            accel_max_mps2=spec.accel_max_mps2,
             stale_after_s=stale_after_s,
         )
 
+    @classmethod
+    def from_scenario(
+        cls, scenario, deputy: str, method: str | None = None, stale_after_s: float = 60.0
+    ) -> ContinuousConfig:
+        """``from_spec`` of ``scenario.guidance_spec(deputy, method)`` (an edge convenience,
+        kept for the golden-bag replay)."""
+        return cls.from_spec(scenario.guidance_spec(deputy, method), stale_after_s)
+
+    def gains_for(self, chief_x0: NDArray, mu: float) -> LyapunovGains:
+        """Gains for the chief's osculating orbit at ECI state ``chief_x0`` (n, a)."""
+        el = elements_from_eci(chief_x0[:3], chief_x0[3:], mu)
+        n, a = el.mean_motion(mu), el.a_m
+        if self.gain_table is None:
+            return LyapunovGains.estimate(n, 1.0, a * a)
+        return LyapunovGains.from_table(n, **self.gain_table, attitude_weight_m2=a * a)
+
 
 def desired_trajectory(
-    scenario: Scenario, deputy: str, config: ContinuousConfig, t0_s: float, chief_x0: NDArray
+    spec: GuidanceSpec, config: ContinuousConfig, t0_s: float, chief_x0: NDArray
 ) -> DesiredTrajectory:
     """The desired deputy motion fixed from the chief's ECI state at t0_s: its Brouwer mean
     elements plus the target's Table 3.2 differences, N orbits on (Sengupta 2003 Sec. 5.3.5)."""
-    g = scenario.gravity
-    target = scenario.deputy(deputy).target
+    g = spec.gravity
     mean0 = pco_mean_elements(
         chief_x0[:3],
         chief_x0[3:],
-        target.params,
+        spec.target.params,
         g.mu,
         g.zonals.get(2, 0.0),
         g.re_m,
@@ -129,45 +139,59 @@ def desired_trajectory(
 
 @dataclass(frozen=True)
 class ControlStep:
-    """One control decision: ECI command (m/s^2), status level/message, reported values."""
+    """One control decision: ECI command (m/s^2) held from t_s on, and the status."""
 
     t_s: float
     accel_eci_mps2: NDArray
-    level: str
-    message: str
-    values: dict[str, float | str] = field(default_factory=dict)
+    status: GuidanceStatus
+
+    @property
+    def level(self) -> str:
+        return self.status.level
+
+    @property
+    def message(self) -> str:
+        return self.status.message
+
+    @property
+    def values(self) -> dict[str, object]:
+        return self.status.values
 
     @property
     def holding(self) -> bool:
-        return self.message.startswith("holding")
+        return self.status.holding
 
 
 class ContinuousGuidanceExecutive:
     """Closed-loop continuous control of one deputy toward its pco_elements target."""
 
-    def __init__(self, scenario: Scenario, deputy: str, config: ContinuousConfig) -> None:
-        self.scenario = scenario
-        self.deputy = deputy
+    def __init__(self, spec: GuidanceSpec, config: ContinuousConfig, legacy_config=None) -> None:
+        if legacy_config is not None:
+            # (scenario, deputy, config): the old form the golden-bag replay uses; the
+            # scenario is translated here, at its edge.
+            spec, config = spec.guidance_spec(config, legacy_config.method), legacy_config
+        self.spec = spec
+        self.deputy = spec.deputy
         self.config = config
-        self._names = (scenario.chief_name, deputy)
-        self._states: dict[str, tuple[float, NDArray]] = {}
+        self.gate = StateGate((spec.chief, spec.deputy), config.stale_after_s)
         self.desired: DesiredTrajectory | None = None
+        self.gains: LyapunovGains | None = None  # fixed with ``desired``
         self.tcr_mps = 0.0  # integral of |u| dt of the (held) commands
         self._last: tuple[float, float] | None = None  # (t, |u|) of the last command
-        g = scenario.gravity
-        self._j2 = g.zonals.get(2, 0.0)
+        self._j2 = spec.gravity.zonals.get(2, 0.0)
 
     def on_state(self, name: str, t_s: float, x: NDArray) -> None:
-        if name in self._names:
-            self._states[name] = (float(t_s), np.asarray(x, dtype=float))
+        self.gate.on_state(name, t_s, x)
 
     def synchronized(self, t_s: float) -> bool:
-        """Whether the latest chief and deputy states are both stamped t_s."""
-        return all(n in self._states and self._states[n][0] == t_s for n in self._names)
+        """Whether the latest chief and deputy states are both of sim time t_s."""
+        sync = self.gate.synchronized()
+        return sync is not None and same_time(sync[0], t_s)
 
     def _hold(self, now_s: float, why: str, level: str = "warn") -> ControlStep:
         self._account(now_s, 0.0)
-        return ControlStep(now_s, np.zeros(3), level, f"holding zero thrust: {why}")
+        status = GuidanceStatus(level, f"holding zero thrust: {why}", {}, "holding", True)
+        return ControlStep(now_s, np.zeros(3), status)
 
     def _account(self, t_s: float, u_mag: float) -> None:
         if self._last is not None and t_s > self._last[0]:
@@ -176,19 +200,17 @@ class ContinuousGuidanceExecutive:
 
     def step(self, now_s: float) -> ControlStep:
         """The command to hold from now_s on, from the latest states."""
-        for n in self._names:
-            if n not in self._states:
-                return self._hold(now_s, f"no state of {n} yet")
-            t, x = self._states[n]
-            if not np.all(np.isfinite(x)):
-                return self._hold(now_s, f"state of {n} is not finite", "error")
-            if now_s - t > self.config.stale_after_s:
-                return self._hold(now_s, f"state of {n} is stale ({now_s - t:.1f}s old)", "error")
-        (tc, xc), (td, xd) = self._states[self._names[0]], self._states[self._names[1]]
-        if tc != td:
+        problem = self.gate.problem(now_s)
+        if problem is not None:
+            return self._hold(now_s, problem, "warn" if self.gate.missing() else "error")
+        sync = self.gate.synchronized()
+        if sync is None:
+            (tc, _), (td, _) = (self.gate.latest(n) for n in self.gate.names)
             return self._hold(now_s, f"chief and deputy states differ in time ({tc}, {td})")
+        tc, (xc, xd) = sync
         if self.desired is None:
-            self.desired = desired_trajectory(self.scenario, self.deputy, self.config, tc, xc)
+            self.desired = desired_trajectory(self.spec, self.config, tc, xc)
+            self.gains = self.config.gains_for(xc, self.spec.gravity.mu)
         x_des = self.desired.state(tc)
         if self.config.method == "lyapunov":
             u_eci, values = self._lyapunov(xd, x_des)
@@ -212,15 +234,13 @@ class ContinuousGuidanceExecutive:
                 "u_mps2": mag,
             }
         )
-        return ControlStep(tc, u_eci, "ok", f"{self.config.method}: controlling", values)
+        status = GuidanceStatus("ok", f"{self.config.method}: controlling", values, "controlling")
+        return ControlStep(tc, u_eci, status)
 
     def _perturbations(self, xd: NDArray, x_des: NDArray) -> NDArray:
         r = np.array([xd[:3], x_des[:3]])
         rn = np.linalg.norm(r, axis=1)
-        return (
-            gravity_accel(r, self.scenario.gravity)
-            + self.scenario.gravity.mu * r / rn[:, None] ** 3
-        )
+        return gravity_accel(r, self.spec.gravity) + self.spec.gravity.mu * r / rn[:, None] ** 3
 
     def _lyapunov(self, xd: NDArray, x_des: NDArray) -> tuple[NDArray, dict]:
         p = self._perturbations(xd, x_des)
@@ -229,8 +249,8 @@ class ContinuousGuidanceExecutive:
             x_des,
             p[0],
             p[1],
-            self.config.gains,
-            self.scenario.gravity.mu,
+            self.gains,
+            self.spec.gravity.mu,
             self.config.perturbation_terms,
         )
         t = res.terms
@@ -253,7 +273,7 @@ class ContinuousGuidanceExecutive:
         return np.array(res.u_eci_mps2), values
 
     def _mean_oe(self, t_s: float, xd: NDArray) -> tuple[NDArray, dict]:
-        g = self.scenario.gravity
+        g = self.spec.gravity
         assert self.desired is not None
         mean_des = propagate_mean(
             self.desired.mean0, t_s - self.desired.t0_s, g.mu, self._j2, g.re_m

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from formation_guidance import methods
-from formation_guidance.report import PAPER_FIGURES, FlightResult, summary_table
+from formation_guidance.flight_summary import PAPER_FIGURES, FlightResult, summary_table
 from formation_guidance.scenario import Scenario, load_scenario
 from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
@@ -220,9 +220,9 @@ def _desired_lvlh(scenario: Scenario, deputy: str, chief_x: np.ndarray, t_s: flo
     from formation_guidance.continuous_guidance import ContinuousConfig, desired_trajectory
     from formation_guidance.frames import relative_state
 
-    cfg = ContinuousConfig.from_scenario(scenario, deputy)
+    spec = scenario.guidance_spec(deputy)
     x0 = scenario.initial_states()[0]
-    x_des = desired_trajectory(scenario, deputy, cfg, 0.0, x0).state(t_s)
+    x_des = desired_trajectory(spec, ContinuousConfig.from_spec(spec), 0.0, x0).state(t_s)
     return relative_state(chief_x, x_des, scenario.gravity)
 
 

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 from formation_guidance import methods
 from formation_guidance.continuous_guidance import ContinuousConfig, ContinuousGuidanceExecutive
 from formation_guidance.errors import ParameterError, ScenarioError
-from formation_guidance.guidance import GuidanceExecutive, GuidanceStatus, Planner
+from formation_guidance.guidance_status import GuidanceStatus
+from formation_guidance.impulsive_executive import GuidanceExecutive, Planner
 from formation_guidance.scenario import load_scenario
 from msgs_py import convert, topics
 from msgs_py.node_common import declare, run_node
@@ -183,7 +184,6 @@ def _make_node(
                 sub(topics.state_topic(name), self._on_state)
             sub(topics.CLOCK, self._on_clock)
             self.ack_pub = pub(topics.LOCKSTEP_ACK)
-            self._state_t: dict[str, float] = {}
             self._acked_t = -1e18
             srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
             self.create_service(srv.srv_class, srv.name, self._on_start_service)
@@ -223,11 +223,10 @@ def _make_node(
         # -- lockstep ---------------------------------------------------------------------
 
         def _synced_time(self) -> float | None:
-            """The sim time of which both states are in, or None."""
-            ts = {self._state_t.get(n) for n in (self.scenario.chief_name, self.cfg.deputy)}
-            if len(ts) != 1 or None in ts:
-                return None
-            return ts.pop()
+            """The sim time of which both states are in (the executive's gate), or None."""
+            gate = self.ccore.gate if self.continuous else self.core.gate
+            sync = gate.synchronized()
+            return None if sync is None else sync[0]
 
         def _ack(self, t: float) -> None:
             self.ack_pub.publish(convert.ack_from_time(t, self.status_name))
@@ -235,7 +234,6 @@ def _make_node(
 
         def _on_state_lockstep(self, s) -> None:
             """Act once per sim time, on both states of that time, then ack it."""
-            self._state_t[s.name] = s.t_s
             if self.continuous:
                 self.ccore.on_state(s.name, s.t_s, s.vector)
             else:
@@ -276,9 +274,7 @@ def _make_node(
         def _init_impulsive(self) -> None:
             self._lock = threading.Lock()  # the core is shared with the planning worker
             self.core = GuidanceExecutive(
-                self.scenario,
-                self.cfg.deputy,
-                self.cfg.method,
+                self.scenario.guidance_spec(self.cfg.deputy, self.cfg.method),
                 self.cfg.stale_after_s,
                 self.cfg.plan_lead_s,
                 **({"planner": planner} if planner is not None else {}),
@@ -318,7 +314,7 @@ def _make_node(
                 self._spawn_planner(decision.t0_s, decision.states0)
             else:
                 self.get_logger().warn(decision.message)
-                status = GuidanceStatus("warn", decision.message, status.values)
+                status = dataclasses.replace(status, level="warn", message=decision.message)
             # Before the first /clock the core's time is -inf: stamp such a status 0.
             self._publish_status(now if math.isfinite(now) else 0.0, status)
             return decision.accepted, decision.message
@@ -413,14 +409,13 @@ def _make_node(
         # -- continuous mode (lyapunov, mean_oe_feedback) ---------------------------------
 
         def _init_continuous(self) -> None:
-            cfg = ContinuousConfig.from_scenario(
-                self.scenario, self.cfg.deputy, self.cfg.method, self.cfg.stale_after_s
-            )
+            spec = self.scenario.guidance_spec(self.cfg.deputy, self.cfg.method)
+            cfg = ContinuousConfig.from_spec(spec, self.cfg.stale_after_s)
             period = float(declare(self, "control_period_s", cfg.control_period_s, "sim s"))
             if not period > 0:
                 raise ParameterError(f"parameter control_period_s: must be > 0, got {period}")
             cfg = dataclasses.replace(cfg, control_period_s=period)
-            self.ccore = ContinuousGuidanceExecutive(self.scenario, self.cfg.deputy, cfg)
+            self.ccore = ContinuousGuidanceExecutive(spec, cfg)
             # The first command must not be lost to a subscriber still matching (the sim
             # holding for it, a recorder): commands are volatile.
             self.min_cmd_subscribers = int(
@@ -452,7 +447,7 @@ def _make_node(
             out = self.ccore.step(now)
             self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
             self._last_cmd_t = now
-            self._publish_status(now, GuidanceStatus(out.level, out.message, out.values))
+            self._publish_status(now, out.status)
             if out.holding:
                 self.get_logger().warn(out.message, throttle_duration_sec=5.0)
 

@@ -9,11 +9,12 @@ from formation_guidance.scenario import Scenario
 
 
 def plan_scenario(scenario: Scenario, method: str | None = None) -> list[Plan]:
-    """One plan per deputy that has a target, from the scenario's initial states."""
+    """One plan per deputy that has a target, from the scenario's initial states (the
+    scenario is translated here, at the edge: one ``GuidanceSpec`` per deputy)."""
     states0 = scenario.initial_states()
     return [
-        plan_maneuver(scenario, d.name, states0=states0, method=method)
-        for d in scenario.deputies
+        plan_maneuver(scenario.guidance_spec(d.name, method), states0[0], states0[k])
+        for k, d in enumerate(scenario.deputies, start=1)
         if d.target is not None
     ]
 

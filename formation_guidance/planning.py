@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,8 +21,8 @@ from formation_guidance import methods
 from formation_guidance.errors import PlanningError
 from formation_guidance.frames import relative_state
 from formation_guidance.gravity import GravityModel
+from formation_guidance.problem import GuidanceSpec
 from formation_guidance.propagator import Burn, IntegratorSettings
-from formation_guidance.scenario import Scenario
 from formation_guidance.two_impulse import (
     PLAN_INTEGRATOR,
     SEARCH_INTEGRATOR,
@@ -30,6 +31,7 @@ from formation_guidance.two_impulse import (
 )
 
 __all__ = [
+    "PLANNERS",
     "PLAN_INTEGRATOR",
     "Evaluation",
     "Plan",
@@ -148,8 +150,7 @@ def plan_from_dict(d: dict[str, Any]) -> Plan:
     )
 
 
-def _problem_from_plan(plan: Plan, scenario: Scenario, settings: IntegratorSettings):
-    spec = scenario.deputy(plan.deputy)
+def _problem_from_plan(plan: Plan, spec: GuidanceSpec, settings: IntegratorSettings):
     return TwoImpulseProblem(
         chief0=plan.chief0,
         deputy0=plan.deputy0,
@@ -158,18 +159,17 @@ def _problem_from_plan(plan: Plan, scenario: Scenario, settings: IntegratorSetti
         t0_s=plan.t0_s,
         tf_s=plan.t_final_s,
         n=float(plan.extra["hcw_rate_radps"]),
-        accel_max_mps2=spec.thruster.accel_max_mps2,
+        accel_max_mps2=spec.accel_max_mps2,
         model=plan.model,
-        pos_tol_m=scenario.maneuver.pos_tol_m,
-        vel_tol_mps=scenario.maneuver.vel_tol_mps,
+        pos_tol_m=spec.pos_tol_m,
+        vel_tol_mps=spec.vel_tol_mps,
         settings=settings,
     )
 
 
 def plan_from_impulses(
     problem: TwoImpulseProblem,
-    scenario: Scenario,
-    deputy: str,
+    spec: GuidanceSpec,
     method: str,
     impulses: list[tuple[float, NDArray]],
     extra: dict[str, Any],
@@ -191,9 +191,9 @@ def plan_from_impulses(
                 raise PlanningError("two burns overlap")
     ev = problem.evaluate([burns], PLAN_INTEGRATOR)[0]
     return Plan(
-        scenario=scenario.name,
+        scenario=spec.name,
         method=method,
-        deputy=deputy,
+        deputy=spec.deputy,
         t0_s=problem.t0_s,
         t_final_s=tf,
         chief0=problem.chief0,
@@ -208,22 +208,22 @@ def plan_from_impulses(
 
 
 def plan_two_impulse(
-    scenario: Scenario,
-    deputy: str,
+    spec: GuidanceSpec,
+    chief0: NDArray,
+    deputy0: NDArray,
     t1_s: float,
     t2_s: float,
     *,
-    states0: NDArray | None = None,
     t0_s: float = 0.0,
     method: str = "stm",
     extra: dict[str, Any] | None = None,
 ) -> Plan:
     """HCW two-impulse plan for given impulse times (relative to t0), flown as finite burns.
 
-    Eyer & Damaren 2009 Eq. 14 with the HCW rate n = sqrt(mu / a^3) of the chief at t0.
-    ``states0`` is the (1 + N, 6) ECI stack at t0 (default: the scenario's initial states).
+    Eyer & Damaren 2009 Eq. 14 with the HCW rate n = sqrt(mu / a^3) of the chief at t0, from
+    the chief and deputy ECI states ``chief0``, ``deputy0`` at t0.
     """
-    problem = TwoImpulseProblem.from_scenario(scenario, deputy, states0=states0, t0_s=t0_s)
+    problem = TwoImpulseProblem.from_spec(spec, chief0, deputy0, t0_s)
     duration = problem.duration_s
     if not 0.0 <= t1_s < t2_s <= duration:
         raise PlanningError(f"need 0 <= t1 < t2 <= {duration:.2f}s, got t1={t1_s}, t2={t2_s}")
@@ -235,8 +235,7 @@ def plan_two_impulse(
     )  # fmt: skip
     return plan_from_impulses(
         problem,
-        scenario,
-        deputy,
+        spec,
         method,
         [(t0_s + t1_s, dv1), (t0_s + t2_s, dv2)],
         {"t1_s": t1_s, "t2_s": t2_s, **(extra or {})},
@@ -245,20 +244,20 @@ def plan_two_impulse(
 
 def correct_two_impulse(
     plan: Plan,
-    scenario: Scenario,
+    spec: GuidanceSpec,
     *,
     tol_m: float = 1e-3,
     max_iter: int = 8,
     settings: IntegratorSettings = PLAN_INTEGRATOR,
 ) -> Plan:
     """Chord correction of the six impulse components against the nonlinear finite-burn model
-    at the plan's burn times (beyond Eyer & Damaren 2009; ``stm_optimizer.correct_impulses``),
+    at the plan's burn times (beyond Eyer & Damaren 2009; ``stm_corrected.correct_impulses``),
     until Ex < tol_m or max_iter iterations."""
-    from formation_guidance.stm_optimizer import correct_impulses
+    from formation_guidance.stm_corrected import correct_impulses
 
     if len(plan.burns) != 2:
         raise PlanningError("the chord correction needs a plan of exactly two burns")
-    problem = _problem_from_plan(plan, scenario, settings)
+    problem = _problem_from_plan(plan, spec, settings)
     t_imp = (plan.burns[0].t_start_s, plan.burns[1].t_start_s)
     u0 = np.concatenate([b.dv_lvlh_mps for b in plan.burns])
     corr = correct_impulses(
@@ -270,11 +269,11 @@ def correct_two_impulse(
     )
     method = plan.method if plan.method.endswith("_corrected") else plan.method + "_corrected"
     impulses = [(t_imp[0], corr.u[:3]), (t_imp[1], corr.u[3:])]
-    return plan_from_impulses(problem, scenario, plan.deputy, method, impulses, extra)
+    return plan_from_impulses(problem, spec, method, impulses, extra)
 
 
-def _fixed_times(scenario: Scenario) -> tuple[float, float] | None:
-    opts = scenario.maneuver.options
+def _fixed_times(spec: GuidanceSpec) -> tuple[float, float] | None:
+    opts = spec.options
     if ("t1_s" in opts) != ("t2_s" in opts):
         raise PlanningError("maneuver.t1_s and maneuver.t2_s: give both or neither")
     if "t1_s" not in opts:
@@ -286,81 +285,85 @@ def _fixed_times(scenario: Scenario) -> tuple[float, float] | None:
     return float(opts["t1_s"]), float(opts["t2_s"])
 
 
-def plan_maneuver(
-    scenario: Scenario,
-    deputy: str,
-    *,
-    states0: NDArray | None = None,
-    t0_s: float = 0.0,
-    method: str | None = None,
-) -> Plan:
-    """Plan one deputy's manoeuvre with the scenario's method (or ``method``).
-
-    ``stm``: Eyer & Damaren 2009 Sections 4-5, the HCW impulses of Eq. 14 with (t1, t2)
-    optimised by SQP against the nonlinear finite-burn model. ``stm_corrected``: the impulses
-    corrected against the nonlinear model and (t1, t2) re-optimised with that correction
-    (beyond the paper). ``baseline``: Table 1. With maneuver keys ``t1_s`` and ``t2_s``
-    (relative to t0) stm and stm_corrected use those times instead of optimising them.
-    """
-    method = method or scenario.maneuver.method
-    fixed = _fixed_times(scenario) if method in ("stm", "stm_corrected") else None
+def _plan_stm(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float) -> Plan:
+    """Eyer & Damaren 2009 Sections 4-5: the HCW impulses of Eq. 14 with (t1, t2) optimised
+    by SQP against the nonlinear finite-burn model (or the fixed maneuver t1_s, t2_s)."""
+    fixed = _fixed_times(spec)
     if fixed is not None:
-        plan = plan_two_impulse(
-            scenario, deputy, fixed[0], fixed[1], states0=states0, t0_s=t0_s, method="stm"
-        )
-        return correct_two_impulse(plan, scenario) if method == "stm_corrected" else plan
-    if method == "stm":
-        from formation_guidance.stm_optimizer import optimize_stm
+        return plan_two_impulse(spec, chief0, deputy0, *fixed, t0_s=t0_s, method="stm")
+    from formation_guidance.stm_paper import optimize_stm
 
-        problem = TwoImpulseProblem.from_scenario(
-            scenario, deputy, states0=states0, t0_s=t0_s, settings=SEARCH_INTEGRATOR
-        )
-        sol = optimize_stm(problem)
-        info = {
-            "optimizer": {
-                "feasible": sol.feasible,
-                "propagations": sol.propagations,
-                "wall_s": sol.wall_s,
-                "starts_s": [list(x) for x in sol.starts],
-            }
+    problem = TwoImpulseProblem.from_spec(spec, chief0, deputy0, t0_s, SEARCH_INTEGRATOR)
+    sol = optimize_stm(problem)
+    info = {
+        "optimizer": {
+            "feasible": sol.feasible,
+            "propagations": sol.propagations,
+            "wall_s": sol.wall_s,
+            "starts_s": [list(x) for x in sol.starts],
         }
-        return plan_two_impulse(
-            scenario, deputy, sol.t1_s, sol.t2_s, states0=states0, t0_s=t0_s, extra=info
-        )
-    if method == "stm_corrected":
-        from formation_guidance.stm_optimizer import optimize_corrected
+    }
+    return plan_two_impulse(spec, chief0, deputy0, sol.t1_s, sol.t2_s, t0_s=t0_s, extra=info)
 
-        problem = TwoImpulseProblem.from_scenario(
-            scenario, deputy, states0=states0, t0_s=t0_s, settings=SEARCH_INTEGRATOR
-        )
-        sol = optimize_corrected(problem)
-        t1, t2 = sol.correction.t_imp
-        info = {
-            "t1_s": sol.t1_s,
-            "t2_s": sol.t2_s,
-            "optimizer": {
-                "propagations": sol.propagations,
-                "wall_s": sol.wall_s,
-                "outer_iterations": sol.outer_iterations,
-            },
-        }
-        impulses = [(t1, sol.u[:3]), (t2, sol.u[3:])]
-        return plan_from_impulses(problem, scenario, deputy, method, impulses, info)
-    if method == "baseline":
-        from formation_guidance.baseline import baseline_maneuver, finite_burn_times
 
-        problem = TwoImpulseProblem.from_scenario(
-            scenario, deputy, states0=states0, t0_s=t0_s, settings=PLAN_INTEGRATOR
-        )
-        spec = scenario.deputy(deputy)
-        periods = problem.duration_s * problem.n / (2 * np.pi)
-        bl = baseline_maneuver(
-            spec, problem.n, problem.x0_lvlh, problem.t0_s, problem.tf_s, periods
-        )
-        # The baseline is judged against where its impulses land in the HCW model.
-        problem.x_target = bl.hcw_final
-        impulses = finite_burn_times(bl.impulses, spec.thruster.accel_max_mps2, problem.tf_s)
-        info = {"baseline": {"kind": bl.kind, "impulse_times_s": [t for t, _ in bl.impulses]}}
-        return plan_from_impulses(problem, scenario, deputy, method, impulses, info)
-    known = ", ".join(methods.names("impulsive"))
-    raise PlanningError(f"method '{method}' has no planner (known: {known})")
+def _plan_stm_corrected(
+    spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float
+) -> Plan:
+    """The impulses corrected against the nonlinear model and (t1, t2) re-optimised with that
+    correction (beyond Eyer & Damaren 2009); fixed t1_s, t2_s: the stm plan, corrected."""
+    fixed = _fixed_times(spec)
+    if fixed is not None:
+        plan = plan_two_impulse(spec, chief0, deputy0, *fixed, t0_s=t0_s, method="stm")
+        return correct_two_impulse(plan, spec)
+    from formation_guidance.stm_corrected import optimize_corrected
+
+    problem = TwoImpulseProblem.from_spec(spec, chief0, deputy0, t0_s, SEARCH_INTEGRATOR)
+    sol = optimize_corrected(problem)
+    t1, t2 = sol.correction.t_imp
+    info = {
+        "t1_s": sol.t1_s,
+        "t2_s": sol.t2_s,
+        "optimizer": {
+            "propagations": sol.propagations,
+            "wall_s": sol.wall_s,
+            "outer_iterations": sol.outer_iterations,
+        },
+    }
+    impulses = [(t1, sol.u[:3]), (t2, sol.u[3:])]
+    return plan_from_impulses(problem, spec, "stm_corrected", impulses, info)
+
+
+def _plan_baseline(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float) -> Plan:
+    """Eyer & Damaren 2009 Table 1 between the task's initial and target formations."""
+    from formation_guidance.baseline import baseline_maneuver, finite_burn_times
+
+    problem = TwoImpulseProblem.from_spec(spec, chief0, deputy0, t0_s, PLAN_INTEGRATOR)
+    periods = problem.duration_s * problem.n / (2 * np.pi)
+    bl = baseline_maneuver(spec, problem.n, problem.x0_lvlh, problem.t0_s, problem.tf_s, periods)
+    # The baseline is judged against where its impulses land in the HCW model.
+    problem.x_target = bl.hcw_final
+    impulses = finite_burn_times(bl.impulses, spec.accel_max_mps2, problem.tf_s)
+    info = {"baseline": {"kind": bl.kind, "impulse_times_s": [t for t, _ in bl.impulses]}}
+    return plan_from_impulses(problem, spec, "baseline", impulses, info)
+
+
+# One planner per impulsive method of the registry (methods.py); test_planning checks that
+# every impulsive registered method has one.
+PLANNERS: dict[str, Callable[[GuidanceSpec, NDArray, NDArray, float], Plan]] = {
+    "stm": _plan_stm,
+    "stm_corrected": _plan_stm_corrected,
+    "baseline": _plan_baseline,
+}
+
+
+def plan_maneuver(
+    spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0
+) -> Plan:
+    """Plan one deputy's manoeuvre with ``spec.method`` from the chief and deputy ECI states
+    at t0 (``PLANNERS``: stm, stm_corrected, baseline). With options ``t1_s`` and ``t2_s``
+    (relative to t0) stm and stm_corrected use those times instead of optimising them."""
+    planner = PLANNERS.get(spec.method)
+    if planner is None:
+        known = ", ".join(methods.names("impulsive"))
+        raise PlanningError(f"method '{spec.method}' has no planner (known: {known})")
+    return planner(spec, np.asarray(chief0, float), np.asarray(deputy0, float), float(t0_s))

@@ -14,11 +14,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.elements import elements_from_eci
-from formation_guidance.formations import FormationSpec
 from formation_guidance.gravity import GravityModel
+from formation_guidance.relative_orbits import FormationSpec
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,9 @@ class GuidanceSpec:
     options: Mapping[str, Any] = field(default_factory=dict)
     chief: str = "chief"
     name: str = ""  # what plans call their scenario
+    # The formation the deputy starts in, for methods defined between formations (the
+    # baseline of Eyer & Damaren 2009 Table 1); None when only navigation knows the start.
+    initial: FormationSpec | None = None
 
     @property
     def accel_max_mps2(self) -> float:
@@ -62,3 +66,25 @@ class GuidanceSpec:
             return float(self.duration_s)
         n = elements_from_eci(chief0[:3], chief0[3:], self.gravity.mu).mean_motion(self.gravity.mu)
         return float(self.periods) * 2.0 * math.pi / n
+
+    def meets(self, err_lvlh: NDArray) -> bool:
+        """Whether an LVLH error [x~, v~] meets this task's tolerances (``within_tolerance``)."""
+        return within_tolerance(err_lvlh, self.pos_tol_m, self.vel_tol_mps)
+
+
+def _tolerances(pos_tol_m: float, vel_tol_mps: float) -> NDArray:
+    return np.r_[np.full(3, pos_tol_m), np.full(3, vel_tol_mps)]
+
+
+def within_tolerance(err_lvlh: NDArray, pos_tol_m: float, vel_tol_mps: float) -> bool:
+    """The one tolerance check: every LVLH component of [x~ (m), v~ (m/s)] within its
+    tolerance, |x~_i| <= pos_tol and |v~_i| <= vel_tol (Eyer & Damaren 2009 Section 4)."""
+    err = np.asarray(err_lvlh, dtype=float)
+    return bool(np.all(np.abs(err) <= _tolerances(pos_tol_m, vel_tol_mps)))
+
+
+def tolerance_excess(err_lvlh: NDArray, pos_tol_m: float, vel_tol_mps: float) -> NDArray:
+    """Largest scaled excess max_i(|x~_i| / pos_tol, |v~_i| / vel_tol) - 1 per row of
+    (..., 6) errors: <= 0 where ``within_tolerance`` holds (the optimisers' constraint)."""
+    err = np.atleast_2d(np.asarray(err_lvlh, dtype=float))
+    return np.max(np.abs(err) / _tolerances(pos_tol_m, vel_tol_mps), axis=1) - 1.0

@@ -19,10 +19,10 @@ from formation_guidance import methods
 from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements, eci_from_elements, elements_from_eci
 from formation_guidance.errors import ScenarioError
-from formation_guidance.formations import FormationSpec
 from formation_guidance.frames import eci_from_lvlh
 from formation_guidance.gravity import SUPPORTED_DEGREES, GravityModel, gravity_accel
 from formation_guidance.problem import GuidanceSpec, Thruster
+from formation_guidance.relative_orbits import FormationSpec
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 FORMATION_TYPES = ("ato", "pco", "lvlh", "eci", "elements_delta", "pco_elements")
@@ -139,6 +139,7 @@ class Scenario:
             options=dict(m.options),
             chief=self.chief_name,
             name=self.name,
+            initial=d.initial,
         )
 
     def initial_states(self) -> NDArray:

@@ -22,8 +22,8 @@ from formation_guidance.errors import PlanningError
 from formation_guidance.frames import dcm_lvlh_eci, relative_state
 from formation_guidance.gravity import GravityModel, gravity_accel
 from formation_guidance.hcw import SINGULAR_CONDITION, hcw_stm
+from formation_guidance.problem import GuidanceSpec, tolerance_excess, within_tolerance
 from formation_guidance.propagator import Burn, IntegratorSettings, propagate, propagate_ensemble
-from formation_guidance.scenario import Scenario
 
 # Every returned plan is flown with PLAN_INTEGRATOR; searches use SEARCH_INTEGRATOR (its
 # relative-state error is ~1e-6 m against PLAN_INTEGRATOR for the CanX-4&5 cases).
@@ -57,10 +57,7 @@ class Evaluation:
 
     def meets(self, pos_tol_m: float, vel_tol_mps: float) -> bool:
         """Every LVLH component within its tolerance (Eyer & Damaren 2009 Section 4)."""
-        return bool(
-            np.all(np.abs(self.pos_err_m) <= pos_tol_m)
-            and np.all(np.abs(self.vel_err_mps) <= vel_tol_mps)
-        )
+        return within_tolerance(self.err, pos_tol_m, vel_tol_mps)
 
 
 def dv_total(u: NDArray) -> NDArray:
@@ -100,36 +97,31 @@ class TwoImpulseProblem:
     _ephemeris: tuple | None = field(default=None, repr=False)
 
     @classmethod
-    def from_scenario(
+    def from_spec(
         cls,
-        scenario: Scenario,
-        deputy: str,
-        *,
-        states0: NDArray | None = None,
+        spec: GuidanceSpec,
+        chief0: NDArray,
+        deputy0: NDArray,
         t0_s: float = 0.0,
         settings: IntegratorSettings = SEARCH_INTEGRATOR,
     ) -> TwoImpulseProblem:
-        """The problem of a scenario's deputy from ``states0`` ((1 + N, 6) ECI) at t0."""
-        spec = scenario.deputy(deputy)
-        if spec.target is None:
-            raise PlanningError(f"deputy '{deputy}' has no target")
-        states0 = scenario.initial_states() if states0 is None else np.asarray(states0, float)
-        chief0, deputy0 = states0[0], states0[scenario.deputy_index(deputy)]
-        mu = scenario.gravity.mu
+        """The problem of a guidance task from the chief and deputy ECI states at t0."""
+        chief0, deputy0 = np.asarray(chief0, float), np.asarray(deputy0, float)
+        mu = spec.gravity.mu
         n = elements_from_eci(chief0[:3], chief0[3:], mu).mean_motion(mu)
-        tf = t0_s + scenario.t_final_s
+        tf = t0_s + spec.window_s(chief0)
         return cls(
-            chief0=np.asarray(chief0, float),
-            deputy0=np.asarray(deputy0, float),
-            x0_lvlh=relative_state(chief0, deputy0, scenario.gravity),
+            chief0=chief0,
+            deputy0=deputy0,
+            x0_lvlh=relative_state(chief0, deputy0, spec.gravity),
             x_target=spec.target.lvlh_state(n, tf),
             t0_s=t0_s,
             tf_s=tf,
             n=n,
-            accel_max_mps2=spec.thruster.accel_max_mps2,
-            model=scenario.gravity,
-            pos_tol_m=scenario.maneuver.pos_tol_m,
-            vel_tol_mps=scenario.maneuver.vel_tol_mps,
+            accel_max_mps2=spec.accel_max_mps2,
+            model=spec.gravity,
+            pos_tol_m=spec.pos_tol_m,
+            vel_tol_mps=spec.vel_tol_mps,
             settings=settings,
         )
 
@@ -295,6 +287,4 @@ class TwoImpulseProblem:
     def violation(self, err: NDArray) -> NDArray:
         """Largest scaled constraint excess max_i(|x~_i| / tol_x, |v~_i| / tol_v) - 1 per case
         (<= 0: every component within its tolerance, Eyer & Damaren 2009 Section 4)."""
-        err = np.atleast_2d(err)
-        tol = np.r_[np.full(3, self.pos_tol_m), np.full(3, self.vel_tol_mps)]
-        return np.max(np.abs(err) / tol, axis=1) - 1.0
+        return tolerance_excess(err, self.pos_tol_m, self.vel_tol_mps)

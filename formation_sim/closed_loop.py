@@ -43,8 +43,9 @@ def fly_continuous(
     """Fly the closed loop offline: the Simulator core (J2-J6 truth, zero-order hold of each
     command over one control period) and the same executive the guidance node runs."""
     dep = scenario.deputy(deputy).name
-    cfg = ContinuousConfig.from_scenario(scenario, dep, method)
-    ex = ContinuousGuidanceExecutive(scenario, dep, cfg)
+    spec = scenario.guidance_spec(dep, method)  # the scenario's one translation, here
+    cfg = ContinuousConfig.from_spec(spec)
+    ex = ContinuousGuidanceExecutive(spec, cfg)
     dt = cfg.control_period_s
     sim = Simulator(scenario, SimSettings(step_s=dt, cmd_timeout_s=2 * dt))
     idx = scenario.deputy_index(dep)

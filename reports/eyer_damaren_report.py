@@ -20,12 +20,9 @@ import numpy as np
 from formation_guidance.baseline import baseline_maneuver, finite_burn_times
 from formation_guidance.hcw import hcw_stm
 from formation_guidance.scenario import load_scenario
-from formation_guidance.stm_optimizer import (
-    correct_impulses,
-    default_grid,
-    explore,
-    optimize_corrected,
-    optimize_stm,
+from formation_guidance.stm_corrected import correct_impulses, optimize_corrected
+from formation_guidance.stm_paper import default_grid, explore, optimize_stm
+from formation_guidance.stm_studies import (
     pareto_front,
     thrust_error_sensitivity,
     timing_sensitivity,
@@ -77,7 +74,9 @@ PARETO_TOLS = (1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 7.5, 10.0)
 
 
 def _problem(name: str) -> TwoImpulseProblem:
-    return TwoImpulseProblem.from_scenario(load_scenario(name), "deputy1")
+    sc = load_scenario(name)
+    x = sc.initial_states()
+    return TwoImpulseProblem.from_spec(sc.guidance_spec("deputy1"), x[0], x[1])
 
 
 def _unit(v) -> np.ndarray:
@@ -92,7 +91,7 @@ def _vec(v, fmt="{:8.4f}") -> str:
 def baseline_rows(name: str) -> dict:
     """Table 3: the baseline flown two ways (see formation_guidance/baseline.py)."""
     p = _problem(name)
-    spec = load_scenario(name).deputy()
+    spec = load_scenario(name).guidance_spec()
     periods = p.duration_s * p.n / (2 * math.pi)
     bl = baseline_maneuver(spec, p.n, p.x0_lvlh, p.t0_s, p.tf_s, periods)
     p.x_target = bl.hcw_final

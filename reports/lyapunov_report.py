@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from formation_guidance.report import SENGUPTA_TWO_IMPULSE_MPS
+from formation_guidance.flight_summary import SENGUPTA_TWO_IMPULSE_MPS
 from formation_guidance.scenario import builtin_scenarios, load_scenario
 from formation_sim.closed_loop import fly_continuous
 

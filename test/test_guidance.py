@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from formation_guidance.errors import PlanningError
-from formation_guidance.guidance import GuidanceExecutive, plan_epoch_states
+from formation_guidance.impulsive_executive import GuidanceExecutive, plan_epoch_states
 from formation_guidance.planning import PLAN_INTEGRATOR, plan_maneuver
 from formation_guidance.propagator import propagate
 from formation_guidance.scenario import load_scenario
@@ -45,7 +45,8 @@ def scenario():
 @pytest.fixture(scope="module")
 def plan0(scenario):
     """The plan from the scenario's initial states at t = 0 (computed once)."""
-    return plan_maneuver(scenario, DEPUTY, states0=scenario.initial_states(), t0_s=0.0)
+    x = scenario.initial_states()
+    return plan_maneuver(scenario.guidance_spec(DEPUTY), x[0], x[1], 0.0)
 
 
 def _feed(core: GuidanceExecutive, t: float, states: np.ndarray) -> None:
@@ -55,7 +56,9 @@ def _feed(core: GuidanceExecutive, t: float, states: np.ndarray) -> None:
 
 
 def _executing(scenario, plan) -> GuidanceExecutive:
-    core = GuidanceExecutive(scenario, DEPUTY, "stm_corrected", planner=lambda *a, **k: plan)
+    core = GuidanceExecutive(
+        scenario.guidance_spec(DEPUTY, "stm_corrected"), planner=lambda *a, **k: plan
+    )
     _feed(core, 0.0, scenario.initial_states())
     d = core.request_start()
     assert d.accepted, d.message
@@ -64,7 +67,7 @@ def _executing(scenario, plan) -> GuidanceExecutive:
 
 
 def test_start_refused_without_states_and_pending_with_wait(scenario) -> None:
-    core = GuidanceExecutive(scenario, DEPUTY, "stm")
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm"))
     d = core.request_start()
     assert not d.accepted and d.message == "start refused: no state of chief received yet"
     assert core.phase == "idle" and not core.start_pending
@@ -75,7 +78,7 @@ def test_start_refused_without_states_and_pending_with_wait(scenario) -> None:
 
 
 def test_start_needs_synchronized_stamps(scenario) -> None:
-    core = GuidanceExecutive(scenario, DEPUTY, "stm")
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm"))
     x = scenario.initial_states()
     core.on_state("chief", 10.0, x[0])
     core.on_state(DEPUTY, 0.0, x[1])
@@ -84,7 +87,7 @@ def test_start_needs_synchronized_stamps(scenario) -> None:
 
 
 def test_accepted_start_plans_from_the_latest_states(scenario) -> None:
-    core = GuidanceExecutive(scenario, DEPUTY, "stm")
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm"))
     x = scenario.initial_states()
     _feed(core, 0.0, x + 1.0)
     _feed(core, 20.0, x)
@@ -98,22 +101,22 @@ def test_accepted_start_plans_from_the_latest_states(scenario) -> None:
 
 def test_plan_epoch_states_coast_the_lead(scenario) -> None:
     x = scenario.initial_states()
-    t0, x0 = plan_epoch_states(x, 100.0, 30.0, (0, 1), scenario)
+    t0, x0 = plan_epoch_states(x, 100.0, 30.0, scenario.gravity)
     truth = propagate(x, 100.0, 130.0, scenario.gravity, (), PLAN_INTEGRATOR).final
     assert t0 == 130.0
     np.testing.assert_allclose(x0, truth, rtol=0, atol=1e-9)
-    t0, same = plan_epoch_states(x, 100.0, 0.0, (0, 1), scenario)
+    t0, same = plan_epoch_states(x, 100.0, 0.0, scenario.gravity)
     assert t0 == 100.0 and np.array_equal(same, x)
 
 
 def test_planner_gets_current_states_and_method(scenario, plan0) -> None:
     seen = {}
 
-    def planner(sc, deputy, *, states0, t0_s, method):
-        seen.update(deputy=deputy, t0_s=t0_s, method=method, states0=states0)
+    def planner(spec, chief0, deputy0, t0_s):
+        seen.update(deputy=spec.deputy, t0_s=t0_s, method=spec.method, states0=(chief0, deputy0))
         return plan0
 
-    core = GuidanceExecutive(scenario, DEPUTY, "stm", planner=planner)
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm"), planner=planner)
     _feed(core, 0.0, scenario.initial_states())
     d = core.request_start()
     assert core.compute_plan(d.t0_s, d.states0) is plan0
@@ -163,7 +166,7 @@ def test_nan_state_while_executing_cancels_and_holds(scenario, plan0) -> None:
 
 
 def test_stale_states_refuse_start_and_cancel_execution(scenario, plan0) -> None:
-    core = GuidanceExecutive(scenario, DEPUTY, "stm", stale_after_s=60.0)
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm"), stale_after_s=60.0)
     _feed(core, 0.0, scenario.initial_states())
     core.on_clock(61.0)
     d = core.request_start()
@@ -177,7 +180,7 @@ def test_stale_states_refuse_start_and_cancel_execution(scenario, plan0) -> None
 
 
 def test_bad_states_during_planning_keep_the_plan_from_executing(scenario, plan0) -> None:
-    core = GuidanceExecutive(scenario, DEPUTY, "stm", planner=lambda *a, **k: plan0)
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm"), planner=lambda *a, **k: plan0)
     x = scenario.initial_states()
     _feed(core, 0.0, x)
     d = core.request_start()
@@ -191,7 +194,7 @@ def test_bad_states_during_planning_keep_the_plan_from_executing(scenario, plan0
 
 
 def test_late_plan_is_not_executed(scenario, plan0) -> None:
-    core = GuidanceExecutive(scenario, DEPUTY, "stm", planner=lambda *a, **k: plan0)
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm"), planner=lambda *a, **k: plan0)
     x = scenario.initial_states()
     _feed(core, 0.0, x)
     d = core.request_start()
@@ -206,7 +209,7 @@ def test_planning_failure_is_reported(scenario) -> None:
     def planner(*_a, **_k):
         raise PlanningError("the two burns overlap")
 
-    core = GuidanceExecutive(scenario, DEPUTY, "stm", planner=planner)
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm"), planner=planner)
     _feed(core, 0.0, scenario.initial_states())
     d = core.request_start()
     with pytest.raises(PlanningError) as exc:
@@ -249,7 +252,7 @@ def test_complete_with_achieved_errors_from_received_states(scenario, plan0) -> 
 
 def test_off_grid_final_time_is_judged_by_propagating_the_last_state(scenario) -> None:
     """Plan epoch 5 s after the states (plan_lead_s), so t_f = 1505 s falls between steps."""
-    core = GuidanceExecutive(scenario, DEPUTY, "stm_corrected", plan_lead_s=5.0)
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm_corrected"), plan_lead_s=5.0)
     _feed(core, 0.0, scenario.initial_states())
     d = core.request_start()
     assert d.t0_s == 5.0
@@ -264,7 +267,7 @@ def test_off_grid_final_time_is_judged_by_propagating_the_last_state(scenario) -
 
 
 def test_late_plan_may_be_executed_when_allowed(scenario, plan0) -> None:
-    core = GuidanceExecutive(scenario, DEPUTY, "stm", planner=lambda *a, **k: plan0)
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY, "stm"), planner=lambda *a, **k: plan0)
     x = scenario.initial_states()
     _feed(core, 0.0, x)
     d = core.request_start()

@@ -238,7 +238,7 @@ def test_scenarios_of_table_5_4_load():
     assert len(names) == 8
     for n in names:
         sc = load_scenario(n)
-        cfg = ContinuousConfig.from_scenario(sc, "deputy1")
+        cfg = ContinuousConfig.from_spec(sc.guidance_spec("deputy1"))
         assert cfg.method == "lyapunov"
 
 
@@ -246,14 +246,13 @@ def test_bad_gain_key_is_named():
     data = load_scenario("sengupta_lowe_pco1000_pco2000_a0_j2j6").source
     data = {**data, "maneuver": {**data["maneuver"], "gains": {"c1": 1.0}}}
     with pytest.raises(ScenarioError, match=r"maneuver\.gains"):
-        ContinuousConfig.from_scenario(load_scenario(data), "deputy1")
+        ContinuousConfig.from_spec(load_scenario(data).guidance_spec("deputy1"))
 
 
 def test_executive_holds_on_missing_stale_and_non_finite_states():
     sc = load_scenario("sengupta_lowe_pco1000_pco2000_a0_j2j6")
-    ex = ContinuousGuidanceExecutive(
-        sc, "deputy1", ContinuousConfig.from_scenario(sc, "deputy1", stale_after_s=30)
-    )
+    spec = sc.guidance_spec("deputy1")
+    ex = ContinuousGuidanceExecutive(spec, ContinuousConfig.from_spec(spec, stale_after_s=30))
     s = sc.initial_states()
     out = ex.step(0.0)
     assert out.holding and "no state" in out.message and not out.accel_eci_mps2.any()

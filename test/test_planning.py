@@ -45,12 +45,13 @@ def scenario():
 
 @pytest.fixture(scope="module")
 def plan(scenario):
-    return plan_two_impulse(scenario, "deputy1", T1, T2)
+    x = scenario.initial_states()
+    return plan_two_impulse(scenario.guidance_spec("deputy1"), x[0], x[1], T1, T2)
 
 
 @pytest.fixture(scope="module")
 def corrected(plan, scenario):
-    return correct_two_impulse(plan, scenario)
+    return correct_two_impulse(plan, scenario.guidance_spec("deputy1"))
 
 
 def test_two_burns_with_consistent_durations_and_directions(plan, scenario):
@@ -145,7 +146,8 @@ def test_correction_converges_and_meets_tolerances(corrected, plan, scenario):
 @pytest.mark.parametrize("t1, t2", [(100.0, 100.0), (200.0, 100.0), (-1.0, 100.0)])
 def test_bad_impulse_times_raise(scenario, t1, t2):
     with pytest.raises(PlanningError):
-        plan_two_impulse(scenario, "deputy1", t1, t2)
+        x = scenario.initial_states()
+        plan_two_impulse(scenario.guidance_spec("deputy1"), x[0], x[1], t1, t2)
 
 
 def test_cli_plan_and_simulate(tmp_path, capsys):

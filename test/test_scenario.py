@@ -244,7 +244,7 @@ def test_pco_initial(base, phase_deg):
     rel = relative_state(*sc.initial_states(), sc.gravity)
     a0 = math.radians(phase_deg)
     n = sc.mean_motion
-    # Sengupta 2003 Eq. 3.12 at t = 0, independent of formations.pco_state.
+    # Sengupta 2003 Eq. 3.12 at t = 0, independent of relative_orbits.pco_state.
     expect = [
         rho / 2 * math.sin(a0),
         rho * math.cos(a0),

@@ -1,5 +1,6 @@
 """Eyer & Damaren 2009: baseline (Table 1, 3), the evaluation layer, the STM optimiser, the
-corrected re-optimisation and `formation plan --method` (two_impulse, stm_optimizer, baseline).
+corrected re-optimisation and `formation plan --method` (two_impulse, stm_paper, stm_corrected,
+stm_studies, baseline).
 
 Heavy optimisations of the one-orbit manoeuvres live in reports/eyer_damaren_report.py; the
 tests here use the half-orbit PCO -> PCO manoeuvre and fixed-time cases.
@@ -19,19 +20,15 @@ import yaml
 from formation_guidance import cli
 from formation_guidance.baseline import baseline_maneuver, hcw_fly
 from formation_guidance.errors import PlanningError
-from formation_guidance.formations import pco_state
 from formation_guidance.frames import dcm_lvlh_eci
 from formation_guidance.hcw import solve_two_impulse
 from formation_guidance.planning import plan_from_dict, plan_maneuver
 from formation_guidance.propagator import propagate
+from formation_guidance.relative_orbits import pco_state
 from formation_guidance.scenario import builtin_scenarios, load_scenario
-from formation_guidance.stm_optimizer import (
-    DesignSpace,
-    correct_impulses,
-    optimize_stm,
-    thrust_error_sensitivity,
-    timing_sensitivity,
-)
+from formation_guidance.stm_corrected import correct_impulses
+from formation_guidance.stm_paper import DesignSpace, optimize_stm
+from formation_guidance.stm_studies import thrust_error_sensitivity, timing_sensitivity
 from formation_guidance.two_impulse import (
     PLAN_INTEGRATOR,
     TwoImpulseProblem,
@@ -47,16 +44,27 @@ TABLE3_DV = {ATO_ATO: 0.0559, ATO_PCO: 0.1152, PCO_PCO: 0.06749}
 PCO_T = (0.57, 1639.69)
 
 
+def _problem(sc) -> TwoImpulseProblem:
+    """The scenario's deputy1 problem from its initial states (the edge translation)."""
+    x = sc.initial_states()
+    return TwoImpulseProblem.from_spec(sc.guidance_spec("deputy1"), x[0], x[1])
+
+
+def _plan(sc, method: str, x=None, t0_s: float = 0.0):
+    x = sc.initial_states() if x is None else x
+    return plan_maneuver(sc.guidance_spec("deputy1", method), x[0], x[1], t0_s)
+
+
 @pytest.fixture(scope="module")
 def pco_problem():
-    return TwoImpulseProblem.from_scenario(load_scenario(PCO_PCO), "deputy1")
+    return _problem(load_scenario(PCO_PCO))
 
 
 def _baseline(name):
     sc = load_scenario(name)
-    p = TwoImpulseProblem.from_scenario(sc, "deputy1")
+    p = _problem(sc)
     periods = p.duration_s * p.n / (2 * math.pi)
-    return sc, p, baseline_maneuver(sc.deputy(), p.n, p.x0_lvlh, p.t0_s, p.tf_s, periods)
+    return sc, p, baseline_maneuver(sc.guidance_spec(), p.n, p.x0_lvlh, p.t0_s, p.tf_s, periods)
 
 
 # --- baseline (Table 1) -------------------------------------------------------------------
@@ -98,10 +106,10 @@ def test_baseline_refuses_what_table1_does_not_cover():
     data = copy.deepcopy(sc.source)
     data["deputies"][0]["target"]["phase_deg"] = 90
     with pytest.raises(PlanningError, match="phase_deg"):
-        plan_maneuver(load_scenario(data), "deputy1", method="baseline")
+        _plan(load_scenario(data), "baseline")
     data["deputies"][0]["target"] = {"type": "ato", "separation_m": 100}
     with pytest.raises(PlanningError, match="pco->ato"):
-        plan_maneuver(load_scenario(data), "deputy1", method="baseline")
+        _plan(load_scenario(data), "baseline")
 
 
 # --- evaluation layer ---------------------------------------------------------------------
@@ -225,10 +233,10 @@ def test_fixed_times_need_both_keys_as_numbers():
     data = copy.deepcopy(load_scenario(PCO_PCO).source)
     data["maneuver"]["t1_s"] = 1.0
     with pytest.raises(PlanningError, match="t2_s"):
-        plan_maneuver(load_scenario(data), "deputy1", method="stm")
+        _plan(load_scenario(data), "stm")
     data["maneuver"]["t2_s"] = "late"
     with pytest.raises(PlanningError, match=r"maneuver\.t2_s: must be a number"):
-        plan_maneuver(load_scenario(data), "deputy1", method="stm_corrected")
+        _plan(load_scenario(data), "stm_corrected")
 
 
 # --- formation plan --method, re-simulated ------------------------------------------------
@@ -292,11 +300,11 @@ def test_every_builtin_canx45_scenario_loads():
 def test_stm_plans_from_a_later_epoch_with_burns_inside_the_manoeuvre():
     """Planning from t0 = 1000 s (the guidance node's start request): an optimum at t1 = 0
     must not round below t0 in the absolute/relative conversion."""
-    from formation_guidance.guidance import plan_epoch_states
+    from formation_guidance.impulsive_executive import plan_epoch_states
 
     s = load_scenario("canx45_ato1000_ato500")
-    t0, x0 = plan_epoch_states(s.initial_states(), 0.0, 1000.0, (0, 1), s)
-    plan = plan_maneuver(s, s.deputies[0].name, states0=x0, t0_s=t0, method="stm")
+    t0, x0 = plan_epoch_states(s.initial_states(), 0.0, 1000.0, s.gravity)
+    plan = _plan(s, "stm", x0, t0)
     assert plan.t0_s == t0 == 1000.0
     assert plan.t_final_s == pytest.approx(t0 + s.t_final_s)
     assert t0 <= plan.burns[0].t_start_s < plan.burns[1].t_start_s
