@@ -20,6 +20,7 @@ import numpy as np
 
 from formation_guidance import methods
 from formation_guidance.flight_summary import PAPER_FIGURES, FlightResult, summary_table
+from formation_guidance.problem import within_tolerance
 from formation_guidance.scenario import Scenario, load_scenario
 from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
@@ -172,8 +173,7 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
                 dv += float(np.linalg.norm([acc.x, acc.y, acc.z])) * dur
         m = scenario.maneuver
         met = bool(
-            np.all(np.abs(err[:3]) <= m.pos_tol_m)
-            and np.all(np.abs(err[3:]) <= m.vel_tol_mps)
+            within_tolerance(err, m.pos_tol_m, m.vel_tol_mps)
             and abs(td - scenario.t_final_s) < 1e-6
             and tc == td
         )

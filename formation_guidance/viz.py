@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.frames import dcm_lvlh_eci
+from formation_guidance.propagator import Burn
 from formation_guidance.scenario import Scenario
 
 TARGET_ORBIT_SAMPLES = 200
@@ -61,21 +62,19 @@ class BurnArrow:
     t_start_s: float | None = None  # None when read back from a marker, which has no time
 
 
-def burn_arrow(
-    deputy: str,
-    t_start_s: float,
-    duration_s: float,
-    accel_eci_mps2: NDArray,
-    chief_eci: NDArray,
-    r_lvlh_m: NDArray,
-) -> BurnArrow:
+def burn_arrow(deputy: str, burn: Burn, chief_eci: NDArray, r_lvlh_m: NDArray) -> BurnArrow:
     """The arrow of a constant-ECI-acceleration burn (Eyer & Damaren 2009 Eq. 6 fixes its
-    direction from the chief's LVLH frame at the burn start; we rotate it back the same way)."""
-    a = np.asarray(accel_eci_mps2, dtype=float)
+    direction from the chief's LVLH frame at the burn start; we rotate it back the same way)
+    from the chief's ECI state and the deputy's LVLH position at its start."""
+    a = np.asarray(burn.accel_eci_mps2, dtype=float)
     norm = float(np.linalg.norm(a))
     direction = dcm_lvlh_eci(chief_eci[:3], chief_eci[3:]) @ (a / norm) if norm > 0 else a
     return BurnArrow(
-        deputy, np.asarray(r_lvlh_m, dtype=float), direction, norm * duration_s, t_start_s
+        deputy,
+        np.asarray(r_lvlh_m, dtype=float),
+        direction,
+        norm * burn.duration_s,
+        burn.t_start_s,
     )
 
 

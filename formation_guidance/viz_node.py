@@ -88,16 +88,7 @@ def _make_node():
             due = [b for b in self.pending[deputy] if b.t_start_s <= s.t_s]
             if due and self.chief_state is not None:
                 for b in due:
-                    self.arrows.append(
-                        burn_arrow(
-                            deputy,
-                            b.t_start_s,
-                            b.duration_s,
-                            b.accel_eci_mps2,
-                            self.chief_state,
-                            s.r_m,
-                        )
-                    )
+                    self.arrows.append(burn_arrow(deputy, b, self.chief_state, s.r_m))
                 self.pending[deputy] = [b for b in self.pending[deputy] if b not in due]
             at_end = s.t_s >= self.scenario.t_final_s - 1e-6
             if s.t_s - self._last_publish >= self.publish_every_s or (

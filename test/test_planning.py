@@ -209,3 +209,18 @@ def test_cli_bad_scenario_exits_2_naming_the_key(tmp_path, capsys):
     path.write_text(yaml.safe_dump(bad))
     assert cli.main(["plan", str(path)]) == 2
     assert "deputies[0].thruster.accel_max_mps2" in capsys.readouterr().err
+
+
+def test_every_impulsive_registered_method_has_a_planner():
+    from formation_guidance import methods
+    from formation_guidance.planning import PLANNERS
+
+    assert set(PLANNERS) == set(methods.names("impulsive"))
+
+
+def test_an_unplanned_method_is_refused_naming_the_known_ones(scenario):
+    from formation_guidance.planning import plan_maneuver
+
+    x = scenario.initial_states()
+    with pytest.raises(PlanningError, match=r"no planner .*stm"):
+        plan_maneuver(scenario.guidance_spec("deputy1", "lyapunov"), x[0], x[1])

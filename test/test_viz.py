@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from formation_guidance.frames import dcm_lvlh_eci
+from formation_guidance.propagator import Burn
 from formation_guidance.scenario import load_scenario
 from formation_guidance.viz import BurnArrow, TrajectoryHistory, burn_arrow, target_orbits
 from msgs_py import topics
@@ -47,7 +48,8 @@ def test_history_decimates_but_keeps_the_tip_and_caps_length() -> None:
 def test_burn_arrow_direction_is_lvlh_at_start() -> None:
     dcm = dcm_lvlh_eci(CHIEF[:3], CHIEF[3:])
     along_track_eci = dcm.T @ np.array([0.0, 1.0, 0.0])
-    arrow = burn_arrow("d", 5.0, 50.0, 8e-4 * along_track_eci, CHIEF, np.array([0, 1000.0, 0]))
+    burn = Burn(1, 5.0, 50.0, 8e-4 * along_track_eci)
+    arrow = burn_arrow("d", burn, CHIEF, np.array([0, 1000.0, 0]))
     np.testing.assert_allclose(arrow.direction_lvlh, [0.0, 1.0, 0.0], atol=1e-12)
     assert arrow.dv_mps == pytest.approx(0.04)
 
