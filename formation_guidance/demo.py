@@ -22,6 +22,7 @@ from formation_guidance import methods
 from formation_guidance.flight_summary import PAPER_FIGURES, FlightResult, summary_table
 from formation_guidance.problem import within_tolerance
 from formation_guidance.scenario import Scenario, load_scenario
+from formation_guidance.state_gate import same_time
 from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
@@ -174,8 +175,8 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
         m = scenario.maneuver
         met = bool(
             within_tolerance(err, m.pos_tol_m, m.vel_tol_mps)
-            and abs(td - scenario.t_final_s) < 1e-6
-            and tc == td
+            and same_time(td, scenario.t_final_s)
+            and same_time(tc, td)
         )
         status = statuses.get(f"formation_guidance/{d.name}", {})
         out.append(FlightSummary(d.name, dv, err[:3], err[3:], td, met, status))
