@@ -19,8 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from formation_guidance import methods
-from formation_guidance.report import PAPER_FIGURES, FlightResult, summary_table
+from formation_guidance.flight_summary import PAPER_FIGURES, FlightResult, summary_table
+from formation_guidance.problem import within_tolerance
 from formation_guidance.scenario import Scenario, load_scenario
+from formation_guidance.state_gate import same_time
 from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
@@ -172,10 +174,9 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
                 dv += float(np.linalg.norm([acc.x, acc.y, acc.z])) * dur
         m = scenario.maneuver
         met = bool(
-            np.all(np.abs(err[:3]) <= m.pos_tol_m)
-            and np.all(np.abs(err[3:]) <= m.vel_tol_mps)
-            and abs(td - scenario.t_final_s) < 1e-6
-            and tc == td
+            within_tolerance(err, m.pos_tol_m, m.vel_tol_mps)
+            and same_time(td, scenario.t_final_s)
+            and same_time(tc, td)
         )
         status = statuses.get(f"formation_guidance/{d.name}", {})
         out.append(FlightSummary(d.name, dv, err[:3], err[3:], td, met, status))
@@ -220,9 +221,9 @@ def _desired_lvlh(scenario: Scenario, deputy: str, chief_x: np.ndarray, t_s: flo
     from formation_guidance.continuous_guidance import ContinuousConfig, desired_trajectory
     from formation_guidance.frames import relative_state
 
-    cfg = ContinuousConfig.from_scenario(scenario, deputy)
+    spec = scenario.guidance_spec(deputy)
     x0 = scenario.initial_states()[0]
-    x_des = desired_trajectory(scenario, deputy, cfg, 0.0, x0).state(t_s)
+    x_des = desired_trajectory(spec, ContinuousConfig.from_spec(spec), 0.0, x0).state(t_s)
     return relative_state(chief_x, x_des, scenario.gravity)
 
 
