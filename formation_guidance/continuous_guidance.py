@@ -102,14 +102,6 @@ class ContinuousConfig:
             stale_after_s=stale_after_s,
         )
 
-    @classmethod
-    def from_scenario(
-        cls, scenario, deputy: str, method: str | None = None, stale_after_s: float = 60.0
-    ) -> ContinuousConfig:
-        """``from_spec`` of ``scenario.guidance_spec(deputy, method)`` (an edge convenience,
-        kept for the golden-bag replay)."""
-        return cls.from_spec(scenario.guidance_spec(deputy, method), stale_after_s)
-
     def gains_for(self, chief_x0: NDArray, mu: float) -> LyapunovGains:
         """Gains for the chief's osculating orbit at ECI state ``chief_x0`` (n, a)."""
         el = elements_from_eci(chief_x0[:3], chief_x0[3:], mu)
@@ -165,11 +157,7 @@ class ControlStep:
 class ContinuousGuidanceExecutive:
     """Closed-loop continuous control of one deputy toward its pco_elements target."""
 
-    def __init__(self, spec: GuidanceSpec, config: ContinuousConfig, legacy_config=None) -> None:
-        if legacy_config is not None:
-            # (scenario, deputy, config): the old form the golden-bag replay uses; the
-            # scenario is translated here, at its edge.
-            spec, config = spec.guidance_spec(config, legacy_config.method), legacy_config
+    def __init__(self, spec: GuidanceSpec, config: ContinuousConfig) -> None:
         self.spec = spec
         self.deputy = spec.deputy
         self.config = config

@@ -32,7 +32,7 @@ import numpy as np
 import pytest
 from common import init_test_context, ros_test_env, stop_process, wait_for
 
-from formation_guidance.guidance import GuidanceExecutive
+from formation_guidance.impulsive_executive import GuidanceExecutive
 from formation_guidance.propagator import Burn
 from formation_guidance.scenario import Scenario, load_scenario
 from formation_sim.simulator import SimSettings, Simulator
@@ -120,7 +120,7 @@ def test_golden_bag_is_valid(name: str) -> None:
 def test_offline_guidance_reproduces_recorded_plan(name: str) -> None:
     scenario = _scenario(name)
     states, recorded_burns = _recorded(name)
-    core = GuidanceExecutive(scenario, DEPUTY, scenario.maneuver.method)
+    core = GuidanceExecutive(scenario.guidance_spec(DEPUTY))
     # What the node did: feed states in bag order until planning can start.
     start = None
     for (tc, xc), (td, xd) in zip(states[scenario.chief_name], states[DEPUTY], strict=False):
@@ -301,9 +301,8 @@ def _replay_continuous(name: str) -> tuple[list[tuple[float, np.ndarray]], list[
 
     scenario = _scenario(name)
     states, cmds, status = _recorded_continuous(name)
-    core = ContinuousGuidanceExecutive(
-        scenario, DEPUTY, ContinuousConfig.from_scenario(scenario, DEPUTY)
-    )
+    spec = scenario.guidance_spec(DEPUTY)
+    core = ContinuousGuidanceExecutive(spec, ContinuousConfig.from_spec(spec))
     out, vs = [], []
     for t, _ in cmds:
         core.on_state(scenario.chief_name, t, states[(scenario.chief_name, t)])

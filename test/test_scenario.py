@@ -350,7 +350,7 @@ def test_option_defaults_in_the_table_are_the_readers_defaults():
     for key in ("control_period_s", "desired", "desired_at_orbits", "perturbation_terms"):
         man.pop(key, None)
     sc = load_scenario(data)
-    config = ContinuousConfig.from_scenario(sc, "deputy1")
+    config = ContinuousConfig.from_spec(sc.guidance_spec("deputy1"))
     table = SECTIONS["maneuver"]
     for key in ("control_period_s", "desired", "desired_at_orbits", "oe_gain_scale"):
         assert getattr(config, key) == table.key(key).default, key
