@@ -19,7 +19,7 @@ Parameters (read once at start-up):
     acknowledged it (at most ``ack_timeout_s``, default 5 s).
 
 Each topic is published with the QoS its recorded ``offered_qos_profiles`` describe, adapted
-as rosbag2's player does (``msgs_py.ros_qos.adapted_qos``); messages are the recorded raw CDR
+as rosbag2's player does (``msgs_py.qos.adapted_qos``); messages are the recorded raw CDR
 bytes, unchanged. The core (which messages, in which order, when) is
 :func:`playback_schedule`, which has no rclpy dependency.
 """
@@ -36,7 +36,8 @@ from typing import Any
 import yaml
 from mcap.reader import make_reader
 
-from msgs_py.bag import BagError, mcap_files
+from formation_guidance.errors import BagError
+from msgs_py.bag import mcap_files
 from msgs_py.topics import CLOCK
 
 NODE_NAME = "formation_player"
@@ -172,8 +173,8 @@ def _make_node() -> Any:
     from rosgraph_msgs.msg import Clock
 
     from msgs_py.node_common import declare
-    from msgs_py.ros_qos import adapted_qos
-    from msgs_py.topics import STREAM_QOS, message_class, rclpy_qos
+    from msgs_py.qos import adapted_qos, rclpy_qos
+    from msgs_py.topics import STREAM_QOS, message_class
 
     class PlayerNode(Node):
         def __init__(self) -> None:

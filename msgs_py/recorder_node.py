@@ -46,9 +46,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from msgs_py.bag import BagError, BagSummary, BagWriter, message_definition_text, qos_profile_dict
+from formation_guidance.errors import BagError
+from msgs_py.bag import BagSummary, BagWriter
+from msgs_py.msg_definitions import message_definition_text
+from msgs_py.qos import adapted_qos, offered_qos_from_graph, qos_profile_dict
 from msgs_py.ros_env import ensure_localhost_discovery
-from msgs_py.ros_qos import adapted_qos, offered_qos_from_graph
 from msgs_py.topics import QosSpec, TopicSpec, topic_table
 
 NODE_NAME = "formation_recorder"

@@ -65,6 +65,8 @@ import importlib
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from msgs_py.qos import rclpy_qos  # noqa: F401  (built in msgs_py.qos; importable here too)
+
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 ECI_FRAME = "eci"
@@ -192,19 +194,3 @@ class ServiceSpec:
 def service_table(deputies: list[str] | tuple[str, ...]) -> list[ServiceSpec]:
     """Every service of a scenario with these deputies."""
     return [ServiceSpec(start_service(dep), "std_srvs/srv/Trigger") for dep in deputies]
-
-
-def rclpy_qos(spec: QosSpec) -> Any:
-    """The rclpy QoSProfile of a QosSpec (imports rclpy)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST if spec.history == "keep_last" else HistoryPolicy.KEEP_ALL,
-        depth=spec.depth,
-        reliability=ReliabilityPolicy.RELIABLE
-        if spec.reliability == "reliable"
-        else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL
-        if spec.durability == "transient_local"
-        else DurabilityPolicy.VOLATILE,
-    )

@@ -110,7 +110,8 @@ def test_player_selection_remap_rate_and_log_time_clock(tmp_path: Path) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from msgs_py.topics import STREAM_QOS, rclpy_qos
+    from msgs_py.qos import rclpy_qos
+    from msgs_py.topics import STREAM_QOS
 
     n, spacing_ns, rate = 6, 200_000_000, 2.0
     bag = tmp_path / "spaced"

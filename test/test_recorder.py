@@ -20,7 +20,8 @@ from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 
 from msgs_py.bag import bag_summary, read_raw_messages
-from msgs_py.topics import CLOCK, rclpy_qos, state_topic, topic_table
+from msgs_py.qos import rclpy_qos
+from msgs_py.topics import CLOCK, state_topic, topic_table
 
 pytestmark = pytest.mark.ros
 
