@@ -22,7 +22,8 @@ from pathlib import Path
 import yaml
 
 from formation_guidance.scenario import builtin_scenarios
-from msgs_py.bag_tools import check_bag, filter_bag
+from msgs_py.bag_check import check_bag
+from msgs_py.bag_tools import filter_bag
 
 HERE = Path(__file__).resolve().parent
 SIM_STEP_S = 30.0  # coarser than the demo's 10 s: keeps each bag at tens of kB

@@ -1,4 +1,5 @@
-"""``formation bag info|check|plot|export|diff BAG``: the CLI wiring of msgs_py.bag_tools.
+"""``formation bag info|check|plot|export|diff BAG``: the CLI wiring of msgs_py.bag_tools,
+bag_check and bag_plot.
 
 No rclpy: everything reads the bag files directly.
 """
@@ -41,15 +42,15 @@ def _sibling(bag: str, suffix: str) -> Path:
 
 def run_bag_command(args: argparse.Namespace) -> int:
     """Exit codes: 0 fine; 1 check failed or bags differ; 2 bad arguments or unreadable bag."""
-    from msgs_py import bag_tools
-    from msgs_py.bag import BagError
+    from formation_guidance.errors import BagError
+    from msgs_py import bag_check, bag_tools
 
     try:
         if args.bag_command == "info":
             print(bag_tools.format_info(bag_tools.bag_info(args.bag)))
             return 0
         if args.bag_command == "check":
-            report = bag_tools.check_bag(args.bag)
+            report = bag_check.check_bag(args.bag)
             if report.ok:
                 print(
                     f"{args.bag}: OK ({report.files} file(s), {report.schemas} schemas, "

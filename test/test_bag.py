@@ -30,14 +30,9 @@ from std_msgs.msg import ColorRGBA, Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from msgs_py.bag import (
-    BagError,
-    BagWriter,
-    bag_summary,
-    message_definition_text,
-    read_messages,
-    read_raw_messages,
-)
+from formation_guidance.errors import BagError
+from msgs_py.bag import BagWriter, bag_summary, read_messages, read_raw_messages
+from msgs_py.msg_definitions import message_definition_text
 from msgs_py.topics import COMMAND_QOS, LATCHED_QOS, QosSpec, TopicSpec, topic_table
 
 SHARE = Path(sys.prefix) / "share"

@@ -14,7 +14,8 @@ from test_bag import BUILDERS, DEPUTIES, _write_table_bag
 
 from formation_guidance.cli import main as formation_main
 from msgs_py.bag import BagWriter
-from msgs_py.bag_tools import bag_info, check_bag, diff_bags, export_csv, format_info
+from msgs_py.bag_check import check_bag
+from msgs_py.bag_tools import bag_info, diff_bags, export_csv, format_info
 from msgs_py.topics import CLOCK, TopicSpec, state_topic, topic_table
 
 PER_TOPIC = 4
