@@ -6,7 +6,6 @@ bag back (with an rclpy-independent decoder) to judge the flight.
 
 from __future__ import annotations
 
-import itertools
 import os
 import signal
 import subprocess
@@ -121,6 +120,7 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
     """Judge each guided deputy from the bag: last relative state vs target, dv from schedule."""
     from formation_guidance.frames import relative_state
     from msgs_py.bag import read_messages
+    from msgs_py.convert import burns_from_schedule, state_from_odometry, status_from_diagnostics
 
     wanted = {topics.DIAGNOSTICS}
     for name in scenario.spacecraft_names:
@@ -129,19 +129,19 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
         wanted.add(topics.burn_schedule_topic(d.name))
     last_state: dict[str, tuple[float, np.ndarray]] = {}
     last_truth: dict[str, tuple[float, np.ndarray]] = {}
-    schedules: dict[str, object] = {}
+    schedules: dict[str, list] = {}
     statuses: dict[str, dict] = {}
     for topic, _type, _t, _tp, msg in read_messages(bag, topics=sorted(wanted)):
         if topic.endswith(("/state", "/state_truth")):
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            p, v = msg.pose.pose.position, msg.twist.twist.linear
+            s = state_from_odometry(msg)
             into = last_truth if topic.endswith("/state_truth") else last_state
-            into[msg.child_frame_id] = (stamp, np.array([p.x, p.y, p.z, v.x, v.y, v.z]))
+            into[s.name] = (s.t_s, s.vector)
         elif topic.endswith("/burn_schedule"):
-            schedules[topic.split("/")[1]] = msg
+            deputy, _t0, burns = burns_from_schedule(msg)
+            schedules[deputy] = burns
         elif topic == topics.DIAGNOSTICS:
-            for s in msg.status:
-                statuses[s.name] = {kv.key: kv.value for kv in s.values} | {"message": s.message}
+            for st in status_from_diagnostics(msg):
+                statuses[st["name"]] = st["values"] | {"message": st["message"]}
     # Judge the truth; bags recorded before /<sc>/state_truth existed have only the states.
     last_state = last_truth or last_state
     out = []
@@ -163,13 +163,7 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
             # The sim's ledger: the commands as it applied them (held, saturated, timed out).
             dv = float(statuses.get("formation_sim", {}).get(f"{d.name}.dv_used_mps", "nan"))
         elif sched is not None:
-            pts = sched.points
-            for a, b in itertools.pairwise(pts):
-                acc = a.accelerations[0].linear
-                dur = (b.time_from_start.sec + b.time_from_start.nanosec * 1e-9) - (
-                    a.time_from_start.sec + a.time_from_start.nanosec * 1e-9
-                )
-                dv += float(np.linalg.norm([acc.x, acc.y, acc.z])) * dur
+            dv = sum(b.dv_mps for b in sched)
         m = scenario.maneuver
         met = bool(
             np.all(np.abs(err[:3]) <= m.pos_tol_m)
@@ -185,13 +179,13 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
 def final_truth(bag: Path, scenario: Scenario) -> dict[str, tuple[float, np.ndarray]]:
     """Last true ECI state (t, [r, v]) of every spacecraft in the bag."""
     from msgs_py.bag import read_messages
+    from msgs_py.convert import state_from_odometry
 
     wanted = [topics.state_truth_topic(n) for n in scenario.spacecraft_names]
     last: dict[str, tuple[float, np.ndarray]] = {}
     for _topic, _type, _t, _tp, msg in read_messages(bag, topics=wanted):
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        p, v = msg.pose.pose.position, msg.twist.twist.linear
-        last[msg.child_frame_id] = (stamp, np.array([p.x, p.y, p.z, v.x, v.y, v.z]))
+        s = state_from_odometry(msg)
+        last[s.name] = (s.t_s, s.vector)
     return last
 
 

@@ -25,7 +25,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_guidance.propagator import Burn
 from msgs_py.bag import read_messages
+from msgs_py.convert import (
+    burns_from_schedule,
+    state_from_odometry,
+    status_from_diagnostics,
+    vector_from_accel_cmd,
+)
 
 
 @dataclass
@@ -33,18 +40,10 @@ class FlightRecord:
     """The plotted series of a bag, per deputy: times in sim s, LVLH m and m/s, ECI m/s^2."""
 
     relative: dict[str, list[tuple[float, NDArray]]] = field(default_factory=dict)
-    schedule: dict[str, list[tuple[float, float, NDArray]]] = field(default_factory=dict)
+    schedule: dict[str, list[Burn]] = field(default_factory=dict)
     accel_cmd: dict[str, list[tuple[float, NDArray]]] = field(default_factory=dict)
     dv_ledger: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
     lvlh_frame: str = ""
-
-
-def _sec(stamp: object) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9  # type: ignore[attr-defined]
-
-
-def _vec(v: object) -> NDArray:
-    return np.array([v.x, v.y, v.z])  # type: ignore[attr-defined]
 
 
 def read_flight(path: str | os.PathLike[str]) -> FlightRecord:
@@ -58,25 +57,17 @@ def read_flight(path: str | os.PathLike[str]) -> FlightRecord:
         topic, m = msg.topic, msg.message
         deputy = topic.split("/")[1] if topic.count("/") >= 2 else ""
         if topic.endswith("/relative_state"):
-            p, v = m.pose.pose.position, m.twist.twist.linear
-            relative[deputy].append(
-                (_sec(m.header.stamp), np.array([p.x, p.y, p.z, v.x, v.y, v.z]))
-            )
-            rec.lvlh_frame = m.header.frame_id
+            state = state_from_odometry(m)
+            relative[deputy].append((state.t_s, state.vector))
+            rec.lvlh_frame = state.frame_id
         elif topic.endswith("/burn_schedule"):
-            t0 = _sec(m.header.stamp)
-            burns = []
-            for cur, nxt in zip(m.points, m.points[1:], strict=False):
-                a = _vec(cur.accelerations[0].linear)
-                if np.any(a != 0.0):
-                    ta = t0 + _sec(cur.time_from_start)
-                    burns.append((ta, t0 + _sec(nxt.time_from_start) - ta, a))
-            rec.schedule[deputy] = burns
+            rec.schedule[deputy] = burns_from_schedule(m)[2]
         elif topic.endswith("/accel_cmd"):
-            accel[deputy].append((_sec(m.header.stamp), _vec(m.vector)))
+            t_s, _frame, a = vector_from_accel_cmd(m)
+            accel[deputy].append((t_s, a))
         elif topic == "/diagnostics":
-            for status in m.status:
-                values = {kv.key: kv.value for kv in status.values}
+            for status in status_from_diagnostics(m):
+                values: dict[str, str] = status["values"]  # type: ignore[assignment]
                 if "t_s" not in values:
                     continue
                 for key, value in values.items():
@@ -135,7 +126,7 @@ def plot_flight(
                 tgt = targets[deputy]
                 ax.plot(tgt[:, i], tgt[:, j], "--", color=line.get_color(), lw=1, alpha=0.7)
                 ax.plot(tgt[-1, i], tgt[-1, j], "o", color="k", mfc="none", ms=12)
-            burn_marks = [_nearest(series, t) for t, _, _ in rec.schedule.get(deputy, [])]
+            burn_marks = [_nearest(series, b.t_start_s) for b in rec.schedule.get(deputy, [])]
             for x in burn_marks:
                 if x is not None:
                     ax.plot(x[i], x[j], "^", color="tab:red", ms=8)
@@ -195,27 +186,26 @@ def _nearest(series: list[tuple[float, NDArray]], t: float) -> NDArray | None:
     return series[int(np.argmin(np.abs(times - t)))][1]
 
 
-def _step_series(burns: list[tuple[float, float, NDArray]]) -> tuple[NDArray, NDArray]:
+def _step_series(burns: list[Burn]) -> tuple[NDArray, NDArray]:
     """Piecewise-constant acceleration as plottable (t, a) with vertical edges."""
     t: list[float] = []
     a: list[NDArray] = []
-    for start, duration, accel in sorted(burns, key=lambda b: b[0]):
-        t += [start, start, start + duration, start + duration]
+    for b in sorted(burns, key=lambda b: b.t_start_s):
+        accel = np.array(b.accel_eci_mps2)
+        t += [b.t_start_s, b.t_start_s, b.t_end_s, b.t_end_s]
         a += [np.zeros(3), accel, accel, np.zeros(3)]
     if not t:
         return np.zeros(1), np.zeros((1, 3))
     return np.array(t), np.array(a)
 
 
-def _cumulative_dv(
-    burns: list[tuple[float, float, NDArray]], t_end: float
-) -> tuple[NDArray, NDArray]:
+def _cumulative_dv(burns: list[Burn], t_end: float) -> tuple[NDArray, NDArray]:
     t, dv, total = [0.0], [0.0], 0.0
-    for start, duration, accel in sorted(burns, key=lambda b: b[0]):
-        t.append(start)
+    for b in sorted(burns, key=lambda b: b.t_start_s):
+        t.append(b.t_start_s)
         dv.append(total)
-        total += float(np.linalg.norm(accel)) * duration
-        t.append(start + duration)
+        total += b.dv_mps
+        t.append(b.t_end_s)
         dv.append(total)
     t.append(max(t_end, t[-1]))
     dv.append(total)

@@ -194,7 +194,7 @@ def test_plot_writes_pngs(tmp_path: Path) -> None:
             writer.write("/deputy1/relative_state", serialize_message(msg), 2 + k)
     rec = read_flight(path)
     assert len(rec.relative["deputy1"]) == 20
-    assert rec.schedule["deputy1"][0][:2] == (10.0, 5.0)
+    assert rec.schedule["deputy1"] == burns
     files = plot_flight(path, tmp_path / "plots")
     assert [f.name for f in files] == [
         "trajectory_xy.png",

@@ -19,6 +19,7 @@ from test_recorder import START_TIMEOUT_S, Recorder
 
 from msgs_py.bag import BagWriter
 from msgs_py.bag_tools import diff_bags
+from msgs_py.convert import state_from_odometry
 from msgs_py.topics import CLOCK, LATCHED_QOS, burn_schedule_topic, state_topic, topic_table
 
 pytestmark = pytest.mark.ros
@@ -152,7 +153,8 @@ def test_player_selection_remap_rate_and_log_time_clock(tmp_path: Path) -> None:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    assert [m.pose.pose.position.x for _, m in got["state"]] == [6.9e6 + i for i in range(n)]
+    xs = [state_from_odometry(m).r_m[0] for _, m in got["state"]]
+    assert xs == [6.9e6 + i for i in range(n)]
     assert got["deputy"] == []  # not selected
     # /clock comes from the log times (the recorded /clock topic was not selected)
     clocks = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for _, m in got["clock"]]

@@ -20,6 +20,7 @@ from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 
 from msgs_py.bag import bag_summary, read_raw_messages
+from msgs_py.convert import state_from_odometry
 from msgs_py.qos import rclpy_qos
 from msgs_py.topics import CLOCK, state_topic, topic_table
 
@@ -144,8 +145,9 @@ def _check_bag(bag: Path, expected_topics: set[str]) -> None:
             log_times.append(timestamp)
             msg = reader.deserialize(raw, connection.msgtype)
             if connection.topic == state_topic("chief"):
-                assert msg.child_frame_id == "chief"
-                states.append(msg.pose.pose.position.x)
+                state = state_from_odometry(msg)  # the decoder reads rosbags' objects too
+                assert state.name == "chief"
+                states.append(state.r_m[0])
             elif connection.topic == CLOCK:
                 clocks.append(msg.clock.sec)
     assert states == [7.0e6 + i for i in range(N_STATES)]
