@@ -132,6 +132,12 @@ def state_from_odometry(msg: Any) -> StampedState:
     )
 
 
+def sigmas_from_odometry(msg: Any) -> tuple[float, float]:
+    """(position sigma m, velocity sigma m/s) from the x variances on the covariance diagonals
+    (the ``sigmas`` of ``odometry_from_state``; (0, 0) for a state without navigation error)."""
+    return float(np.sqrt(msg.pose.covariance[0])), float(np.sqrt(msg.twist.covariance[0]))
+
+
 def ack_from_time(t_s: float, node_id: str) -> Any:
     """Lockstep ack: node ``node_id`` has finished with sim time t_s (topics.LOCKSTEP_ACK)."""
     return _cls("std_msgs/msg/Header")(stamp=time_from_seconds(t_s), frame_id=node_id)
