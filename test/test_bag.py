@@ -498,3 +498,22 @@ def test_writer_rejects_bad_use(tmp_path: Path) -> None:
             writer.write("/clock", b"\x00\x01\x00\x00", -1)
     with pytest.raises(BagError, match="no bag"):
         bag_summary(tmp_path / "missing")
+
+
+def test_msgs_py_has_one_exception_root() -> None:
+    """Every exception class msgs_py defines derives from FormationError (BagError et al.)."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import msgs_py
+    from formation_guidance.errors import FormationError
+
+    found = []
+    for info in pkgutil.iter_modules(msgs_py.__path__, "msgs_py."):
+        module = importlib.import_module(info.name)
+        for _, cls in inspect.getmembers(module, inspect.isclass):
+            if cls.__module__ == info.name and issubclass(cls, BaseException):
+                found.append(cls)
+                assert issubclass(cls, FormationError), f"{cls} is not a FormationError"
+    assert found  # bag_check.BagCheckError at least
