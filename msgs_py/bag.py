@@ -261,10 +261,7 @@ class BagWriter:
             channel.count += 1
             stats = self._stats
             stats.count += 1
-            stats.start_ns = (
-                log_time_ns if stats.start_ns is None else min(stats.start_ns, log_time_ns)
-            )
-            stats.end_ns = log_time_ns if stats.end_ns is None else max(stats.end_ns, log_time_ns)
+            stats.start_ns, stats.end_ns = _widen(stats.start_ns, stats.end_ns, log_time_ns)
 
     def has_topic(self, topic: str) -> bool:
         with self._lock:
