@@ -14,7 +14,8 @@ from test_bag import BUILDERS, DEPUTIES, _write_table_bag
 
 from formation_guidance.cli import main as formation_main
 from msgs_py.bag import BagWriter
-from msgs_py.bag_tools import bag_info, check_bag, diff_bags, export_csv, format_info
+from msgs_py.bag_check import check_bag
+from msgs_py.bag_tools import bag_info, diff_bags, export_csv, format_info
 from msgs_py.topics import CLOCK, TopicSpec, state_topic, topic_table
 
 PER_TOPIC = 4
@@ -193,7 +194,7 @@ def test_plot_writes_pngs(tmp_path: Path) -> None:
             writer.write("/deputy1/relative_state", serialize_message(msg), 2 + k)
     rec = read_flight(path)
     assert len(rec.relative["deputy1"]) == 20
-    assert rec.schedule["deputy1"][0][:2] == (10.0, 5.0)
+    assert rec.schedule["deputy1"] == burns
     files = plot_flight(path, tmp_path / "plots")
     assert [f.name for f in files] == [
         "trajectory_xy.png",
