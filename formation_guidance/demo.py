@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import signal
-import subprocess
 import sys
 import threading
 import time
@@ -22,6 +20,7 @@ from formation_guidance import methods
 from formation_guidance.report import PAPER_FIGURES, FlightResult, summary_table
 from formation_guidance.scenario import Scenario, load_scenario
 from msgs_py import topics
+from msgs_py.processes import NodeProcess, start_node
 from msgs_py.ros_env import ensure_localhost_discovery
 
 SIM_STEP_S = 10.0
@@ -47,17 +46,6 @@ class FlightSummary:
     t_final_s: float
     met: bool
     guidance_status: dict
-
-
-def _node_cmd(module: str, params: dict[str, object]) -> list[str]:
-    args = [sys.executable, "-m", module, "--ros-args"]
-    for k, v in params.items():
-        if isinstance(v, bool):
-            v = "true" if v else "false"
-        elif isinstance(v, list):
-            v = "[" + ",".join(str(x) for x in v) + "]"
-        args += ["-p", f"{k}:={v}"]
-    return args
 
 
 class _ClockWatcher:
@@ -226,17 +214,6 @@ def _desired_lvlh(scenario: Scenario, deputy: str, chief_x: np.ndarray, t_s: flo
     return relative_state(chief_x, x_des, scenario.gravity)
 
 
-def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
-
-
 def run_demo(
     scenario_name: str,
     bag: str | None,
@@ -266,7 +243,6 @@ def run_demo(
     bag_path.parent.mkdir(parents=True, exist_ok=True)
     log_dir = bag_path.parent / f"{bag_path.name}_logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ)
     deputies = [d.name for d in scenario.deputies]
     scen_arg = str(scenario_name)
     print(
@@ -276,13 +252,10 @@ def run_demo(
     )
     print(f"  bag: {bag_path}   logs: {log_dir}")
     wall0 = time.monotonic()
-    procs: dict[str, subprocess.Popen] = {}
+    procs: dict[str, NodeProcess] = {}
 
     def start(name: str, module: str, params: dict[str, object]) -> None:
-        log = (log_dir / f"{name}.log").open("w")
-        procs[name] = subprocess.Popen(
-            _node_cmd(module, params), env=env, stdout=log, stderr=subprocess.STDOUT
-        )
+        procs[name] = start_node(name, module, params, log_path=log_dir / f"{name}.log")
 
     guided = [d.name for d in scenario.deputies if d.target is not None]
     continuous = methods.is_continuous(scenario.maneuver.method)
@@ -338,12 +311,17 @@ def run_demo(
         codes = {}
         for name in [n for n in procs if n != "recorder"] + ["recorder"]:
             if name in procs:
-                codes[name] = _stop(procs[name])
+                procs[name].stop()
+                codes[name] = procs[name].returncode
     wall = time.monotonic() - wall0
     failed = {n: c for n, c in codes.items() if c not in (0, None)}
     if failed:
         for n, c in failed.items():
-            print(f"error: {n} exited with {c}; see {log_dir / (n + '.log')}", file=sys.stderr)
+            print(
+                f"error: {n} exited with {c}: {procs[n].last_error_line()}; "
+                f"see {procs[n].log_path}",
+                file=sys.stderr,
+            )
     try:
         summaries = summarize_bag(bag_path, scenario)
     except Exception as exc:  # a broken bag is itself a failure to report, not a crash

@@ -1,14 +1,16 @@
-"""Shared test helpers: polling waits, stopping node processes, and a loopback-only ROS
-environment per test run."""
+"""Shared test helpers: polling waits, node processes (msgs_py.processes) and a loopback-only
+ROS environment per test run."""
 
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
+
+from msgs_py.processes import NodeProcess, ros_env, start_node
 
 T = TypeVar("T")
 
@@ -39,29 +41,42 @@ def wait_for(
         time.sleep(interval)
 
 
-def stop_process(proc: subprocess.Popen | None, timeout: float = 15.0) -> bool:
-    """Stop a node process as ``formation demo`` does (SIGINT), killing it if it ignores
-    that for ``timeout`` s. True if it was not running or exited on SIGINT."""
-    if proc is None or proc.poll() is not None:
-        return True
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=timeout)
-        return True
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait(timeout=10)
-        return False
-
-
 def ros_test_env(domain_id: int = TEST_DOMAIN_ID) -> dict[str, str]:
     """Environment for a ROS child process: this run's domain, discovery on loopback only."""
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = DISCOVERY_RANGE
+    env = ros_env(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = DISCOVERY_RANGE  # even if the caller set another
     env.pop("ROS_STATIC_PEERS", None)
-    env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+def start_test_node(
+    name: str,
+    module: str,
+    params: dict[str, object] | None = None,
+    *,
+    log_dir: Path,
+    params_file: str | Path | None = None,
+) -> NodeProcess:
+    """Start a node process of this test run (its domain, loopback), logging to
+    ``log_dir/<name>.log``; stop it with ``NodeProcess.stop``."""
+    return start_node(
+        name,
+        module,
+        params,
+        log_path=Path(log_dir) / f"{name}.log",
+        params_file=params_file,
+        env=ros_test_env(),
+    )
+
+
+def stop_process(proc: subprocess.Popen | NodeProcess | None, timeout: float = 15.0) -> bool:
+    """``NodeProcess.stop`` for a bare Popen too (test_replay.py starts its own). True if it
+    was not running or exited on SIGINT."""
+    if proc is None:
+        return True
+    if isinstance(proc, subprocess.Popen):
+        proc = NodeProcess(str(proc.args), proc, Path(os.devnull))
+    return proc.stop(timeout)
 
 
 def init_test_context(domain_id: int = TEST_DOMAIN_ID) -> Any:

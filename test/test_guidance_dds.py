@@ -8,13 +8,11 @@ as possible. The test sees the plan, the stages on /diagnostics in order and a f
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 
 import pytest
 import yaml
-from common import init_test_context, ros_test_env, stop_process, wait_for
+from common import init_test_context, start_test_node, stop_process, wait_for
 from test_guidance import DEPUTY, SCENARIO
 
 from msgs_py import convert, topics
@@ -31,24 +29,17 @@ def test_start_service_plans_executes_and_reports(tmp_path) -> None:
 
     scenario_file = tmp_path / "short.yaml"
     scenario_file.write_text(yaml.safe_dump(SCENARIO))
-    env = ros_test_env()
-    logs = {n: tmp_path / f"{n}.log" for n in ("guidance", "sim")}
 
     def output() -> str:
-        return "\n".join(
-            f"--- {p.name}\n{p.read_text(errors='replace')[-3000:]}"
-            for p in logs.values()
-            if p.exists()
-        )
+        return "\n".join(p.log_tail() for p in (guidance, sim) if p is not None)
 
-    common_args = ["--ros-args", "-p", f"scenario:={scenario_file}"]
-    guidance = subprocess.Popen(
-        [
-            sys.executable, "-m", "formation_guidance.guidance_node", *common_args,
-            "-p", "autostart:=false", "-p", "status_wall_period_s:=0.2",
-        ],
-        env=env, stdout=logs["guidance"].open("w"), stderr=subprocess.STDOUT,
-    )  # fmt: skip
+    scenario_param = {"scenario": str(scenario_file)}
+    guidance = start_test_node(
+        "guidance",
+        "formation_guidance.guidance_node",
+        {**scenario_param, "autostart": False, "status_wall_period_s": 0.2},
+        log_dir=tmp_path,
+    )
     sim = None
     context = init_test_context()
     node = rclpy.create_node("guidance_dds_listener", context=context)
@@ -79,15 +70,19 @@ def test_start_service_plans_executes_and_reports(tmp_path) -> None:
     try:
         # The guidance reports (heartbeat) before any state: start the sim once heard.
         spin_until(lambda: statuses, 60, "no guidance status")
-        sim = subprocess.Popen(
-            [
-                sys.executable, "-m", "formation_sim.sim_node", *common_args,
-                "-p", "step_s:=10.0", "-p", "real_time_factor:=0.0",
-                "-p", "min_subscribers:=1", "-p", "hold_until_schedule:=true",
-                "-p", "hold_timeout_s:=90.0",
-            ],
-            env=env, stdout=logs["sim"].open("w"), stderr=subprocess.STDOUT,
-        )  # fmt: skip
+        sim = start_test_node(
+            "sim",
+            "formation_sim.sim_node",
+            {
+                **scenario_param,
+                "step_s": 10.0,
+                "real_time_factor": 0.0,
+                "min_subscribers": 1,
+                "hold_until_schedule": True,
+                "hold_timeout_s": 90.0,
+            },
+            log_dir=tmp_path,
+        )
         # Without a start request the guidance only reports that it waits for one.
         spin_until(
             lambda: any(s["message"] == "idle: waiting for a start request" for s in statuses),

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from common import init_test_context, ros_test_env, stop_process, wait_for
+from common import init_test_context, ros_test_env, start_test_node, stop_process, wait_for
 
 from formation_guidance.scenario import load_scenario
 
@@ -35,13 +35,9 @@ def test_lyapunov_mode_over_dds(scenario_file, tmp_path) -> None:
 
     from msgs_py.convert import status_from_diagnostics
 
-    env = ros_test_env()
-    common_args = ["--ros-args", "-p", f"scenario:={scenario_file}"]
-    guidance = subprocess.Popen(
-        [sys.executable, "-m", "formation_guidance.guidance_node", *common_args],
-        env=env,
-        stdout=(tmp_path / "guidance.log").open("w"),
-        stderr=subprocess.STDOUT,
+    scenario_param = {"scenario": str(scenario_file)}
+    guidance = start_test_node(
+        "guidance", "formation_guidance.guidance_node", scenario_param, log_dir=tmp_path
     )
     sim = None
     context = init_test_context()
@@ -72,24 +68,17 @@ def test_lyapunov_mode_over_dds(scenario_file, tmp_path) -> None:
             return node.count_publishers("/deputy1/accel_cmd") >= 1
 
         wait_for(connected, 60, message="guidance did not come up")
-        sim = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "formation_sim.sim_node",
-                *common_args,
-                "-p",
-                "step_s:=10.0",
-                "-p",
-                "real_time_factor:=100.0",
-                "-p",
-                "min_subscribers:=1",
-                "-p",
-                "hold_timeout_s:=60.0",
-            ],
-            env=env,
-            stdout=(tmp_path / "sim.log").open("w"),
-            stderr=subprocess.STDOUT,
+        sim = start_test_node(
+            "sim",
+            "formation_sim.sim_node",
+            {
+                **scenario_param,
+                "step_s": 10.0,
+                "real_time_factor": 100.0,
+                "min_subscribers": 1,
+                "hold_timeout_s": 60.0,
+            },
+            log_dir=tmp_path,
         )
 
         def finished():
@@ -104,10 +93,7 @@ def test_lyapunov_mode_over_dds(scenario_file, tmp_path) -> None:
     finally:
         for p in (sim, guidance):
             if not stop_process(p, timeout=10):
-                pytest.fail(
-                    f"{p.args[2]} ignored SIGINT: "
-                    + (tmp_path / "guidance.log").read_text()[-3000:]
-                )
+                pytest.fail(f"{p.name} ignored SIGINT:\n{guidance.log_tail()}")
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -5,19 +5,18 @@ and a propagation failure (ERROR on /diagnostics, non-zero exit, a clean bag).""
 from __future__ import annotations
 
 import copy
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from common import init_test_context, ros_test_env, stop_process, wait_for
+from common import init_test_context, start_test_node, stop_process, wait_for
 
 from formation_guidance.scenario import load_scenario
 from formation_sim.simulator import NavigationError, SimSettings, Simulator
 from msgs_py import convert, topics
+from msgs_py.processes import NodeProcess
 
 pytestmark = pytest.mark.ros
 
@@ -25,17 +24,8 @@ RING = "pco_ring12_coast"
 DRIVER_ID = "test_driver"
 
 
-def _start(module: str, params: dict[str, object], log: Path) -> subprocess.Popen:
-    args = [sys.executable, "-m", module, "--ros-args"]
-    for k, v in params.items():
-        if isinstance(v, bool):
-            v = "true" if v else "false"
-        elif isinstance(v, list):
-            v = "[" + ",".join(f"'{x}'" for x in v) + "]"
-        args += ["-p", f"{k}:={v}"]
-    return subprocess.Popen(
-        args, env=ros_test_env(), stdout=log.open("w"), stderr=subprocess.STDOUT
-    )
+def _start(module: str, params: dict[str, object], log: Path) -> NodeProcess:
+    return start_test_node(log.stem, module, params, log_dir=log.parent)
 
 
 class Listener:
@@ -224,7 +214,7 @@ def test_lyapunov_guidance_answers_in_lockstep_bit_for_bit(tmp_path) -> None:
     assert sc.maneuver.options["control_period_s"] == step
     names = sc.spacecraft_names
     listener = Listener(names, auto_ack=True)  # so that it misses no state
-    procs: dict[str, subprocess.Popen] = {}
+    procs: dict[str, NodeProcess] = {}
     try:
         procs["guidance"] = _start(
             "formation_guidance.guidance_node",
@@ -315,7 +305,7 @@ def test_nan_in_propagation_stops_with_error_status_and_a_clean_bag(tmp_path) ->
     path.write_text(yaml.safe_dump(data))
     bag = tmp_path / "bag"
     listener = Listener(["chief", "deputy1"])
-    procs: dict[str, subprocess.Popen] = {}
+    procs: dict[str, NodeProcess] = {}
     try:
         procs["recorder"] = _start(
             "msgs_py.recorder_node", {"bag": str(bag)}, tmp_path / "recorder.log"
