@@ -11,125 +11,119 @@ Parameters: ``scenario`` (name or path), ``path_every_s`` (sim s between kept pa
 from __future__ import annotations
 
 import numpy as np
+from rclpy.node import Node
 
 from formation_guidance.errors import ParameterError
 from formation_guidance.propagator import Burn
 from formation_guidance.scenario import load_scenario
 from formation_guidance.viz import BurnArrow, TrajectoryHistory, burn_arrow, target_orbits
 from msgs_py import convert, topics, viz_msgs
-from msgs_py.node_common import declare, run_node
+from msgs_py.node_common import declare, publisher, run_node, subscription
 
 NODE_NAME = "formation_viz"
 
 
-def _make_node():
-    from rclpy.node import Node
+class VizNode(Node):
+    """States and schedules in, the relative paths and the formation markers out."""
 
-    class VizNode(Node):
-        def __init__(self) -> None:
-            super().__init__(NODE_NAME)
-            self.scenario = load_scenario(
-                declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self.scenario = load_scenario(
+            declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
+        )
+        every = float(declare(self, "path_every_s", 0.0, "sim s between path samples"))
+        max_points = int(declare(self, "path_max_points", 5000, "oldest dropped beyond"))
+        self.publish_every_s = float(declare(self, "publish_every_s", 100.0, "sim s"))
+        if every < 0 or max_points < 2 or not self.publish_every_s > 0:
+            raise ParameterError(
+                "parameters path_every_s >= 0, path_max_points >= 2, publish_every_s > 0: "
+                f"got {every}, {max_points}, {self.publish_every_s}"
             )
-            every = float(declare(self, "path_every_s", 0.0, "sim s between path samples"))
-            max_points = int(declare(self, "path_max_points", 5000, "oldest dropped beyond"))
-            self.publish_every_s = float(declare(self, "publish_every_s", 100.0, "sim s"))
-            if every < 0 or max_points < 2 or not self.publish_every_s > 0:
-                raise ParameterError(
-                    "parameters path_every_s >= 0, path_max_points >= 2, publish_every_s > 0: "
-                    f"got {every}, {max_points}, {self.publish_every_s}"
-                )
-            sc = self.scenario
-            self.frame = topics.lvlh_frame(sc.chief_name)
-            self.deputies = [d.name for d in sc.deputies]
-            self.histories = {d: TrajectoryHistory(every, max_points) for d in self.deputies}
-            self.current: dict[str, np.ndarray] = {}
-            self.targets = {d: x[:, :3] for d, x in target_orbits(sc).items()}
-            self.pending: dict[str, list[Burn]] = {d: [] for d in self.deputies}
-            self.arrows: list[BurnArrow] = []
-            self.chief_state: np.ndarray | None = None
-            self.t_s = 0.0
-            self._last_publish = -np.inf
-            self._published_end = False
-            table = {s.name: s for s in topics.topic_table(sc.chief_name, self.deputies)}
-
-            def pub(name: str):
-                spec = table[name]
-                return self.create_publisher(spec.msg_class, name, topics.rclpy_qos(spec.qos))
-
-            def sub(name: str, callback) -> None:
-                spec = table[name]
-                self.create_subscription(
-                    spec.msg_class, name, callback, topics.rclpy_qos(spec.qos)
-                )
-
-            self.path_pubs = {d: pub(topics.relative_path_topic(d)) for d in self.deputies}
-            self.marker_pub = pub(topics.FORMATION_MARKERS)
-            sub(topics.state_topic(sc.chief_name), self._on_chief)
-            for d in self.deputies:
-                sub(topics.relative_state_topic(d), lambda m, d=d: self._on_relative(d, m))
-                sub(topics.burn_schedule_topic(d), lambda m, d=d: self._on_schedule(d, m))
-
-        def _on_chief(self, msg) -> None:
-            self.chief_state = convert.state_from_odometry(msg).vector
-
-        def _on_schedule(self, deputy: str, msg) -> None:
-            _, _, burns = convert.burns_from_schedule(msg)
-            self.pending[deputy] = sorted(burns, key=lambda b: b.t_start_s)
-            # A new schedule replaces the old one's future burns; drawn ones stay.
-
-        def _on_relative(self, deputy: str, msg) -> None:
-            s = convert.state_from_odometry(msg)
-            if not np.all(np.isfinite(s.r_m)):
-                return
-            self.histories[deputy].add(s.t_s, s.r_m)
-            self.current[deputy] = s.r_m
-            self.t_s = max(self.t_s, s.t_s)
-            due = [b for b in self.pending[deputy] if b.t_start_s <= s.t_s]
-            if due and self.chief_state is not None:
-                for b in due:
-                    self.arrows.append(
-                        burn_arrow(
-                            deputy,
-                            b.t_start_s,
-                            b.duration_s,
-                            b.accel_eci_mps2,
-                            self.chief_state,
-                            s.r_m,
-                        )
-                    )
-                self.pending[deputy] = [b for b in self.pending[deputy] if b not in due]
-            at_end = s.t_s >= self.scenario.t_final_s - 1e-6
-            if s.t_s - self._last_publish >= self.publish_every_s or (
-                at_end and not self._published_end
-            ):
-                self._published_end = self._published_end or at_end
-                self.publish()
-
-        def publish(self) -> None:
-            self._last_publish = self.t_s
-            for d, hist in self.histories.items():
-                if hist.times_s:
-                    self.path_pubs[d].publish(
-                        viz_msgs.path_from_positions(
-                            self.t_s, self.frame, hist.times_s, hist.positions_m
-                        )
-                    )
-            scene = viz_msgs.FormationScene(
-                t_s=self.t_s,
-                frame_id=self.frame,
-                chief=self.scenario.chief_name,
-                deputies=dict(self.current),
-                target_orbits=self.targets,
-                burns=tuple(self.arrows),
+        sc = self.scenario
+        self.frame = topics.lvlh_frame(sc.chief_name)
+        self.deputies = [d.name for d in sc.deputies]
+        self.histories = {d: TrajectoryHistory(every, max_points) for d in self.deputies}
+        self.current: dict[str, np.ndarray] = {}
+        self.targets = {d: x[:, :3] for d, x in target_orbits(sc).items()}
+        self.pending: dict[str, list[Burn]] = {d: [] for d in self.deputies}
+        self.arrows: list[BurnArrow] = []
+        self.chief_state: np.ndarray | None = None
+        self.t_s = 0.0
+        self._last_publish = -np.inf
+        self._published_end = False
+        table = topics.TopicIndex.of(sc.chief_name, self.deputies)
+        Role = topics.Role
+        self.path_pubs = {
+            d: publisher(self, table.get(Role.RELATIVE_PATH, d)) for d in self.deputies
+        }
+        self.marker_pub = publisher(self, table.get(Role.FORMATION_MARKERS))
+        subscription(self, table.get(Role.STATE, sc.chief_name), self._on_chief)
+        for d in self.deputies:
+            subscription(
+                self, table.get(Role.RELATIVE_STATE, d), lambda m, d=d: self._on_relative(d, m)
             )
-            self.marker_pub.publish(viz_msgs.marker_array_from_scene(scene))
+            subscription(
+                self, table.get(Role.BURN_SCHEDULE, d), lambda m, d=d: self._on_schedule(d, m)
+            )
 
-    return VizNode()
+    def _on_chief(self, msg) -> None:
+        self.chief_state = convert.state_from_odometry(msg).vector
+
+    def _on_schedule(self, deputy: str, msg) -> None:
+        _, _, burns = convert.burns_from_schedule(msg)
+        self.pending[deputy] = sorted(burns, key=lambda b: b.t_start_s)
+        # A new schedule replaces the old one's future burns; drawn ones stay.
+
+    def _on_relative(self, deputy: str, msg) -> None:
+        s = convert.state_from_odometry(msg)
+        if not np.all(np.isfinite(s.r_m)):
+            return
+        self.histories[deputy].add(s.t_s, s.r_m)
+        self.current[deputy] = s.r_m
+        self.t_s = max(self.t_s, s.t_s)
+        due = [b for b in self.pending[deputy] if b.t_start_s <= s.t_s]
+        if due and self.chief_state is not None:
+            for b in due:
+                self.arrows.append(
+                    burn_arrow(
+                        deputy,
+                        b.t_start_s,
+                        b.duration_s,
+                        b.accel_eci_mps2,
+                        self.chief_state,
+                        s.r_m,
+                    )
+                )
+            self.pending[deputy] = [b for b in self.pending[deputy] if b not in due]
+        at_end = s.t_s >= self.scenario.t_final_s - 1e-6
+        if s.t_s - self._last_publish >= self.publish_every_s or (
+            at_end and not self._published_end
+        ):
+            self._published_end = self._published_end or at_end
+            self.publish()
+
+    def publish(self) -> None:
+        self._last_publish = self.t_s
+        for d, hist in self.histories.items():
+            if hist.times_s:
+                self.path_pubs[d].publish(
+                    viz_msgs.path_from_positions(
+                        self.t_s, self.frame, hist.times_s, hist.positions_m
+                    )
+                )
+        scene = viz_msgs.FormationScene(
+            t_s=self.t_s,
+            frame_id=self.frame,
+            chief=self.scenario.chief_name,
+            deputies=dict(self.current),
+            target_orbits=self.targets,
+            burns=tuple(self.arrows),
+        )
+        self.marker_pub.publish(viz_msgs.marker_array_from_scene(scene))
 
 
 def main(args: list[str] | None = None) -> None:
-    raise SystemExit(run_node(_make_node, args))
+    raise SystemExit(run_node(VizNode, args))
 
 
 if __name__ == "__main__":

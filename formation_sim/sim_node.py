@@ -16,13 +16,16 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import rclpy
+from rclpy.node import Node
 
-from formation_guidance.errors import ParameterError
+from formation_guidance.errors import ParameterError, PropagationError
+from formation_guidance.frames import relative_state
 from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
 from formation_sim.simulator import NavigationError, RealTimePacer, SimSettings, Simulator
 from msgs_py import convert, topics
-from msgs_py.node_common import declare, run_node
+from msgs_py.node_common import declare, publisher, run_node, subscription
 
 NODE_NAME = "formation_sim"
 
@@ -51,311 +54,282 @@ def default_lockstep_nodes(scenario) -> tuple[str, ...]:
     return tuple(f"formation_guidance/{d.name}" for d in scenario.deputies if d.target)
 
 
-def _make_node():
-    from rclpy.node import Node
+class SimNode(Node):
+    """The simulator node: holds, steps the Simulator core (paced, as fast as possible or in
+    lockstep) and publishes every state; its own ``spin`` replaces rclpy.spin."""
 
-    class SimNode(Node):
-        def __init__(self) -> None:
-            super().__init__(NODE_NAME)
-            scenario_name = declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
-            self.scenario = load_scenario(scenario_name)
-            cfg = SimNodeConfig(
-                scenario=scenario_name,
-                step_s=float(declare(self, "step_s", 10.0, "sim seconds per step")),
-                real_time_factor=float(declare(self, "real_time_factor", 0.0, "0 = AFAP")),
-                t_end_s=float(declare(self, "t_end_s", -1.0, "<0: scenario end")),
-                cmd_timeout_s=float(declare(self, "cmd_timeout_s", -1.0, "<0: 2 steps")),
-                min_subscribers=int(declare(self, "min_subscribers", 0, "hold until")),
-                hold_until_schedule=bool(declare(self, "hold_until_schedule", False, "")),
-                hold_until_command=bool(
-                    declare(
-                        self, "hold_until_command", False, "hold for each deputy's first accel_cmd"
-                    )
-                ),
-                hold_timeout_s=float(declare(self, "hold_timeout_s", 60.0, "wall s")),
-                exit_at_end=bool(declare(self, "exit_at_end", True, "")),
-                lockstep=bool(declare(self, "lockstep", False, "step only when all acked")),
-                lockstep_nodes=tuple(
-                    declare(self, "lockstep_nodes", [""], "ack ids; default: guidance ids")
-                ),
-                lockstep_timeout_s=float(
-                    declare(self, "lockstep_timeout_s", 30.0, "wall s to wait for acks")
-                ),
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        scenario_name = declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
+        self.scenario = load_scenario(scenario_name)
+        cfg = SimNodeConfig(
+            scenario=scenario_name,
+            step_s=float(declare(self, "step_s", 10.0, "sim seconds per step")),
+            real_time_factor=float(declare(self, "real_time_factor", 0.0, "0 = AFAP")),
+            t_end_s=float(declare(self, "t_end_s", -1.0, "<0: scenario end")),
+            cmd_timeout_s=float(declare(self, "cmd_timeout_s", -1.0, "<0: 2 steps")),
+            min_subscribers=int(declare(self, "min_subscribers", 0, "hold until")),
+            hold_until_schedule=bool(declare(self, "hold_until_schedule", False, "")),
+            hold_until_command=bool(
+                declare(
+                    self, "hold_until_command", False, "hold for each deputy's first accel_cmd"
+                )
+            ),
+            hold_timeout_s=float(declare(self, "hold_timeout_s", 60.0, "wall s")),
+            exit_at_end=bool(declare(self, "exit_at_end", True, "")),
+            lockstep=bool(declare(self, "lockstep", False, "step only when all acked")),
+            lockstep_nodes=tuple(
+                declare(self, "lockstep_nodes", [""], "ack ids; default: guidance ids")
+            ),
+            lockstep_timeout_s=float(
+                declare(self, "lockstep_timeout_s", 30.0, "wall s to wait for acks")
+            ),
+        )
+        nodes = tuple(n for n in cfg.lockstep_nodes if n)
+        cfg = dataclasses.replace(
+            cfg, lockstep_nodes=nodes or default_lockstep_nodes(self.scenario)
+        )
+        if cfg.lockstep and not cfg.lockstep_nodes:
+            raise ParameterError(
+                "parameter lockstep_nodes: lockstep needs at least one node id to wait for"
             )
-            nodes = tuple(n for n in cfg.lockstep_nodes if n)
-            cfg = dataclasses.replace(
-                cfg, lockstep_nodes=nodes or default_lockstep_nodes(self.scenario)
+        if cfg.lockstep and cfg.real_time_factor > 0:
+            raise ParameterError("parameter real_time_factor: must be 0 with lockstep")
+        if not cfg.lockstep_timeout_s > 0:
+            raise ParameterError(
+                f"parameter lockstep_timeout_s: must be > 0, got {cfg.lockstep_timeout_s}"
             )
-            if cfg.lockstep and not cfg.lockstep_nodes:
-                raise ParameterError(
-                    "parameter lockstep_nodes: lockstep needs at least one node id to wait for"
-                )
-            if cfg.lockstep and cfg.real_time_factor > 0:
-                raise ParameterError("parameter real_time_factor: must be 0 with lockstep")
-            if not cfg.lockstep_timeout_s > 0:
-                raise ParameterError(
-                    f"parameter lockstep_timeout_s: must be > 0, got {cfg.lockstep_timeout_s}"
-                )
-            if not cfg.step_s > 0 or not np.isfinite(cfg.step_s):
-                raise ParameterError(f"parameter step_s: must be > 0, got {cfg.step_s}")
-            if cfg.real_time_factor < 0:
-                raise ParameterError(
-                    f"parameter real_time_factor: must be >= 0, got {cfg.real_time_factor}"
-                )
-            self.cfg = cfg
-            self.t_end = cfg.t_end_s if cfg.t_end_s > 0 else self.scenario.t_final_s
-            timeout = cfg.cmd_timeout_s if cfg.cmd_timeout_s > 0 else 2 * cfg.step_s
-            self.sim = Simulator(
-                self.scenario, SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout)
+        if not cfg.step_s > 0 or not np.isfinite(cfg.step_s):
+            raise ParameterError(f"parameter step_s: must be > 0, got {cfg.step_s}")
+        if cfg.real_time_factor < 0:
+            raise ParameterError(
+                f"parameter real_time_factor: must be >= 0, got {cfg.real_time_factor}"
             )
-            self.nav = NavigationError.from_scenario(self.scenario)
-            self.barrier = LockstepBarrier(cfg.lockstep_nodes) if cfg.lockstep else None
-            self.exit_code = 0
-            self._pubs = {}
-            self._deputies = [d.name for d in self.scenario.deputies]
-            self._scheduled: set[str] = set()
-            self._late_cmds = 0
-            self._callbacks_run = 0  # lets the lockstep drain see when nothing is left
-            self._commanded: set[str] = set()
-            for spec in topics.topic_table(self.scenario.chief_name, self._deputies):
-                if spec.name in (topics.CLOCK, topics.DIAGNOSTICS) or spec.name.endswith(
-                    ("/state", "/state_truth", "/relative_state")
-                ):
-                    self._pubs[spec.name] = self.create_publisher(
-                        spec.msg_class, spec.name, topics.rclpy_qos(spec.qos)
-                    )
-                elif spec.name.endswith("/accel_cmd"):
-                    dep = spec.name.split("/")[1]
-                    self.create_subscription(
-                        spec.msg_class,
-                        spec.name,
-                        lambda m, d=dep: self._on_cmd(d, m),
-                        topics.rclpy_qos(spec.qos),
-                    )
-                elif spec.name.endswith("/burn_schedule"):
-                    dep = spec.name.split("/")[1]
-                    self.create_subscription(
-                        spec.msg_class,
-                        spec.name,
-                        lambda m, d=dep: self._on_schedule(d, m),
-                        topics.rclpy_qos(spec.qos),
-                    )
-                elif spec.name == topics.LOCKSTEP_ACK and self.barrier is not None:
-                    self.create_subscription(
-                        spec.msg_class, spec.name, self._on_ack, topics.rclpy_qos(spec.qos)
-                    )
+        self.cfg = cfg
+        self.t_end = cfg.t_end_s if cfg.t_end_s > 0 else self.scenario.t_final_s
+        timeout = cfg.cmd_timeout_s if cfg.cmd_timeout_s > 0 else 2 * cfg.step_s
+        self.sim = Simulator(self.scenario, SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout))
+        self.nav = NavigationError.from_scenario(self.scenario)
+        self.barrier = LockstepBarrier(cfg.lockstep_nodes) if cfg.lockstep else None
+        self.exit_code = 0
+        self._deputies = [d.name for d in self.scenario.deputies]
+        self._scheduled: set[str] = set()
+        self._late_cmds = 0
+        self._callbacks_run = 0  # lets the lockstep drain see when nothing is left
+        self._commanded: set[str] = set()
+        table = topics.TopicIndex.of(self.scenario.chief_name, self._deputies)
+        Role = topics.Role
+        self._pubs = {
+            (spec.role, spec.spacecraft): publisher(self, spec)
+            for spec in table.rows
+            if spec.role
+            in (Role.CLOCK, Role.DIAGNOSTICS, Role.STATE, Role.STATE_TRUTH, Role.RELATIVE_STATE)
+        }
+        for dep in self._deputies:
+            subscription(self, table.get(Role.ACCEL_CMD, dep), lambda m, d=dep: self._on_cmd(d, m))
+            subscription(
+                self, table.get(Role.BURN_SCHEDULE, dep), lambda m, d=dep: self._on_schedule(d, m)
+            )
+        if self.barrier is not None:
+            subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack)
 
-        def _on_ack(self, msg) -> None:
-            self._callbacks_run += 1
-            t, node_id = convert.time_from_ack(msg)
-            if not self.barrier.ack(node_id, t):
-                self.get_logger().warn(
-                    f"ack from unregistered id {node_id!r} ignored", throttle_duration_sec=5.0
-                )
-
-        def _on_cmd(self, deputy: str, msg) -> None:
-            self._callbacks_run += 1
-            t, frame, a = convert.vector_from_accel_cmd(msg)
-            if not np.all(np.isfinite(a)):
-                self.get_logger().warn(f"{deputy}: non-finite acceleration command ignored")
-                return
-            if t < self.sim.t_s - 5e-10 and self.barrier is not None:
-                # In lockstep a command for t must arrive before the acks of t: say if not.
-                self._late_cmds += 1
-                self.get_logger().warn(f"{deputy}: command for t={t}s arrived late")
-            self.sim.set_command(deputy, t, a, "eci" if frame == topics.ECI_FRAME else "lvlh")
-            self._commanded.add(deputy)
-
-        def _on_schedule(self, deputy: str, msg) -> None:
-            self._callbacks_run += 1
-            _, _, burns = convert.burns_from_schedule(msg)
-            late = self.sim.set_schedule(deputy, burns)
-            self._scheduled.add(deputy)
-            self.get_logger().info(
-                f"{deputy}: schedule of {len(burns)} burns received at t={self.sim.t_s:.1f}s"
-                + (f", {late} late" if late else "")
+    def _on_ack(self, msg) -> None:
+        self._callbacks_run += 1
+        t, node_id = convert.time_from_ack(msg)
+        if not self.barrier.ack(node_id, t):
+            self.get_logger().warn(
+                f"ack from unregistered id {node_id!r} ignored", throttle_duration_sec=5.0
             )
 
-        def publish_all(self) -> None:
-            t = self.sim.t_s
-            self._pubs[topics.CLOCK].publish(convert.clock_from_seconds(t))
-            truth = self.sim.states
-            states = self.nav.measure(t, truth)
-            from formation_guidance.frames import relative_state
+    def _on_cmd(self, deputy: str, msg) -> None:
+        self._callbacks_run += 1
+        t, frame, a = convert.vector_from_accel_cmd(msg)
+        if not np.all(np.isfinite(a)):
+            self.get_logger().warn(f"{deputy}: non-finite acceleration command ignored")
+            return
+        if t < self.sim.t_s - 5e-10 and self.barrier is not None:
+            # In lockstep a command for t must arrive before the acks of t: say if not.
+            self._late_cmds += 1
+            self.get_logger().warn(f"{deputy}: command for t={t}s arrived late")
+        self.sim.set_command(deputy, t, a, "eci" if frame == topics.ECI_FRAME else "lvlh")
+        self._commanded.add(deputy)
 
-            for k, name in enumerate(self.sim.names):
-                x, xt = states[k], truth[k]
-                sig = self.nav.sigmas[k]
-                self._pubs[topics.state_truth_topic(name)].publish(
-                    convert.odometry_from_state(t, name, xt[:3], xt[3:])
-                )
-                self._pubs[topics.state_topic(name)].publish(
-                    convert.odometry_from_state(
-                        t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]) if np.any(sig) else None
-                    )
-                )
-            lvlh = topics.lvlh_frame(self.scenario.chief_name)
-            for k, name in enumerate(self._deputies, start=1):
-                rel = relative_state(states[0], states[k], self.scenario.gravity)
-                self._pubs[topics.relative_state_topic(name)].publish(
-                    convert.odometry_from_state(t, name, rel[:3], rel[3:], lvlh)
-                )
+    def _on_schedule(self, deputy: str, msg) -> None:
+        self._callbacks_run += 1
+        _, _, burns = convert.burns_from_schedule(msg)
+        late = self.sim.set_schedule(deputy, burns)
+        self._scheduled.add(deputy)
+        self.get_logger().info(
+            f"{deputy}: schedule of {len(burns)} burns received at t={self.sim.t_s:.1f}s"
+            + (f", {late} late" if late else "")
+        )
 
-        def status(self, level: str, message: str) -> None:
-            values = {"t_s": self.sim.t_s, "t_end_s": self.t_end}
-            if self.barrier is not None:
-                values["late_commands"] = self._late_cmds
-            for name, led in self.sim.ledgers.items():
-                values[f"{name}.dv_used_mps"] = led.dv_used_mps
-                values[f"{name}.saturated"] = led.saturated
-                values[f"{name}.stale_commands"] = led.stale
-                if np.isfinite(led.mass_kg):
-                    values[f"{name}.mass_kg"] = led.mass_kg
-            self._pubs[topics.DIAGNOSTICS].publish(
-                convert.diagnostics_from_status(self.sim.t_s, NODE_NAME, level, message, values)
+    def publish_all(self) -> None:
+        t = self.sim.t_s
+        self._pubs[(topics.Role.CLOCK, None)].publish(convert.clock_from_seconds(t))
+        truth = self.sim.states
+        states = self.nav.measure(t, truth)
+        for k, name in enumerate(self.sim.names):
+            x, xt = states[k], truth[k]
+            sig = self.nav.sigmas[k]
+            self._pubs[(topics.Role.STATE_TRUTH, name)].publish(
+                convert.odometry_from_state(t, name, xt[:3], xt[3:])
+            )
+            self._pubs[(topics.Role.STATE, name)].publish(
+                convert.odometry_from_state(
+                    t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]) if np.any(sig) else None
+                )
+            )
+        lvlh = topics.lvlh_frame(self.scenario.chief_name)
+        for k, name in enumerate(self._deputies, start=1):
+            rel = relative_state(states[0], states[k], self.scenario.gravity)
+            self._pubs[(topics.Role.RELATIVE_STATE, name)].publish(
+                convert.odometry_from_state(t, name, rel[:3], rel[3:], lvlh)
             )
 
-        def _holding(self) -> str | None:
-            if self.cfg.min_subscribers > 0:
-                n = self.count_subscribers(topics.state_topic(self.scenario.chief_name))
-                if n < self.cfg.min_subscribers:
-                    return f"waiting for {self.cfg.min_subscribers} subscribers (have {n})"
-            for wanted, heard, what in (
-                (self.cfg.hold_until_schedule, self._scheduled, "burn schedules"),
-                (self.cfg.hold_until_command, self._commanded, "the first acceleration commands"),
-            ):
-                missing = [
-                    d.name
-                    for d in self.scenario.deputies
-                    if d.target is not None and d.name not in heard
-                ]
-                if wanted and missing:
-                    return f"waiting for {what} of {', '.join(missing)}"
-            return None
+    def status(self, level: str, message: str) -> None:
+        values = {"t_s": self.sim.t_s, "t_end_s": self.t_end}
+        if self.barrier is not None:
+            values["late_commands"] = self._late_cmds
+        for name, led in self.sim.ledgers.items():
+            values[f"{name}.dv_used_mps"] = led.dv_used_mps
+            values[f"{name}.saturated"] = led.saturated
+            values[f"{name}.stale_commands"] = led.stale
+            if np.isfinite(led.mass_kg):
+                values[f"{name}.mass_kg"] = led.mass_kg
+        self._pubs[(topics.Role.DIAGNOSTICS, None)].publish(
+            convert.diagnostics_from_status(self.sim.t_s, NODE_NAME, level, message, values)
+        )
 
-        def spin(self) -> None:
-            import rclpy
+    def _holding(self) -> str | None:
+        if self.cfg.min_subscribers > 0:
+            n = self.count_subscribers(topics.state_topic(self.scenario.chief_name))
+            if n < self.cfg.min_subscribers:
+                return f"waiting for {self.cfg.min_subscribers} subscribers (have {n})"
+        for wanted, heard, what in (
+            (self.cfg.hold_until_schedule, self._scheduled, "burn schedules"),
+            (self.cfg.hold_until_command, self._commanded, "the first acceleration commands"),
+        ):
+            missing = [
+                d.name
+                for d in self.scenario.deputies
+                if d.target is not None and d.name not in heard
+            ]
+            if wanted and missing:
+                return f"waiting for {what} of {', '.join(missing)}"
+        return None
 
-            from formation_guidance.errors import PropagationError
-
-            hold_start = time.monotonic()
-            last_hold_pub = 0.0
-            while rclpy.ok():
-                rclpy.spin_once(self, timeout_sec=0.0)
-                why = self._holding()
-                if why is None:
-                    break
-                if time.monotonic() - hold_start > self.cfg.hold_timeout_s:
-                    self.status("error", f"hold timed out: {why}")
-                    self.get_logger().error(
-                        f"hold timed out after {self.cfg.hold_timeout_s}s: {why}"
-                    )
-                    self.exit_code = 3
-                    self._drain()
-                    return
-                if time.monotonic() - last_hold_pub > 0.1:
-                    self.publish_all()
-                    self.status("ok", why)
-                    last_hold_pub = time.monotonic()
-                rclpy.spin_once(self, timeout_sec=0.02)
-            mode = (
-                f"lockstep with {', '.join(self.cfg.lockstep_nodes)}"
-                if self.barrier is not None
-                else "as fast as possible"
-                if self.cfg.real_time_factor == 0
-                else f"{self.cfg.real_time_factor}x"
-            )
-            self.get_logger().info(
-                f"running {self.scenario.name} to t={self.t_end:.1f}s, step {self.cfg.step_s}s, "
-                f"{len(self._deputies)} deputies, {mode}"
-            )
-            self.publish_all()
-            pacer = RealTimePacer(self.cfg.real_time_factor, time.monotonic(), self.sim.t_s)
-            t_start = self._t_start = self.sim.t_s
-            next_report = 0.1
-            while rclpy.ok() and self.sim.t_s < self.t_end - 1e-9:
-                if self.barrier is not None and not self._await_acks():
-                    return
-                rclpy.spin_once(self, timeout_sec=0.0)
-                dt = min(self.cfg.step_s, self.t_end - self.sim.t_s)
-                try:
-                    self.sim.step(dt)
-                except PropagationError as exc:
-                    self.status("error", f"propagation failed: {exc}")
-                    self.get_logger().error(f"propagation failed: {exc}")
-                    self.exit_code = 4
-                    self._drain()
-                    return
-                self.publish_all()
-                frac = (self.sim.t_s - t_start) / max(self.t_end - t_start, 1e-9)
-                if frac >= next_report:
-                    self.status("ok", f"running: {100 * frac:.0f}%")
-                    next_report += 0.1
-                if self.cfg.real_time_factor > 0:
-                    target = pacer.deadline(self.sim.t_s)
-                    while rclpy.ok() and time.monotonic() < target:
-                        rclpy.spin_once(self, timeout_sec=max(0.0, target - time.monotonic()))
-            if self.barrier is not None and not self._await_acks():
-                return  # the last states must be answered too (a recorder may ack them)
-            self.status("ok", "finished")
-            self.get_logger().info(f"finished at t={self.sim.t_s:.1f}s")
-            if not self.cfg.exit_at_end:
-                rclpy.spin(self)
-            else:
+    def spin(self) -> None:
+        hold_start = time.monotonic()
+        last_hold_pub = 0.0
+        while rclpy.ok():
+            rclpy.spin_once(self, timeout_sec=0.0)
+            why = self._holding()
+            if why is None:
+                break
+            if time.monotonic() - hold_start > self.cfg.hold_timeout_s:
+                self.status("error", f"hold timed out: {why}")
+                self.get_logger().error(f"hold timed out after {self.cfg.hold_timeout_s}s: {why}")
+                self.exit_code = 3
                 self._drain()
+                return
+            if time.monotonic() - last_hold_pub > 0.1:
+                self.publish_all()
+                self.status("ok", why)
+                last_hold_pub = time.monotonic()
+            rclpy.spin_once(self, timeout_sec=0.02)
+        mode = (
+            f"lockstep with {', '.join(self.cfg.lockstep_nodes)}"
+            if self.barrier is not None
+            else "as fast as possible"
+            if self.cfg.real_time_factor == 0
+            else f"{self.cfg.real_time_factor}x"
+        )
+        self.get_logger().info(
+            f"running {self.scenario.name} to t={self.t_end:.1f}s, step {self.cfg.step_s}s, "
+            f"{len(self._deputies)} deputies, {mode}"
+        )
+        self.publish_all()
+        pacer = RealTimePacer(self.cfg.real_time_factor, time.monotonic(), self.sim.t_s)
+        t_start = self._t_start = self.sim.t_s
+        next_report = 0.1
+        while rclpy.ok() and self.sim.t_s < self.t_end - 1e-9:
+            if self.barrier is not None and not self._await_acks():
+                return
+            rclpy.spin_once(self, timeout_sec=0.0)
+            dt = min(self.cfg.step_s, self.t_end - self.sim.t_s)
+            try:
+                self.sim.step(dt)
+            except PropagationError as exc:
+                self.status("error", f"propagation failed: {exc}")
+                self.get_logger().error(f"propagation failed: {exc}")
+                self.exit_code = 4
+                self._drain()
+                return
+            self.publish_all()
+            frac = (self.sim.t_s - t_start) / max(self.t_end - t_start, 1e-9)
+            if frac >= next_report:
+                self.status("ok", f"running: {100 * frac:.0f}%")
+                next_report += 0.1
+            if self.cfg.real_time_factor > 0:
+                target = pacer.deadline(self.sim.t_s)
+                while rclpy.ok() and time.monotonic() < target:
+                    rclpy.spin_once(self, timeout_sec=max(0.0, target - time.monotonic()))
+        if self.barrier is not None and not self._await_acks():
+            return  # the last states must be answered too (a recorder may ack them)
+        self.status("ok", "finished")
+        self.get_logger().info(f"finished at t={self.sim.t_s:.1f}s")
+        if not self.cfg.exit_at_end:
+            rclpy.spin(self)
+        else:
+            self._drain()
 
-        def _drain(self) -> None:
-            """Let reliable subscribers take the last messages before the process exits."""
-            import rclpy
+    def _drain(self) -> None:
+        """Let reliable subscribers take the last messages before the process exits."""
+        end = time.monotonic() + 0.5
+        while rclpy.ok() and time.monotonic() < end:
+            rclpy.spin_once(self, timeout_sec=0.05)
 
-            end = time.monotonic() + 0.5
-            while rclpy.ok() and time.monotonic() < end:
-                rclpy.spin_once(self, timeout_sec=0.05)
-
-        def _await_acks(self) -> bool:
-            """Spin until every lockstep id acked the current time; False after a timeout."""
-            import rclpy
-
-            t = self.sim.t_s
-            now = time.monotonic()
-            deadline = now + self.cfg.lockstep_timeout_s
-            last_pub = now
-            while rclpy.ok():
-                missing = self.barrier.missing(t)
-                if not missing:
-                    break
-                if t == self._t_start and time.monotonic() - last_pub > 0.5:
-                    # At start a node's subscriptions may not all be matched yet (volatile
-                    # QoS): offer the first states again until everyone has answered them.
-                    self.publish_all()
-                    last_pub = time.monotonic()
-                if time.monotonic() > deadline:
-                    names = ", ".join(missing)
-                    msg = (
-                        f"lockstep: no answer for t={t:.3f}s from {names} within "
-                        f"{self.cfg.lockstep_timeout_s}s"
-                    )
-                    self.status("error", msg)
-                    self.get_logger().error(msg)
-                    self.exit_code = 5
-                    self._drain()
-                    return False
-                rclpy.spin_once(self, timeout_sec=0.05)
-            # Take whatever else already arrived (commands published before the acks). A wait
-            # can report a subscription whose take then yields nothing, so stop only after a
-            # few idle spins in a row.
-            idle = 0
-            while rclpy.ok() and idle < 3:
-                before = self._callbacks_run
-                rclpy.spin_once(self, timeout_sec=0.0)
-                idle = idle + 1 if self._callbacks_run == before else 0
-            return rclpy.ok()
-
-    return SimNode()
+    def _await_acks(self) -> bool:
+        """Spin until every lockstep id acked the current time; False after a timeout."""
+        t = self.sim.t_s
+        now = time.monotonic()
+        deadline = now + self.cfg.lockstep_timeout_s
+        last_pub = now
+        while rclpy.ok():
+            missing = self.barrier.missing(t)
+            if not missing:
+                break
+            if t == self._t_start and time.monotonic() - last_pub > 0.5:
+                # At start a node's subscriptions may not all be matched yet (volatile
+                # QoS): offer the first states again until everyone has answered them.
+                self.publish_all()
+                last_pub = time.monotonic()
+            if time.monotonic() > deadline:
+                names = ", ".join(missing)
+                msg = (
+                    f"lockstep: no answer for t={t:.3f}s from {names} within "
+                    f"{self.cfg.lockstep_timeout_s}s"
+                )
+                self.status("error", msg)
+                self.get_logger().error(msg)
+                self.exit_code = 5
+                self._drain()
+                return False
+            rclpy.spin_once(self, timeout_sec=0.05)
+        # Take whatever else already arrived (commands published before the acks). A wait
+        # can report a subscription whose take then yields nothing, so stop only after a
+        # few idle spins in a row.
+        idle = 0
+        while rclpy.ok() and idle < 3:
+            before = self._callbacks_run
+            rclpy.spin_once(self, timeout_sec=0.0)
+            idle = idle + 1 if self._callbacks_run == before else 0
+        return rclpy.ok()
 
 
 def main(args: list[str] | None = None) -> None:
-    raise SystemExit(run_node(_make_node, args))
+    raise SystemExit(run_node(SimNode, args))
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""Shared pieces of the node shells: the Jazzy main() pattern and parameter helpers."""
+"""Shared pieces of the node shells: the Jazzy main() pattern, parameter helpers and
+publishers/subscriptions made from a topic-table row."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+from msgs_py import topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
 
@@ -55,3 +57,28 @@ def declare(node: Any, name: str, default: Any, description: str = "") -> Any:
 
     node.declare_parameter(name, default, ParameterDescriptor(description=description))
     return node.get_parameter(name).value
+
+
+def refuse_read_only(params: list, read_only: tuple[str, ...] | frozenset[str]) -> Any | None:
+    """A refusing SetParametersResult when ``params`` sets a start-up-only parameter, else
+    None (for ``add_on_set_parameters_callback``: a later set is refused, not ignored)."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    for p in params:
+        if p.name in read_only:
+            return SetParametersResult(
+                successful=False, reason=f"{p.name} is read at start-up only"
+            )
+    return None
+
+
+def publisher(node: Any, spec: topics.TopicSpec) -> Any:
+    """A publisher for one topic-table row (its type and QoS)."""
+    return node.create_publisher(spec.msg_class, spec.name, topics.rclpy_qos(spec.qos))
+
+
+def subscription(node: Any, spec: topics.TopicSpec, callback: Callable[[Any], None]) -> Any:
+    """A subscription to one topic-table row (its type and QoS)."""
+    return node.create_subscription(
+        spec.msg_class, spec.name, callback, topics.rclpy_qos(spec.qos)
+    )

@@ -132,13 +132,32 @@ LATCHED_QOS = QosSpec(depth=10, durability="transient_local")
 VIZ_QOS = QosSpec(depth=1, durability="transient_local")  # a late viewer gets the latest view
 
 
+class Role:
+    """What a topic-table row carries, independent of the spacecraft it is for."""
+
+    CLOCK = "clock"
+    DIAGNOSTICS = "diagnostics"
+    LOCKSTEP_ACK = "lockstep_ack"
+    STATE = "state"
+    STATE_TRUTH = "state_truth"
+    RELATIVE_STATE = "relative_state"
+    ACCEL_CMD = "accel_cmd"
+    BURN_SCHEDULE = "burn_schedule"
+    RELATIVE_PATH = "relative_path"
+    FORMATION_MARKERS = "formation_markers"
+
+
 @dataclass(frozen=True)
 class TopicSpec:
-    """One row of the topic table."""
+    """One row of the topic table: ``role`` says what it carries, ``spacecraft`` whose it is
+    (None for the shared topics), so nodes wire topics by (role, spacecraft), never by
+    parsing names."""
 
     name: str
     type_name: str  # "pkg/msg/Type"
     qos: QosSpec
+    role: str = ""
+    spacecraft: str | None = None
 
     @property
     def msg_class(self) -> type:
@@ -153,28 +172,69 @@ def message_class(type_name: str) -> Any:
 
 def topic_table(chief: str, deputies: list[str] | tuple[str, ...]) -> list[TopicSpec]:
     """Every topic of a scenario with this chief and these deputies."""
+    odom, path = "nav_msgs/msg/Odometry", "nav_msgs/msg/Path"
     rows = [
-        TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", STREAM_QOS),
-        TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", STREAM_QOS),
-        TopicSpec(LOCKSTEP_ACK, "std_msgs/msg/Header", COMMAND_QOS),
-        TopicSpec(state_topic(chief), "nav_msgs/msg/Odometry", STREAM_QOS),
-        TopicSpec(state_truth_topic(chief), "nav_msgs/msg/Odometry", STREAM_QOS),
+        TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", STREAM_QOS, Role.CLOCK),
+        TopicSpec(
+            DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", STREAM_QOS, Role.DIAGNOSTICS
+        ),
+        TopicSpec(LOCKSTEP_ACK, "std_msgs/msg/Header", COMMAND_QOS, Role.LOCKSTEP_ACK),
+        TopicSpec(state_topic(chief), odom, STREAM_QOS, Role.STATE, chief),
+        TopicSpec(state_truth_topic(chief), odom, STREAM_QOS, Role.STATE_TRUTH, chief),
     ]
     for dep in deputies:
         rows += [
-            TopicSpec(state_topic(dep), "nav_msgs/msg/Odometry", STREAM_QOS),
-            TopicSpec(state_truth_topic(dep), "nav_msgs/msg/Odometry", STREAM_QOS),
-            TopicSpec(relative_state_topic(dep), "nav_msgs/msg/Odometry", STREAM_QOS),
-            TopicSpec(accel_cmd_topic(dep), "geometry_msgs/msg/Vector3Stamped", COMMAND_QOS),
+            TopicSpec(state_topic(dep), odom, STREAM_QOS, Role.STATE, dep),
+            TopicSpec(state_truth_topic(dep), odom, STREAM_QOS, Role.STATE_TRUTH, dep),
+            TopicSpec(relative_state_topic(dep), odom, STREAM_QOS, Role.RELATIVE_STATE, dep),
+            TopicSpec(
+                accel_cmd_topic(dep),
+                "geometry_msgs/msg/Vector3Stamped",
+                COMMAND_QOS,
+                Role.ACCEL_CMD,
+                dep,
+            ),
             TopicSpec(
                 burn_schedule_topic(dep),
                 "trajectory_msgs/msg/MultiDOFJointTrajectory",
                 LATCHED_QOS,
+                Role.BURN_SCHEDULE,
+                dep,
             ),
         ]
-    rows += [TopicSpec(relative_path_topic(dep), "nav_msgs/msg/Path", VIZ_QOS) for dep in deputies]
-    rows.append(TopicSpec(FORMATION_MARKERS, "visualization_msgs/msg/MarkerArray", VIZ_QOS))
+    rows += [
+        TopicSpec(relative_path_topic(dep), path, VIZ_QOS, Role.RELATIVE_PATH, dep)
+        for dep in deputies
+    ]
+    rows.append(
+        TopicSpec(
+            FORMATION_MARKERS,
+            "visualization_msgs/msg/MarkerArray",
+            VIZ_QOS,
+            Role.FORMATION_MARKERS,
+        )
+    )
     return rows
+
+
+class TopicIndex:
+    """The topic table looked up by (role, spacecraft)."""
+
+    def __init__(self, rows: list[TopicSpec]) -> None:
+        self.rows = rows
+        self._by_key = {(r.role, r.spacecraft): r for r in rows}
+
+    @classmethod
+    def of(cls, chief: str, deputies: list[str] | tuple[str, ...]) -> TopicIndex:
+        return cls(topic_table(chief, deputies))
+
+    def get(self, role: str, spacecraft: str | None = None) -> TopicSpec:
+        """The row of ``role`` for ``spacecraft`` (None: a shared topic); KeyError if absent."""
+        return self._by_key[(role, spacecraft)]
+
+    def with_role(self, role: str) -> list[TopicSpec]:
+        """Every row of ``role``, in table order."""
+        return [r for r in self.rows if r.role == role]
 
 
 @dataclass(frozen=True)
