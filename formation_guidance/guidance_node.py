@@ -17,6 +17,15 @@ With ``lockstep`` true it takes part in the sim's lockstep (formation_sim/lockst
 it holds the chief's and the deputy's states of the same sim time t it does its work for t
 (a control step when one is due, the plan on the first states) and then publishes an ack
 stamped t on /lockstep/ack with frame_id ``formation_guidance/<deputy>``, after its command.
+
+Configuration: from ROS parameters alone (a ``--params-file`` such as
+config/guidance_canx45_ato500.params.yaml: method, deputy, chief, target_type with its
+target_* keys, tolerances, accel_max_mps2, gravity_zonals/gravity_mu/gravity_re_m,
+duration_s or periods, t1_s/t2_s, control_period_s), with no scenario and so no knowledge
+of any true initial state; or with ``scenario`` (a name or path), whose deputy, target,
+thruster, gravity, window and options fill the defaults the parameters then override. With
+neither ``scenario`` nor ``target_type`` it flies the default scenario. A bad parameter
+ends the node with exit code 2 and a message naming it.
 """
 
 from __future__ import annotations
@@ -27,21 +36,49 @@ import threading
 import time
 from dataclasses import dataclass
 
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
 from formation_guidance import methods
+from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
 from formation_guidance.continuous_guidance import ContinuousConfig, ContinuousGuidanceExecutive
-from formation_guidance.errors import ParameterError, ScenarioError
+from formation_guidance.errors import FormationError, ParameterError, ScenarioError
+from formation_guidance.gravity import GravityModel
 from formation_guidance.guidance_status import GuidanceStatus
 from formation_guidance.impulsive_executive import GuidanceExecutive, Planner
-from formation_guidance.scenario import load_scenario
+from formation_guidance.problem import GuidanceSpec, Thruster
+from formation_guidance.relative_orbits import FormationSpec
+from formation_guidance.scenario import Scenario, load_scenario
 from msgs_py import convert, topics
-from msgs_py.node_common import declare, run_node
+from msgs_py.node_common import declare, publisher, refuse_read_only, run_node, subscription
 
 NODE_NAME = "formation_guidance"
 SCHEDULE_WAIT_S = 10.0  # wall s a finished plan waits for min_schedule_subscribers
+# The problem parameters besides deputy, method and target_type, with their descriptions.
+PROBLEM_PARAMETERS = {
+    "chief": "chief's name (its state topic)",
+    "target_separation_m": "ato: along-track separation (m)",
+    "target_radius_m": "pco, pco_elements: radius (m)",
+    "target_phase_deg": "pco, pco_elements: phase a0 (deg, Sengupta 2003 Eq. 3.12)",
+    "pos_tol_m": "per-component LVLH position tolerance at t_f (m)",
+    "vel_tol_mps": "per-component LVLH velocity tolerance at t_f (m/s)",
+    "accel_max_mps2": "thrust acceleration limit (m/s^2)",
+    "gravity_zonals": "zonal degrees planned with; [0]: point mass",
+    "gravity_mu": "mu (m^3/s^2)",
+    "gravity_re_m": "Earth radius of the zonals (m)",
+    "duration_s": "manoeuvre duration (s); 0: periods",
+    "periods": "manoeuvre duration in chief orbits at the plan epoch",
+    "t1_s": "first impulse time (s); < 0: chosen by the method",
+    "t2_s": "second impulse time (s); < 0: chosen by the method",
+}
 # Read at start-up only; a later set is refused rather than silently ignored.
 READ_ONLY_PARAMETERS = (
     "scenario",
     "deputy",
+    "target_type",
+    *PROBLEM_PARAMETERS,
     "autostart",
     "stale_after_s",
     "plan_lead_s",
@@ -55,9 +92,8 @@ READ_ONLY_PARAMETERS = (
 
 @dataclass(frozen=True)
 class GuidanceNodeConfig:
-    scenario: str
-    deputy: str
-    method: str
+    """How the node runs (the problem itself is the GuidanceSpec)."""
+
     autostart: bool  # plan on the first usable states, without a start request
     stale_after_s: float  # sim s after which a state is stale
     plan_lead_s: float  # sim s between the states planned from and the plan epoch
@@ -68,6 +104,177 @@ class GuidanceNodeConfig:
     min_schedule_subscribers: int  # burn_schedule readers to wait for (wall s, bounded)
 
 
+# -- parameters -> GuidanceSpec (no ROS here: the node reads the values, this checks them) --
+
+DEFAULT_SCENARIO = "canx45_ato1000_ato500"
+DEFAULT_METHOD = "stm_corrected"
+TARGET_TYPES = ("ato", "pco", "pco_elements")
+# What parameters can say about a target: its type and these keys (pco phase in degrees).
+TARGET_PARAMETERS = {
+    "ato": ("target_separation_m",),
+    "pco": ("target_radius_m", "target_phase_deg"),
+    "pco_elements": ("target_radius_m", "target_phase_deg"),
+}
+POINT_MASS = [0]  # gravity_zonals for no zonal term (a ROS parameter cannot be an empty list)
+
+
+@dataclass(frozen=True)
+class ProblemParameters:
+    """The guidance problem as the node's parameters give it (SI; ``_deg`` keys in degrees).
+
+    ``target_type`` "" keeps the scenario's target; ``duration_s`` 0 uses ``periods``;
+    ``t1_s``/``t2_s`` < 0 let the method choose the impulse times."""
+
+    deputy: str
+    chief: str
+    method: str
+    target_type: str
+    target_separation_m: float
+    target_radius_m: float
+    target_phase_deg: float
+    pos_tol_m: float
+    vel_tol_mps: float
+    accel_max_mps2: float
+    gravity_zonals: tuple[int, ...]
+    gravity_mu: float
+    gravity_re_m: float
+    duration_s: float
+    periods: float
+    t1_s: float
+    t2_s: float
+
+    @classmethod
+    def defaults(cls, deputy: str, method: str, base: GuidanceSpec | None) -> ProblemParameters:
+        """The values a parameter takes when not given: the scenario's (``base``), else the
+        package's; NaN where there is none (a required parameter)."""
+        nan = math.nan
+        if base is None:
+            return cls(
+                deputy, "chief", method, "", nan, nan, 0.0, 2.5, 0.1, nan,
+                (2, 3, 4, 5, 6), MU_EARTH, R_EARTH, 0.0, 1.0, -1.0, -1.0,
+            )  # fmt: skip
+        t = base.target.params
+        return cls(
+            deputy=deputy,
+            chief=base.chief,
+            method=method,
+            target_type="",
+            target_separation_m=float(t.get("separation_m", nan)),
+            target_radius_m=float(t.get("radius_m", nan)),
+            target_phase_deg=math.degrees(t.get("phase_rad", 0.0)),
+            pos_tol_m=base.pos_tol_m,
+            vel_tol_mps=base.vel_tol_mps,
+            accel_max_mps2=base.accel_max_mps2,
+            gravity_zonals=tuple(sorted(base.gravity.zonals)) or tuple(POINT_MASS),
+            gravity_mu=base.gravity.mu,
+            gravity_re_m=base.gravity.re_m,
+            duration_s=float(base.duration_s or 0.0),
+            periods=float(base.periods or 1.0),
+            t1_s=float(base.options.get("t1_s", -1.0)),
+            t2_s=float(base.options.get("t2_s", -1.0)),
+        )
+
+
+def _positive(name: str, value: float) -> float:
+    if not (math.isfinite(value) and value > 0):
+        raise ParameterError(f"parameter {name}: must be a finite number > 0, got {value}")
+    return float(value)
+
+
+def _finite(name: str, value: float) -> float:
+    if not math.isfinite(value):
+        raise ParameterError(f"parameter {name}: must be a finite number, got {value}")
+    return float(value)
+
+
+def _target(p: ProblemParameters, base: GuidanceSpec | None) -> FormationSpec:
+    if not p.target_type:
+        if base is None:
+            raise ParameterError(
+                f"parameter target_type: must be one of {', '.join(TARGET_TYPES)} "
+                "when no scenario is given"
+            )
+        return base.target
+    if p.target_type not in TARGET_TYPES:
+        raise ParameterError(
+            f"parameter target_type: must be one of {', '.join(TARGET_TYPES)}, "
+            f"got {p.target_type!r}"
+        )
+    if p.target_type == "ato":
+        separation_m = _finite("target_separation_m", p.target_separation_m)
+        return FormationSpec("ato", {"separation_m": separation_m})
+    return FormationSpec(
+        p.target_type,
+        {
+            "radius_m": _positive("target_radius_m", p.target_radius_m),
+            "phase_rad": math.radians(_finite("target_phase_deg", p.target_phase_deg)),
+        },
+    )
+
+
+def _gravity(p: ProblemParameters, base: GuidanceSpec | None) -> GravityModel:
+    degrees = tuple(int(n) for n in p.gravity_zonals)
+    mu, re_m = _positive("gravity_mu", p.gravity_mu), _positive("gravity_re_m", p.gravity_re_m)
+    if degrees == tuple(POINT_MASS):
+        degrees = ()
+    bad = [n for n in degrees if n not in J_ZONAL]
+    if bad or len(set(degrees)) != len(degrees):
+        raise ParameterError(
+            f"parameter gravity_zonals: distinct degrees from {sorted(J_ZONAL)} "
+            f"(or {POINT_MASS} for a point mass), got {list(p.gravity_zonals)}"
+        )
+    if (
+        base is not None
+        and set(degrees) == set(base.gravity.zonals)
+        and (mu, re_m) == (base.gravity.mu, base.gravity.re_m)
+    ):
+        return base.gravity  # the scenario's, with its own coefficients if it set any
+    return GravityModel.with_degrees(degrees, mu=mu, re_m=re_m)
+
+
+def spec_from_parameters(p: ProblemParameters, base: GuidanceSpec | None) -> GuidanceSpec:
+    """The guidance problem from parameter values, each checked (ParameterError naming it);
+    ``base`` (the scenario's spec, or None) supplies what parameters cannot say (its
+    non-ato/pco targets, method options such as gains)."""
+    if not p.deputy:
+        raise ParameterError("parameter deputy: must name the deputy to guide")
+    if not p.chief:
+        raise ParameterError("parameter chief: must name the chief")
+    if p.duration_s < 0 or not math.isfinite(p.duration_s):
+        raise ParameterError(
+            f"parameter duration_s: must be >= 0 (0: periods), got {p.duration_s}"
+        )
+    options = dict(base.options) if base is not None else {}
+    times = [k for k in ("t1_s", "t2_s") if getattr(p, k) >= 0]
+    if len(times) == 1:
+        raise ParameterError("parameters t1_s and t2_s: give both (>= 0) or neither")
+    for k in ("t1_s", "t2_s"):
+        if times:
+            options[k] = _finite(k, getattr(p, k))
+        else:
+            options.pop(k, None)
+    return GuidanceSpec(
+        deputy=p.deputy,
+        method=p.method,
+        target=_target(p, base),
+        thruster=dataclasses.replace(
+            base.thruster if base is not None else Thruster(math.nan),
+            accel_max_mps2=_positive("accel_max_mps2", p.accel_max_mps2),
+        ),
+        gravity=_gravity(p, base),
+        duration_s=p.duration_s if p.duration_s > 0 else None,
+        periods=_positive("periods", p.periods),
+        pos_tol_m=_positive("pos_tol_m", p.pos_tol_m),
+        vel_tol_mps=_positive("vel_tol_mps", p.vel_tol_mps),
+        options=options,
+        chief=p.chief,
+        name=base.name if base is not None else "",
+    )
+
+
+# -- the node: one base with the shared parameters and topics, one class per mode ----------
+
+
 def _check_method(method: object) -> str:
     try:
         return methods.method(method, "parameter method", node=True).name
@@ -75,387 +282,453 @@ def _check_method(method: object) -> str:
         raise ParameterError(str(exc)) from None
 
 
-def _make_node(
+def _declare_scenario_and_method(node: Node) -> tuple[Scenario | None, str]:
+    """The ``scenario`` (loaded, or None when configured from parameters alone) and the
+    method; shared by the mode probe and the node so both read them the same way."""
+    name = declare(
+        node,
+        "scenario",
+        "",
+        f"name or path; empty: from parameters when target_type is set, else {DEFAULT_SCENARIO}",
+    )
+    target_type = declare(
+        node, "target_type", "", f"{' | '.join(TARGET_TYPES)}; empty: scenario's"
+    )
+    if not name and not target_type:
+        name = DEFAULT_SCENARIO  # no guidance parameters at all: the default flight, as before
+    scenario = None
+    if name:
+        try:
+            scenario = load_scenario(name)
+        except ScenarioError as exc:
+            raise ParameterError(f"parameter scenario: {exc}") from None
+    default = scenario.maneuver.method if scenario is not None else DEFAULT_METHOD
+    method = _check_method(
+        declare(node, "method", default, "stm | stm_corrected | lyapunov | mean_oe_feedback")
+    )
+    return scenario, method
+
+
+def node_class(*, context: object = None, cli_args: list[str] | None = None) -> type:
+    """The node class for the configured method: reads ``scenario`` and ``method`` with a
+    short-lived probe node (same name, so the same parameter overrides reach it)."""
+    probe = Node(
+        NODE_NAME,
+        context=context,
+        cli_args=cli_args,
+        start_parameter_services=False,
+        enable_rosout=False,
+    )
+    try:
+        _, method = _declare_scenario_and_method(probe)
+    finally:
+        probe.destroy_node()
+    return ContinuousGuidanceNode if methods.is_continuous(method) else ImpulsiveGuidanceNode
+
+
+def make_node(
     *, context: object = None, cli_args: list[str] | None = None, planner: Planner | None = None
-):
-    """Build the node; ``context``, ``cli_args`` and ``planner`` are for in-process tests."""
-    from rcl_interfaces.msg import SetParametersResult
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
+) -> GuidanceNodeBase:
+    """The guidance node of the configured mode; ``context``, ``cli_args`` and ``planner``
+    are for in-process tests."""
+    cls = node_class(context=context, cli_args=cli_args)
+    extra = {"planner": planner} if planner is not None and cls is ImpulsiveGuidanceNode else {}
+    return cls(context=context, cli_args=cli_args, **extra)
 
-    class GuidanceNode(Node):
-        def __init__(self) -> None:
-            super().__init__(
-                NODE_NAME,
-                context=context,
-                cli_args=cli_args,
-                parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
-            )
-            self.cfg = self._declare_parameters()
-            self.continuous = methods.is_continuous(self.cfg.method)
-            self._make_io()
-            if self.continuous:
-                self._init_continuous()
-            else:
-                self._init_impulsive()
-            self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        # -- parameters -> config ---------------------------------------------------------
+class GuidanceNodeBase(Node):
+    """What both modes share: parameters -> GuidanceSpec and config, the topics and the start
+    service from the one table, statuses, and the lockstep ack after acting on a sim step.
 
-        def _declare_parameters(self) -> GuidanceNodeConfig:
-            scenario_name = declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
-            self.scenario = load_scenario(scenario_name)
-            deputy = declare(self, "deputy", self.scenario.deputies[0].name, "deputy to guide")
-            self.scenario.deputy(deputy)  # raises with the name when unknown
-            method = _check_method(
+    A mode supplies ``executive`` (with its state ``gate``), ``_feed``, ``_on_synced_state``,
+    ``_on_sim_time``, ``_lockstep_step``, ``_outputs_matched``, ``_start`` and ``_set_method``.
+    """
+
+    def __init__(self, *, context: object = None, cli_args: list[str] | None = None) -> None:
+        super().__init__(
+            NODE_NAME,
+            context=context,
+            cli_args=cli_args,
+            parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
+        )
+        self.scenario, method = _declare_scenario_and_method(self)
+        self.spec = self._declare_problem(method)
+        self.cfg = self._declare_config()
+        self._make_io()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    # -- parameters -> spec and config ------------------------------------------------------
+
+    def _declare_problem(self, method: str) -> GuidanceSpec:
+        sc = self.scenario
+        deputy = declare(
+            self, "deputy", sc.deputies[0].name if sc else "deputy1", "deputy to guide"
+        )
+        base = None
+        if sc is not None:
+            try:
+                base = sc.guidance_spec(deputy, method)
+            except ScenarioError as exc:
+                raise ParameterError(f"parameter deputy: {exc}") from None
+        d = ProblemParameters.defaults(deputy, method, base)
+        values = {
+            key: declare(self, key, _ros_default(getattr(d, key)), text)
+            for key, text in PROBLEM_PARAMETERS.items()
+        }
+        values["gravity_zonals"] = tuple(values["gravity_zonals"])
+        p = dataclasses.replace(d, target_type=self.get_parameter("target_type").value, **values)
+        return spec_from_parameters(p, base)
+
+    def _declare_config(self) -> GuidanceNodeConfig:
+        autostart = bool(declare(self, "autostart", True, "plan on the first states"))
+        start = bool(declare(self, "start", False, "set true: start request"))
+        cfg = GuidanceNodeConfig(
+            autostart=autostart or start,
+            stale_after_s=float(declare(self, "stale_after_s", 60.0, "sim s")),
+            plan_lead_s=float(declare(self, "plan_lead_s", 0.0, "sim s")),
+            execute_late_plans=bool(
+                declare(self, "execute_late_plans", False, "publish late plans")
+            ),
+            status_period_s=float(declare(self, "status_period_s", 10.0, "sim s")),
+            status_wall_period_s=float(declare(self, "status_wall_period_s", 1.0, "wall s")),
+            lockstep=bool(declare(self, "lockstep", False, "ack each sim step")),
+            min_schedule_subscribers=int(
                 declare(
-                    self,
-                    "method",
-                    self.scenario.maneuver.method,
-                    "stm | stm_corrected | lyapunov | mean_oe_feedback",
+                    self, "min_schedule_subscribers", 1, "burn_schedule readers before publishing"
                 )
+            ),
+        )
+        for key in ("stale_after_s", "status_period_s", "status_wall_period_s"):
+            if not getattr(cfg, key) > 0:
+                raise ParameterError(f"parameter {key}: must be > 0, got {getattr(cfg, key)}")
+        if not cfg.plan_lead_s >= 0:
+            raise ParameterError(f"parameter plan_lead_s: must be >= 0, got {cfg.plan_lead_s}")
+        return cfg
+
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        refused = refuse_read_only(params, READ_ONLY_PARAMETERS)
+        if refused is not None:
+            return refused
+        for p in params:
+            if p.name == "method":
+                why = self._set_method(p.value)
+                if why:
+                    return SetParametersResult(successful=False, reason=why)
+            if p.name == "start" and p.value is True:
+                ok, msg = self._start()
+                if not ok:
+                    return SetParametersResult(successful=False, reason=msg)
+        return SetParametersResult(successful=True)
+
+    # -- topics and services from the one table ---------------------------------------------
+
+    def _make_io(self) -> None:
+        deputy, chief = self.spec.deputy, self.spec.chief
+        table = topics.TopicIndex.of(chief, [deputy])
+        Role = topics.Role
+        self.schedule_pub = publisher(self, table.get(Role.BURN_SCHEDULE, deputy))
+        self.cmd_pub = publisher(self, table.get(Role.ACCEL_CMD, deputy))
+        self.diag_pub = publisher(self, table.get(Role.DIAGNOSTICS))
+        for name in (chief, deputy):
+            subscription(self, table.get(Role.STATE, name), self._on_state)
+        subscription(self, table.get(Role.CLOCK), self._on_clock)
+        self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK))
+        self._acked_t = -1e18
+        srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
+        self.create_service(srv.srv_class, srv.name, self._on_start_service)
+        self.status_name = f"{NODE_NAME}/{deputy}"
+
+    def _publish_status(self, now: float, status: GuidanceStatus) -> None:
+        self.diag_pub.publish(
+            convert.diagnostics_from_status(
+                now, self.status_name, status.level, status.message, status.values
             )
-            autostart = bool(declare(self, "autostart", True, "plan on the first states"))
-            start = bool(declare(self, "start", False, "set true: start request"))
-            cfg = GuidanceNodeConfig(
-                scenario=scenario_name,
-                deputy=deputy,
-                method=method,
-                autostart=autostart or start,
-                stale_after_s=float(declare(self, "stale_after_s", 60.0, "sim s")),
-                plan_lead_s=float(declare(self, "plan_lead_s", 0.0, "sim s")),
-                execute_late_plans=bool(
-                    declare(self, "execute_late_plans", False, "publish late plans")
-                ),
-                status_period_s=float(declare(self, "status_period_s", 10.0, "sim s")),
-                status_wall_period_s=float(declare(self, "status_wall_period_s", 1.0, "wall s")),
-                lockstep=bool(declare(self, "lockstep", False, "ack each sim step")),
-                min_schedule_subscribers=int(
-                    declare(
-                        self,
-                        "min_schedule_subscribers",
-                        1,
-                        "burn_schedule readers before publishing",
-                    )
-                ),
-            )
-            for key in ("stale_after_s", "status_period_s", "status_wall_period_s"):
-                if not getattr(cfg, key) > 0:
-                    raise ParameterError(f"parameter {key}: must be > 0, got {getattr(cfg, key)}")
-            if not cfg.plan_lead_s >= 0:
-                raise ParameterError(f"parameter plan_lead_s: must be >= 0, got {cfg.plan_lead_s}")
-            return cfg
+        )
 
-        def _on_set_parameters(self, params: list) -> SetParametersResult:
-            for p in params:
-                if p.name in READ_ONLY_PARAMETERS:
-                    return SetParametersResult(
-                        successful=False, reason=f"{p.name} is read at start-up only"
-                    )
-                if p.name == "method":
-                    why = self._set_method(p.value)
-                    if why:
-                        return SetParametersResult(successful=False, reason=why)
-                if p.name == "start" and p.value is True:
-                    ok, msg = self._start()
-                    if not ok:
-                        return SetParametersResult(successful=False, reason=msg)
-            return SetParametersResult(successful=True)
+    # -- callbacks: message -> core -> messages ---------------------------------------------
 
-        # -- topics and services from the one table ---------------------------------------
+    def _on_state(self, msg) -> None:
+        s = convert.state_from_odometry(msg)
+        if self.cfg.lockstep:
+            self._on_state_lockstep(s)
+        else:
+            self._on_synced_state(s)
 
-        def _make_io(self) -> None:
-            deputy = self.cfg.deputy
-            table = {s.name: s for s in topics.topic_table(self.scenario.chief_name, [deputy])}
+    def _on_clock(self, msg) -> None:
+        if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
+            self._on_sim_time(convert.seconds_from_clock(msg))
 
-            def pub(name: str):
-                s = table[name]
-                return self.create_publisher(s.msg_class, s.name, topics.rclpy_qos(s.qos))
+    def _on_start_service(self, _req, resp):
+        resp.success, resp.message = self._start()
+        return resp
 
-            def sub(name: str, cb) -> None:
-                s = table[name]
-                self.create_subscription(s.msg_class, s.name, cb, topics.rclpy_qos(s.qos))
+    # -- lockstep ---------------------------------------------------------------------------
 
-            self.schedule_pub = pub(topics.burn_schedule_topic(deputy))
-            self.cmd_pub = pub(topics.accel_cmd_topic(deputy))
-            self.diag_pub = pub(topics.DIAGNOSTICS)
-            for name in (self.scenario.chief_name, deputy):
-                sub(topics.state_topic(name), self._on_state)
-            sub(topics.CLOCK, self._on_clock)
-            self.ack_pub = pub(topics.LOCKSTEP_ACK)
-            self._acked_t = -1e18
-            srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
-            self.create_service(srv.srv_class, srv.name, self._on_start_service)
-            self.status_name = f"{NODE_NAME}/{deputy}"
+    def _synced_time(self) -> float | None:
+        """The sim time of which both states are in (the executive's gate), or None."""
+        sync = self.executive.gate.synchronized()
+        return None if sync is None else sync[0]
 
-        def _publish_status(self, now: float, status: GuidanceStatus) -> None:
-            self.diag_pub.publish(
-                convert.diagnostics_from_status(
-                    now, self.status_name, status.level, status.message, status.values
+    def _ack(self, t: float) -> None:
+        self.ack_pub.publish(convert.ack_from_time(t, self.status_name))
+        self._acked_t = max(self._acked_t, t)
+
+    def _on_state_lockstep(self, s) -> None:
+        """Act once per sim time, on both states of that time, then ack it."""
+        self._feed(s)
+        t = self._synced_time()
+        if t is None or t < self._acked_t:
+            return
+        if t == self._acked_t:
+            # The sim offers its first states again until answered: the ack was lost.
+            self._ack(t)
+            return
+        if not self._outputs_matched() or self.ack_pub.get_subscription_count() < 1:
+            # Discovery is per topic: a command sent before the sim's subscription matched
+            # would be lost while its ack arrived. Wait; the sim offers these states again.
+            return
+        self._lockstep_step(t)
+
+
+class ImpulsiveGuidanceNode(GuidanceNodeBase):
+    """Two-impulse guidance (stm, stm_corrected): start request -> plan in a worker thread ->
+    latched burn schedule -> stages and the achieved errors at t_f on /diagnostics."""
+
+    def __init__(
+        self,
+        *,
+        context: object = None,
+        cli_args: list[str] | None = None,
+        planner: Planner | None = None,
+    ) -> None:
+        super().__init__(context=context, cli_args=cli_args)
+        self._lock = threading.Lock()  # the core is shared with the planning worker
+        self.core = self.executive = GuidanceExecutive(
+            self.spec,
+            self.cfg.stale_after_s,
+            self.cfg.plan_lead_s,
+            **({"planner": planner} if planner is not None else {}),
+        )
+        self.core.start_pending = self.cfg.autostart
+        self._lockstep_plan_t: float | None = None  # the step a lockstep plan answers
+        self._last_report: tuple[float, float, str] | None = None  # sim, wall, message
+        # Statuses keep coming while sim time stands still (a holding sim, planning).
+        self.create_timer(
+            self.cfg.status_wall_period_s,
+            self._heartbeat,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        )
+
+    def _feed(self, s) -> None:
+        with self._lock:
+            self.core.on_state(s.name, s.t_s, s.vector)
+
+    def _outputs_matched(self) -> bool:
+        return self.schedule_pub.get_subscription_count() >= 1
+
+    def _lockstep_step(self, t: float) -> None:
+        with self._lock:
+            decision = self.core.request_start(wait=True) if self.core.start_pending else None
+        if decision is not None and decision.accepted:
+            self._lockstep_plan_t = t
+            self._spawn_planner(decision.t0_s, decision.states0)
+        self._on_sim_time(t)
+        if self.core.phase != "planning":
+            self._ack(t)  # while planning, the plan worker acks once the schedule is out
+
+    def _set_method(self, method: object) -> str:
+        try:
+            method = _check_method(method)
+        except ValueError as exc:
+            return str(exc)
+        if methods.is_continuous(method):
+            return "method can change only between stm and stm_corrected"
+        with self._lock:
+            if self.core.phase in ("planning", "executing"):
+                return f"method cannot change while {self.core.phase}"
+            self.core.method = method
+        return ""
+
+    def _start(self) -> tuple[bool, str]:
+        """A start request (service or parameter): (accepted, message)."""
+        with self._lock:
+            decision = self.core.request_start()
+            status = self.core.status()
+            now = self.core.now_s
+        if decision.accepted:
+            self._spawn_planner(decision.t0_s, decision.states0)
+        else:
+            self.get_logger().warn(decision.message)
+            status = dataclasses.replace(status, level="warn", message=decision.message)
+        # Before the first /clock the core's time is -inf: stamp such a status 0.
+        self._publish_status(now if math.isfinite(now) else 0.0, status)
+        return decision.accepted, decision.message
+
+    def _on_synced_state(self, s) -> None:
+        with self._lock:
+            self.core.on_state(s.name, s.t_s, s.vector)
+            decision = self.core.request_start(wait=True) if self.core.start_pending else None
+        if decision is not None and decision.accepted:
+            self._spawn_planner(decision.t0_s, decision.states0)
+        self._on_sim_time(s.t_s)
+
+    def _spawn_planner(self, t0: float, states0) -> None:
+        self.get_logger().info(f"planning {self.core.method} from t={t0:.1f}s")
+        threading.Thread(target=self._plan_worker, args=(t0, states0), daemon=True).start()
+
+    def _plan_worker(self, t0: float, states0) -> None:
+        try:
+            plan = self.core.compute_plan(t0, states0)
+        except Exception as exc:  # any failure must leave "planning", or the node sticks
+            why = str(exc) if isinstance(exc, FormationError) else repr(exc)
+            with self._lock:
+                self.core.plan_failed(why)
+            self.get_logger().error(f"planning failed: {why}")
+            self._ack_plan()  # answered: the sim coasts on, the failure is on diagnostics
+            return
+        # The schedule is latched, but a reader that matches only after this node has
+        # exited (a short flight, a loaded machine) never gets it: wait for the readers
+        # the launcher asked for (the sim, a recorder, a viewer), at most SCHEDULE_WAIT_S.
+        deadline = time.monotonic() + SCHEDULE_WAIT_S
+        while (
+            self.context.ok()
+            and self.schedule_pub.get_subscription_count() < self.cfg.min_schedule_subscribers
+            and time.monotonic() < deadline
+        ):
+            time.sleep(0.02)
+        if not self.context.ok():
+            return
+        with self._lock:
+            # Decide and publish under the lock so a cancel cannot overtake the schedule.
+            decision = self.core.plan_ready(plan, self.cfg.execute_late_plans)
+            if decision.execute:
+                self.schedule_pub.publish(
+                    convert.schedule_from_burns(self.core.deputy, plan.t0_s, plan.burns)
                 )
-            )
+        self._ack_plan()  # the sim waits at the planning step for this schedule
+        log = self.get_logger()
+        (log.info if decision.execute else log.error)(decision.message)
 
-        # -- callbacks: message -> core -> messages ---------------------------------------
+    def _ack_plan(self) -> None:
+        if self.cfg.lockstep and self._lockstep_plan_t is not None:
+            t, self._lockstep_plan_t = self._lockstep_plan_t, None
+            self._ack(t)
 
-        def _on_state(self, msg) -> None:
-            s = convert.state_from_odometry(msg)
-            if self.cfg.lockstep:
-                self._on_state_lockstep(s)
-            elif self.continuous:
-                self._continuous_state(s)
-            else:
-                self._impulsive_state(s)
-
-        def _on_clock(self, msg) -> None:
-            now = convert.seconds_from_clock(msg)
-            if self.cfg.lockstep:
-                return  # lockstep acts on states only: the sim waits for them to be answered
-            if self.continuous:
-                self._continuous_clock(now)
-            else:
-                self._tick(now)
-
-        def _on_start_service(self, _req, resp):
-            resp.success, resp.message = self._start()
-            return resp
-
-        # -- lockstep ---------------------------------------------------------------------
-
-        def _synced_time(self) -> float | None:
-            """The sim time of which both states are in (the executive's gate), or None."""
-            gate = self.ccore.gate if self.continuous else self.core.gate
-            sync = gate.synchronized()
-            return None if sync is None else sync[0]
-
-        def _ack(self, t: float) -> None:
-            self.ack_pub.publish(convert.ack_from_time(t, self.status_name))
-            self._acked_t = max(self._acked_t, t)
-
-        def _on_state_lockstep(self, s) -> None:
-            """Act once per sim time, on both states of that time, then ack it."""
-            if self.continuous:
-                self.ccore.on_state(s.name, s.t_s, s.vector)
-            else:
-                with self._lock:
-                    self.core.on_state(s.name, s.t_s, s.vector)
-            t = self._synced_time()
-            if t is None or t < self._acked_t:
-                return
-            if t == self._acked_t:
-                # The sim offers its first states again until answered: the ack was lost.
-                self._ack(t)
-                return
-            out, needed = (
-                (self.cmd_pub, max(1, self.min_cmd_subscribers))
-                if self.continuous
-                else (self.schedule_pub, 1)
-            )
-            if out.get_subscription_count() < needed or self.ack_pub.get_subscription_count() < 1:
-                # Discovery is per topic: a command sent before the sim's subscription matched
-                # would be lost while its ack arrived. Wait; the sim offers these states again.
-                return
-            if self.continuous:
-                if t - self._last_cmd_t >= self.ccore.config.control_period_s - 1e-6:
-                    self._control(t)
-                self._ack(t)
-                return
-            with self._lock:
-                decision = self.core.request_start(wait=True) if self.core.start_pending else None
-            if decision is not None and decision.accepted:
-                self._lockstep_plan_t = t
-                self._spawn_planner(decision.t0_s, decision.states0)
-            self._tick(t)
-            if self.core.phase != "planning":
-                self._ack(t)  # while planning, the plan worker acks once the schedule is out
-
-        # -- two-impulse mode (stm, stm_corrected) ----------------------------------------
-
-        def _init_impulsive(self) -> None:
-            self._lock = threading.Lock()  # the core is shared with the planning worker
-            self.core = GuidanceExecutive(
-                self.scenario.guidance_spec(self.cfg.deputy, self.cfg.method),
-                self.cfg.stale_after_s,
-                self.cfg.plan_lead_s,
-                **({"planner": planner} if planner is not None else {}),
-            )
-            self.core.start_pending = self.cfg.autostart
-            self._lockstep_plan_t: float | None = None  # the step a lockstep plan answers
-            self._last_report: tuple[float, float, str] | None = None  # sim, wall, message
-            # Statuses keep coming while sim time stands still (a holding sim, planning).
-            self.create_timer(
-                self.cfg.status_wall_period_s,
-                self._heartbeat,
-                clock=Clock(clock_type=ClockType.STEADY_TIME),
-            )
-
-        def _set_method(self, method: object) -> str:
-            try:
-                method = _check_method(method)
-            except ValueError as exc:
-                return str(exc)
-            if self.continuous or methods.is_continuous(method):
-                return "method can change only between stm and stm_corrected"
-            with self._lock:
-                if self.core.phase in ("planning", "executing"):
-                    return f"method cannot change while {self.core.phase}"
-                self.core.method = method
-            return ""
-
-        def _start(self) -> tuple[bool, str]:
-            """A start request (service or parameter): (accepted, message)."""
-            if self.continuous:
-                return False, f"method {self.cfg.method} runs continuously; nothing to start"
-            with self._lock:
-                decision = self.core.request_start()
-                status = self.core.status()
-                now = self.core.now_s
-            if decision.accepted:
-                self._spawn_planner(decision.t0_s, decision.states0)
-            else:
-                self.get_logger().warn(decision.message)
-                status = dataclasses.replace(status, level="warn", message=decision.message)
-            # Before the first /clock the core's time is -inf: stamp such a status 0.
-            self._publish_status(now if math.isfinite(now) else 0.0, status)
-            return decision.accepted, decision.message
-
-        def _impulsive_state(self, s) -> None:
-            with self._lock:
-                self.core.on_state(s.name, s.t_s, s.vector)
-                decision = self.core.request_start(wait=True) if self.core.start_pending else None
-            if decision is not None and decision.accepted:
-                self._spawn_planner(decision.t0_s, decision.states0)
-            self._tick(s.t_s)
-
-        def _spawn_planner(self, t0: float, states0) -> None:
-            self.get_logger().info(f"planning {self.core.method} from t={t0:.1f}s")
-            threading.Thread(target=self._plan_worker, args=(t0, states0), daemon=True).start()
-
-        def _plan_worker(self, t0: float, states0) -> None:
-            from formation_guidance.errors import FormationError
-
-            try:
-                plan = self.core.compute_plan(t0, states0)
-            except Exception as exc:  # any failure must leave "planning", or the node sticks
-                why = str(exc) if isinstance(exc, FormationError) else repr(exc)
-                with self._lock:
-                    self.core.plan_failed(why)
-                self.get_logger().error(f"planning failed: {why}")
-                self._ack_plan()  # answered: the sim coasts on, the failure is on diagnostics
-                return
-            # The schedule is latched, but a reader that matches only after this node has
-            # exited (a short flight, a loaded machine) never gets it: wait for the readers
-            # the launcher asked for (the sim, a recorder, a viewer), at most SCHEDULE_WAIT_S.
-            deadline = time.monotonic() + SCHEDULE_WAIT_S
-            while (
-                self.context.ok()
-                and self.schedule_pub.get_subscription_count() < self.cfg.min_schedule_subscribers
-                and time.monotonic() < deadline
-            ):
-                time.sleep(0.02)
-            if not self.context.ok():
-                return
-            with self._lock:
-                # Decide and publish under the lock so a cancel cannot overtake the schedule.
-                decision = self.core.plan_ready(plan, self.cfg.execute_late_plans)
-                if decision.execute:
-                    self.schedule_pub.publish(
-                        convert.schedule_from_burns(self.core.deputy, plan.t0_s, plan.burns)
-                    )
-            self._ack_plan()  # the sim waits at the planning step for this schedule
-            log = self.get_logger()
-            (log.info if decision.execute else log.error)(decision.message)
-
-        def _ack_plan(self) -> None:
-            if self.cfg.lockstep and self._lockstep_plan_t is not None:
-                t, self._lockstep_plan_t = self._lockstep_plan_t, None
-                self._ack(t)
-
-        def _tick(self, now: float) -> None:
-            with self._lock:
-                self.core.on_clock(now)
-                cancel = self.core.check()
-                if cancel:
-                    self.schedule_pub.publish(
-                        convert.schedule_from_burns(self.cfg.deputy, now, [])
-                    )
-                status = self.core.status()
+    def _on_sim_time(self, now: float) -> None:
+        with self._lock:
+            self.core.on_clock(now)
+            cancel = self.core.check()
             if cancel:
-                self.get_logger().error(status.message)
-            self._report(now, status)
+                self.schedule_pub.publish(convert.schedule_from_burns(self.spec.deputy, now, []))
+            status = self.core.status()
+        if cancel:
+            self.get_logger().error(status.message)
+        self._report(now, status)
 
-        def _heartbeat(self) -> None:
-            with self._lock:
-                status = self.core.status()
-                now = self.core.now_s
-            # Skip only when a status went out within the last half period (gaps <= 1 period).
-            if self._last_report is None or (
-                time.monotonic() - self._last_report[1] >= 0.5 * self.cfg.status_wall_period_s
+    def _heartbeat(self) -> None:
+        with self._lock:
+            status = self.core.status()
+            now = self.core.now_s
+        # Skip only when a status went out within the last half period (gaps <= 1 period).
+        if self._last_report is None or (
+            time.monotonic() - self._last_report[1] >= 0.5 * self.cfg.status_wall_period_s
+        ):
+            self._report(now if math.isfinite(now) else 0.0, status, force=True)
+
+    def _report(self, now: float, status: GuidanceStatus, force: bool = False) -> None:
+        """Publish on a change of message, every status_period_s of sim time, or forced."""
+        last = self._last_report
+        if (
+            force
+            or last is None
+            or status.message != last[2]
+            or now - last[0] >= self.cfg.status_period_s
+        ):
+            self._publish_status(now, status)
+            self._last_report = (now, time.monotonic(), status.message)
+
+
+class ContinuousGuidanceNode(GuidanceNodeBase):
+    """Continuous control (lyapunov, mean_oe_feedback): every ``control_period_s`` of deputy
+    states an ECI acceleration command and a status with V, its terms and the errors."""
+
+    def __init__(self, *, context: object = None, cli_args: list[str] | None = None) -> None:
+        super().__init__(context=context, cli_args=cli_args)
+        try:
+            cfg = ContinuousConfig.from_spec(self.spec, self.cfg.stale_after_s)
+        except ScenarioError as exc:
+            raise ParameterError(f"parameters of method {self.spec.method}: {exc}") from None
+        period = declare(self, "control_period_s", cfg.control_period_s, "sim s")
+        if not (math.isfinite(period) and period > 0):
+            raise ParameterError(f"parameter control_period_s: must be > 0, got {period}")
+        cfg = dataclasses.replace(cfg, control_period_s=float(period))
+        self.ccore = self.executive = ContinuousGuidanceExecutive(self.spec, cfg)
+        # The first command must not be lost to a subscriber still matching (the sim
+        # holding for it, a recorder): commands are volatile.
+        self.min_cmd_subscribers = int(
+            declare(self, "min_cmd_subscribers", 1, "accel_cmd readers before the first")
+        )
+        self._last_cmd_t = -1e18
+        self._clock_t0: float | None = None  # first /clock: stale checks count from it
+
+    def _feed(self, s) -> None:
+        self.ccore.on_state(s.name, s.t_s, s.vector)
+
+    def _outputs_matched(self) -> bool:
+        return self.cmd_pub.get_subscription_count() >= max(1, self.min_cmd_subscribers)
+
+    def _due(self, t: float) -> bool:
+        return t - self._last_cmd_t >= self.ccore.config.control_period_s - 1e-6
+
+    def _lockstep_step(self, t: float) -> None:
+        if self._due(t):
+            self._control(t)
+        self._ack(t)
+
+    def _set_method(self, method: object) -> str:
+        return "method can change only between stm and stm_corrected"
+
+    def _start(self) -> tuple[bool, str]:
+        return False, f"method {self.spec.method} runs continuously; nothing to start"
+
+    def _on_synced_state(self, s) -> None:
+        self._feed(s)
+        # Control once both states of a step are in, whichever topic arrives last.
+        if self.ccore.synchronized(s.t_s) and self._due(s.t_s):
+            if self._last_cmd_t < -1e17 and (
+                self.cmd_pub.get_subscription_count() < self.min_cmd_subscribers
             ):
-                self._report(now if math.isfinite(now) else 0.0, status, force=True)
+                return  # the sim holds at t0 and republishes the states: retry then
+            self._control(s.t_s)
 
-        def _report(self, now: float, status: GuidanceStatus, force: bool = False) -> None:
-            """Publish on a change of message, every status_period_s of sim time, or forced."""
-            last = self._last_report
-            if (
-                force
-                or last is None
-                or status.message != last[2]
-                or now - last[0] >= self.cfg.status_period_s
-            ):
-                self._publish_status(now, status)
-                self._last_report = (now, time.monotonic(), status.message)
+    def _on_sim_time(self, now: float) -> None:
+        # States stop arriving or go stale: command zero thrust and say why (not at
+        # start-up, where /clock may come a moment before the first states).
+        if self._clock_t0 is None:
+            self._clock_t0 = now
+        if now - max(self._last_cmd_t, self._clock_t0) > self.ccore.config.stale_after_s:
+            self._control(now)
 
-        # -- continuous mode (lyapunov, mean_oe_feedback) ---------------------------------
+    def _control(self, now: float) -> None:
+        out = self.ccore.step(now)
+        self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
+        self._last_cmd_t = now
+        self._publish_status(now, out.status)
+        if out.holding:
+            self.get_logger().warn(out.message, throttle_duration_sec=5.0)
 
-        def _init_continuous(self) -> None:
-            spec = self.scenario.guidance_spec(self.cfg.deputy, self.cfg.method)
-            cfg = ContinuousConfig.from_spec(spec, self.cfg.stale_after_s)
-            period = float(declare(self, "control_period_s", cfg.control_period_s, "sim s"))
-            if not period > 0:
-                raise ParameterError(f"parameter control_period_s: must be > 0, got {period}")
-            cfg = dataclasses.replace(cfg, control_period_s=period)
-            self.ccore = ContinuousGuidanceExecutive(spec, cfg)
-            # The first command must not be lost to a subscriber still matching (the sim
-            # holding for it, a recorder): commands are volatile.
-            self.min_cmd_subscribers = int(
-                declare(self, "min_cmd_subscribers", 1, "accel_cmd readers before the first")
-            )
-            self._last_cmd_t = -1e18
-            self._clock_t0: float | None = None  # first /clock: stale checks count from it
 
-        def _continuous_state(self, s) -> None:
-            self.ccore.on_state(s.name, s.t_s, s.vector)
-            # Control once both states of a step are in, whichever topic arrives last.
-            period = self.ccore.config.control_period_s
-            if self.ccore.synchronized(s.t_s) and s.t_s - self._last_cmd_t >= period - 1e-6:
-                if self._last_cmd_t < -1e17 and (
-                    self.cmd_pub.get_subscription_count() < self.min_cmd_subscribers
-                ):
-                    return  # the sim holds at t0 and republishes the states: retry then
-                self._control(s.t_s)
-
-        def _continuous_clock(self, now: float) -> None:
-            # States stop arriving or go stale: command zero thrust and say why (not at
-            # start-up, where /clock may come a moment before the first states).
-            if self._clock_t0 is None:
-                self._clock_t0 = now
-            if now - max(self._last_cmd_t, self._clock_t0) > self.ccore.config.stale_after_s:
-                self._control(now)
-
-        def _control(self, now: float) -> None:
-            out = self.ccore.step(now)
-            self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
-            self._last_cmd_t = now
-            self._publish_status(now, out.status)
-            if out.holding:
-                self.get_logger().warn(out.message, throttle_duration_sec=5.0)
-
-    return GuidanceNode()
+def _ros_default(value: object) -> object:
+    """A parameter default ROS can type: lists of ints, floats as floats."""
+    if isinstance(value, tuple):
+        return [int(v) for v in value]
+    if isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
 
 
 def main(args: list[str] | None = None) -> None:
-    raise SystemExit(run_node(_make_node, args))
+    raise SystemExit(run_node(make_node, args))
 
 
 if __name__ == "__main__":

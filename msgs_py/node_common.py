@@ -52,10 +52,17 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
 
 
 def declare(node: Any, name: str, default: Any, description: str = "") -> Any:
-    """Declare a parameter with a default and return its value."""
+    """Declare a parameter with a default and return its value; a value of another type
+    than the default's (e.g. a string for a number) is a ParameterError naming it."""
     from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
-    node.declare_parameter(name, default, ParameterDescriptor(description=description))
+    from formation_guidance.errors import ParameterError
+
+    try:
+        node.declare_parameter(name, default, ParameterDescriptor(description=description))
+    except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+        raise ParameterError(f"parameter {name}: {exc}") from None
     return node.get_parameter(name).value
 
 

@@ -24,7 +24,7 @@ def ros(tmp_path):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from formation_guidance.guidance_node import _make_node
+    from formation_guidance.guidance_node import make_node
 
     path = tmp_path / "short.yaml"
     path.write_text(yaml.safe_dump(SCENARIO))
@@ -43,7 +43,7 @@ def ros(tmp_path):
     context = init_test_context()
     args = ["--ros-args", "-p", f"scenario:={path}", "-p", "autostart:=false"]
     args += ["-p", "status_wall_period_s:=0.05", "-p", "method:=stm"]
-    node = _make_node(context=context, cli_args=args, planner=planner)
+    node = make_node(context=context, cli_args=args, planner=planner)
     test = rclpy.create_node("guidance_node_test", context=context)
     table = {s.name: s for s in topics.topic_table("chief", [DEPUTY])}
 
