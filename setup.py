@@ -28,6 +28,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/scenarios", glob("formation_guidance/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config", glob("config/*.params.yaml")),
     ],
     python_requires=">=3.11,<3.13",
     install_requires=[

@@ -340,8 +340,9 @@ class GuidanceNodeBase(Node):
     """What both modes share: parameters -> GuidanceSpec and config, the topics and the start
     service from the one table, statuses, and the lockstep ack after acting on a sim step.
 
-    A mode supplies ``executive`` (with its state ``gate``), ``_feed``, ``_on_synced_state``,
-    ``_on_sim_time``, ``_lockstep_step``, ``_outputs_matched``, ``_start`` and ``_set_method``.
+    A mode supplies ``_init_mode`` (its parameters and ``executive``, whose state ``gate``
+    the lockstep path reads), ``_feed``, ``_on_synced_state``, ``_on_sim_time``,
+    ``_lockstep_step``, ``_outputs_matched``, ``_start`` and ``_set_method``.
     """
 
     def __init__(self, *, context: object = None, cli_args: list[str] | None = None) -> None:
@@ -355,6 +356,8 @@ class GuidanceNodeBase(Node):
         self.spec = self._declare_problem(method)
         self.cfg = self._declare_config()
         self._make_io()
+        self._init_mode()
+        # Last: the callback also sees every later declare_parameter, which it would refuse.
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     # -- parameters -> spec and config ------------------------------------------------------
@@ -501,13 +504,16 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
         cli_args: list[str] | None = None,
         planner: Planner | None = None,
     ) -> None:
+        self._planner = planner  # read by _init_mode, during the base's __init__
         super().__init__(context=context, cli_args=cli_args)
+
+    def _init_mode(self) -> None:
         self._lock = threading.Lock()  # the core is shared with the planning worker
         self.core = self.executive = GuidanceExecutive(
             self.spec,
             self.cfg.stale_after_s,
             self.cfg.plan_lead_s,
-            **({"planner": planner} if planner is not None else {}),
+            **({"planner": self._planner} if self._planner is not None else {}),
         )
         self.core.start_pending = self.cfg.autostart
         self._lockstep_plan_t: float | None = None  # the step a lockstep plan answers
@@ -652,8 +658,7 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
     """Continuous control (lyapunov, mean_oe_feedback): every ``control_period_s`` of deputy
     states an ECI acceleration command and a status with V, its terms and the errors."""
 
-    def __init__(self, *, context: object = None, cli_args: list[str] | None = None) -> None:
-        super().__init__(context=context, cli_args=cli_args)
+    def _init_mode(self) -> None:
         try:
             cfg = ContinuousConfig.from_spec(self.spec, self.cfg.stale_after_s)
         except ScenarioError as exc:

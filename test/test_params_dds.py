@@ -1,0 +1,132 @@
+"""The guidance node configured from ROS parameters alone, over DDS.
+
+formation-guidance starts with nothing but ``--params-file`` of
+config/guidance_canx45_ato500.params.yaml (no scenario: it knows its task, not the true
+initial state) against formation-sim flying the
+scenario canx45_ato1000_ato500, paced as the demo paces it; the guidance plans from the
+states it receives and reports on /diagnostics a 'complete' whose errors at t_f meet the
+tolerances. A bad parameter ends the node with exit code 2 and a line naming it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from common import init_test_context, start_test_node, stop_process, wait_for
+
+from formation_guidance.scenario import load_scenario
+from msgs_py import convert, topics
+
+pytestmark = pytest.mark.ros
+
+PARAMS_FILE = Path(__file__).resolve().parent.parent / "config/guidance_canx45_ato500.params.yaml"
+SCENARIO = "canx45_ato1000_ato500"
+STATUS_NAME = "formation_guidance/deputy1"
+
+
+@pytest.mark.slow
+def test_guidance_from_params_file_alone_completes_within_tolerances(tmp_path) -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    assert (
+        "scenario"
+        not in yaml.safe_load(PARAMS_FILE.read_text())["formation_guidance"]["ros__parameters"]
+    )
+    guidance = start_test_node(
+        "guidance", "formation_guidance.guidance_node", log_dir=tmp_path, params_file=PARAMS_FILE
+    )
+    sim = None
+    context = init_test_context()
+    node = rclpy.create_node("params_dds_listener", context=context)
+    statuses: list[dict] = []
+    diag = topics.TopicIndex.of("chief", []).get(topics.Role.DIAGNOSTICS)
+    node.create_subscription(
+        diag.msg_class,
+        diag.name,
+        lambda m: statuses.extend(
+            s for s in convert.status_from_diagnostics(m) if s["name"] == STATUS_NAME
+        ),
+        topics.rclpy_qos(diag.qos),
+    )
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(node)
+
+    def output() -> str:
+        return "\n".join(p.log_tail() for p in (guidance, sim) if p is not None)
+
+    def spin_until(cond, timeout: float, what: str):
+        def step():
+            ex.spin_once(timeout_sec=0.05)
+            return cond()
+
+        return wait_for(step, timeout, message=lambda: f"{what}\n{output()}")
+
+    try:
+        spin_until(lambda: statuses, 60, "no guidance status")  # its heartbeat reaches us
+        sim = start_test_node(
+            "sim",
+            "formation_sim.sim_node",
+            {
+                "scenario": SCENARIO,
+                "step_s": 10.0,
+                "real_time_factor": 1000.0,  # the demo's pace for impulsive methods
+                "min_subscribers": 1,
+                "hold_until_schedule": True,
+                "hold_timeout_s": 90.0,
+            },
+            log_dir=tmp_path,
+        )
+        spin_until(lambda: sim.poll() is not None, 180, "sim did not finish")
+        assert sim.returncode == 0, output()
+        spin_until(
+            lambda: any(s["values"].get("stage") == "complete" for s in statuses),
+            30,
+            "no complete status",
+        )
+    finally:
+        stop_process(sim)
+        stop_process(guidance)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+    final = next(s for s in statuses if s["values"].get("stage") == "complete")
+    v = final["values"]
+    assert final["level"] == 0, final
+    assert v["constraints_met"] == "True", final
+    assert v["evaluated"] == "received state at t_f"
+    # The window came from periods: 1 and the received chief state, not from a scenario
+    # (diagnostic values carry 6 significant digits).
+    assert float(v["t_s"]) == pytest.approx(load_scenario(SCENARIO).t_final_s, rel=1e-6)
+    for c in "xyz":
+        assert abs(float(v[f"pos_err_{c}_m"])) <= 2.5
+        assert abs(float(v[f"vel_err_{c}_mps"])) <= 0.1
+
+
+@pytest.mark.parametrize(
+    ("params", "named"),
+    [
+        ({"target_type": "lvlh"}, "parameter target_type"),
+        ({"periods": -1.0}, "parameter periods"),
+        ({"target_type": "pco", "target_radius_m": -1.0}, "parameter target_radius_m"),
+        ({"accel_max_mps2": "fast"}, "parameter accel_max_mps2"),
+        ({"gravity_zonals": [2, 9]}, "parameter gravity_zonals"),
+        ({"method": "warp"}, "parameter method"),
+    ],
+)
+def test_a_bad_parameter_exits_2_naming_it(tmp_path, params, named) -> None:
+    proc = start_test_node(
+        "guidance",
+        "formation_guidance.guidance_node",
+        params,
+        log_dir=tmp_path,
+        params_file=PARAMS_FILE,
+    )
+    try:
+        assert proc.wait(30) == 2, proc.log_tail()
+    finally:
+        stop_process(proc)
+    assert named in proc.last_error_line(), proc.log_tail()
