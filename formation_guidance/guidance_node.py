@@ -56,38 +56,9 @@ from msgs_py.node_common import declare, publisher, refuse_read_only, run_node, 
 
 NODE_NAME = "formation_guidance"
 SCHEDULE_WAIT_S = 10.0  # wall s a finished plan waits for min_schedule_subscribers
-# The problem parameters besides deputy, method and target_type, with their descriptions.
-PROBLEM_PARAMETERS = {
-    "chief": "chief's name (its state topic)",
-    "target_separation_m": "ato: along-track separation (m)",
-    "target_radius_m": "pco, pco_elements: radius (m)",
-    "target_phase_deg": "pco, pco_elements: phase a0 (deg, Sengupta 2003 Eq. 3.12)",
-    "pos_tol_m": "per-component LVLH position tolerance at t_f (m)",
-    "vel_tol_mps": "per-component LVLH velocity tolerance at t_f (m/s)",
-    "accel_max_mps2": "thrust acceleration limit (m/s^2)",
-    "gravity_zonals": "zonal degrees planned with; [0]: point mass",
-    "gravity_mu": "mu (m^3/s^2)",
-    "gravity_re_m": "Earth radius of the zonals (m)",
-    "duration_s": "manoeuvre duration (s); 0: periods",
-    "periods": "manoeuvre duration in chief orbits at the plan epoch",
-    "t1_s": "first impulse time (s); < 0: chosen by the method",
-    "t2_s": "second impulse time (s); < 0: chosen by the method",
-}
-# Read at start-up only; a later set is refused rather than silently ignored.
-READ_ONLY_PARAMETERS = (
-    "scenario",
-    "deputy",
-    "target_type",
-    *PROBLEM_PARAMETERS,
-    "autostart",
-    "stale_after_s",
-    "plan_lead_s",
-    "execute_late_plans",
-    "control_period_s",
-    "lockstep",
-    "min_cmd_subscribers",
-    "min_schedule_subscribers",
-)
+# The parameters that may change while the node runs; every other one is read at start-up
+# only, and a later set is refused rather than silently ignored.
+SETTABLE_PARAMETERS = frozenset({"method", "start", "use_sim_time"})
 
 
 @dataclass(frozen=True)
@@ -263,12 +234,13 @@ def spec_from_parameters(p: ProblemParameters, base: GuidanceSpec | None) -> Gui
         ),
         gravity=_gravity(p, base),
         duration_s=p.duration_s if p.duration_s > 0 else None,
-        periods=_positive("periods", p.periods),
+        periods=None if p.duration_s > 0 else _positive("periods", p.periods),
         pos_tol_m=_positive("pos_tol_m", p.pos_tol_m),
         vel_tol_mps=_positive("vel_tol_mps", p.vel_tol_mps),
         options=options,
         chief=p.chief,
         name=base.name if base is not None else "",
+        initial=base.initial if base is not None else None,  # the start is unknown onboard
     )
 
 
@@ -289,10 +261,10 @@ def _declare_scenario_and_method(node: Node) -> tuple[Scenario | None, str]:
         node,
         "scenario",
         "",
-        f"name or path; empty: from parameters when target_type is set, else {DEFAULT_SCENARIO}",
+        "name or path; empty: parameters alone if target_type is set, else the default scenario",
     )
     target_type = declare(
-        node, "target_type", "", f"{' | '.join(TARGET_TYPES)}; empty: scenario's"
+        node, "target_type", "", "ato | pco | pco_elements; empty: the scenario's target"
     )
     if not name and not target_type:
         name = DEFAULT_SCENARIO  # no guidance parameters at all: the default flight, as before
@@ -374,11 +346,39 @@ class GuidanceNodeBase(Node):
             except ScenarioError as exc:
                 raise ParameterError(f"parameter deputy: {exc}") from None
         d = ProblemParameters.defaults(deputy, method, base)
+
+        def param(name: str, default: object, text: str) -> object:
+            # One call per parameter, so docs/gen_reference.py lists each with its text.
+            return declare(self, name, _ros_default(default), text)
+
         values = {
-            key: declare(self, key, _ros_default(getattr(d, key)), text)
-            for key, text in PROBLEM_PARAMETERS.items()
+            "chief": param("chief", d.chief, "chief's name (its state topic)"),
+            "target_separation_m": param(
+                "target_separation_m", d.target_separation_m, "ato: along-track separation (m)"
+            ),
+            "target_radius_m": param(
+                "target_radius_m", d.target_radius_m, "pco, pco_elements: radius (m)"
+            ),
+            "target_phase_deg": param(
+                "target_phase_deg", d.target_phase_deg, "pco: phase a0 (deg, Sengupta Eq. 3.12)"
+            ),
+            "pos_tol_m": param("pos_tol_m", d.pos_tol_m, "LVLH position tolerance at t_f (m)"),
+            "vel_tol_mps": param(
+                "vel_tol_mps", d.vel_tol_mps, "LVLH velocity tolerance at t_f (m/s)"
+            ),
+            "accel_max_mps2": param(
+                "accel_max_mps2", d.accel_max_mps2, "thrust acceleration limit (m/s^2)"
+            ),
+            "gravity_zonals": tuple(
+                param("gravity_zonals", d.gravity_zonals, "zonal degrees; [0]: point mass")
+            ),
+            "gravity_mu": param("gravity_mu", d.gravity_mu, "mu (m^3/s^2)"),
+            "gravity_re_m": param("gravity_re_m", d.gravity_re_m, "Re of the zonals (m)"),
+            "duration_s": param("duration_s", d.duration_s, "manoeuvre length (s); 0: periods"),
+            "periods": param("periods", d.periods, "chief orbits from the plan epoch"),
+            "t1_s": param("t1_s", d.t1_s, "first impulse time (s); < 0: the method's"),
+            "t2_s": param("t2_s", d.t2_s, "second impulse time (s); < 0: the method's"),
         }
-        values["gravity_zonals"] = tuple(values["gravity_zonals"])
         p = dataclasses.replace(d, target_type=self.get_parameter("target_type").value, **values)
         return spec_from_parameters(p, base)
 
@@ -409,7 +409,9 @@ class GuidanceNodeBase(Node):
         return cfg
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
-        refused = refuse_read_only(params, READ_ONLY_PARAMETERS)
+        refused = refuse_read_only(
+            params, set(self.list_parameters([], 0).names) - SETTABLE_PARAMETERS
+        )
         if refused is not None:
             return refused
         for p in params:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from typing import Any
 
 from msgs_py import topics
@@ -66,7 +66,7 @@ def declare(node: Any, name: str, default: Any, description: str = "") -> Any:
     return node.get_parameter(name).value
 
 
-def refuse_read_only(params: list, read_only: tuple[str, ...] | frozenset[str]) -> Any | None:
+def refuse_read_only(params: list, read_only: Collection[str]) -> Any | None:
     """A refusing SetParametersResult when ``params`` sets a start-up-only parameter, else
     None (for ``add_on_set_parameters_callback``: a later set is refused, not ignored)."""
     from rcl_interfaces.msg import SetParametersResult

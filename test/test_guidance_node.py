@@ -17,6 +17,7 @@ from formation_guidance.scenario import load_scenario
 from msgs_py import convert, topics
 
 pytestmark = pytest.mark.ros
+LYAPUNOV = "sengupta_lowe_pco1000_pco2000_a0_j2j6"
 
 
 @pytest.fixture()
@@ -186,6 +187,9 @@ def test_read_only_parameters_are_refused(ros) -> None:
 
     r = ros.node.set_parameters([Parameter("plan_lead_s", Parameter.Type.DOUBLE, 5.0)])[0]
     assert not r.successful and r.reason == "plan_lead_s is read at start-up only"
+    for name, value in (("status_period_s", 1.0), ("accel_max_mps2", 1.0)):
+        r = ros.node.set_parameters([Parameter(name, Parameter.Type.DOUBLE, value)])[0]
+        assert not r.successful and r.reason == f"{name} is read at start-up only"
     r = ros.node.set_parameters([Parameter("method", Parameter.Type.STRING, "bogus")])[0]
     assert not r.successful and "parameter method" in r.reason
     r = ros.node.set_parameters([Parameter("method", Parameter.Type.STRING, "stm_corrected")])[0]
@@ -216,3 +220,30 @@ def test_a_start_before_any_state_or_clock_is_refused_not_raised(ros) -> None:
         lambda: any("start refused" in s["message"] for s in ros.got["status"]),
         what="no refusal status",
     )
+
+
+def test_parameter_defaults_reproduce_the_scenario_spec() -> None:
+    """With a scenario and no other parameter, the node's spec is the scenario's."""
+    from formation_guidance.guidance_node import ProblemParameters, spec_from_parameters
+
+    for name, method in (("canx45_ato1000_ato500", "stm"), (LYAPUNOV, "lyapunov")):
+        base = load_scenario(name).guidance_spec(None, method)
+        defaults = ProblemParameters.defaults(base.deputy, method, base)
+        assert spec_from_parameters(defaults, base) == base
+
+
+def test_parameters_alone_make_the_scenario_spec_but_its_fixed_window() -> None:
+    import dataclasses
+
+    from formation_guidance.guidance_node import ProblemParameters, spec_from_parameters
+
+    base = load_scenario("canx45_ato1000_ato500").guidance_spec()
+    p = dataclasses.replace(
+        ProblemParameters.defaults("deputy1", base.method, None),
+        target_type="ato",
+        target_separation_m=500.0,
+        accel_max_mps2=base.accel_max_mps2,
+    )
+    spec = spec_from_parameters(p, None)
+    assert spec.duration_s is None and spec.periods == 1.0  # the window from the chief state
+    assert spec == dataclasses.replace(base, duration_s=None, periods=1.0, name="", initial=None)
