@@ -89,3 +89,53 @@ def init_test_context(domain_id: int = TEST_DOMAIN_ID) -> Any:
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     return context
+
+
+class StatusListener:
+    """A node in the test process that keeps every /diagnostics status named ``status_name``
+    and spins until a condition holds (bounded), naming what failed with the processes'
+    logs."""
+
+    def __init__(self, node_name: str, status_name: str, processes: Callable[[], list]) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from msgs_py import convert, topics
+
+        self.context = init_test_context()
+        self.node = rclpy.create_node(node_name, context=self.context)
+        self.statuses: list[dict] = []
+        self._processes = processes
+        self.subscribe(
+            topics.TopicIndex.of("chief", []).get(topics.Role.DIAGNOSTICS),
+            lambda m: self.statuses.extend(
+                s for s in convert.status_from_diagnostics(m) if s["name"] == status_name
+            ),
+        )
+        self.ex = SingleThreadedExecutor(context=self.context)
+        self.ex.add_node(self.node)
+
+    def subscribe(self, spec: Any, callback: Callable[[Any], None]) -> None:
+        """Subscribe to one topic-table row with its QoS."""
+        from msgs_py import topics
+
+        self.node.create_subscription(
+            spec.msg_class, spec.name, callback, topics.rclpy_qos(spec.qos)
+        )
+
+    def logs(self) -> str:
+        return "\n".join(p.log_tail() for p in self._processes() if p is not None)
+
+    def spin_until(self, condition: Callable[[], T], timeout: float, what: str) -> T:
+        def step() -> T:
+            self.ex.spin_once(timeout_sec=0.05)
+            return condition()
+
+        return wait_for(step, timeout, message=lambda: f"{what}\n{self.logs()}")
+
+    def close(self) -> None:
+        import rclpy
+
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)

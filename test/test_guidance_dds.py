@@ -12,7 +12,7 @@ import time
 
 import pytest
 import yaml
-from common import init_test_context, start_test_node, stop_process, wait_for
+from common import StatusListener, start_test_node, stop_process
 from test_guidance import DEPUTY, SCENARIO
 
 from msgs_py import convert, topics
@@ -23,15 +23,10 @@ STATUS_NAME = f"formation_guidance/{DEPUTY}"
 
 
 def test_start_service_plans_executes_and_reports(tmp_path) -> None:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import Trigger
 
     scenario_file = tmp_path / "short.yaml"
     scenario_file.write_text(yaml.safe_dump(SCENARIO))
-
-    def output() -> str:
-        return "\n".join(p.log_tail() for p in (guidance, sim) if p is not None)
 
     scenario_param = {"scenario": str(scenario_file)}
     guidance = start_test_node(
@@ -41,31 +36,12 @@ def test_start_service_plans_executes_and_reports(tmp_path) -> None:
         log_dir=tmp_path,
     )
     sim = None
-    context = init_test_context()
-    node = rclpy.create_node("guidance_dds_listener", context=context)
-    table = {s.name: s for s in topics.topic_table("chief", [DEPUTY])}
-    statuses: list[dict] = []
-    schedules: list = []
-
-    def on_diag(msg) -> None:
-        statuses.extend(
-            s for s in convert.status_from_diagnostics(msg) if s["name"] == STATUS_NAME
-        )
-
-    subs = ((topics.DIAGNOSTICS, on_diag), (topics.burn_schedule_topic(DEPUTY), schedules.append))
-    for name, cb in subs:
-        s = table[name]
-        node.create_subscription(s.msg_class, name, cb, topics.rclpy_qos(s.qos))
-    client = node.create_client(Trigger, topics.start_service(DEPUTY))
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(node)
-
-    def spin_until(cond, timeout: float, what: str):
-        def step():
-            ex.spin_once(timeout_sec=0.05)
-            return cond()
-
-        return wait_for(step, timeout, message=lambda: f"{what}\n{output()}")
+    listener = StatusListener("guidance_dds_listener", STATUS_NAME, lambda: [guidance, sim])
+    statuses, schedules = listener.statuses, []
+    table = topics.TopicIndex.of("chief", [DEPUTY])
+    listener.subscribe(table.get(topics.Role.BURN_SCHEDULE, DEPUTY), schedules.append)
+    client = listener.node.create_client(Trigger, topics.start_service(DEPUTY))
+    spin_until = listener.spin_until
 
     try:
         # The guidance reports (heartbeat) before any state: start the sim once heard.
@@ -97,7 +73,7 @@ def test_start_service_plans_executes_and_reports(tmp_path) -> None:
         assert resp.success, resp.message
         assert resp.message == "planning (stm_corrected) from t=0.0s"
         spin_until(lambda: sim.poll() is not None, 120, "sim did not finish")
-        assert sim.returncode == 0, output()
+        assert sim.returncode == 0, listener.logs()
         spin_until(
             lambda: any(s["values"].get("stage") == "complete" for s in statuses),
             30,
@@ -105,13 +81,11 @@ def test_start_service_plans_executes_and_reports(tmp_path) -> None:
         )
         end = time.monotonic() + 0.3
         while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
+            listener.ex.spin_once(timeout_sec=0.05)
     finally:
         stop_process(sim)
         stop_process(guidance)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        listener.close()
 
     assert len(schedules) == 1
     _, t0, burns = convert.burns_from_schedule(schedules[0])

@@ -14,10 +14,9 @@ from pathlib import Path
 
 import pytest
 import yaml
-from common import init_test_context, start_test_node, stop_process, wait_for
+from common import StatusListener, start_test_node, stop_process
 
 from formation_guidance.scenario import load_scenario
-from msgs_py import convert, topics
 
 pytestmark = pytest.mark.ros
 
@@ -28,9 +27,6 @@ STATUS_NAME = "formation_guidance/deputy1"
 
 @pytest.mark.slow
 def test_guidance_from_params_file_alone_completes_within_tolerances(tmp_path) -> None:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
     assert (
         "scenario"
         not in yaml.safe_load(PARAMS_FILE.read_text())["formation_guidance"]["ros__parameters"]
@@ -39,31 +35,8 @@ def test_guidance_from_params_file_alone_completes_within_tolerances(tmp_path) -
         "guidance", "formation_guidance.guidance_node", log_dir=tmp_path, params_file=PARAMS_FILE
     )
     sim = None
-    context = init_test_context()
-    node = rclpy.create_node("params_dds_listener", context=context)
-    statuses: list[dict] = []
-    diag = topics.TopicIndex.of("chief", []).get(topics.Role.DIAGNOSTICS)
-    node.create_subscription(
-        diag.msg_class,
-        diag.name,
-        lambda m: statuses.extend(
-            s for s in convert.status_from_diagnostics(m) if s["name"] == STATUS_NAME
-        ),
-        topics.rclpy_qos(diag.qos),
-    )
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(node)
-
-    def output() -> str:
-        return "\n".join(p.log_tail() for p in (guidance, sim) if p is not None)
-
-    def spin_until(cond, timeout: float, what: str):
-        def step():
-            ex.spin_once(timeout_sec=0.05)
-            return cond()
-
-        return wait_for(step, timeout, message=lambda: f"{what}\n{output()}")
-
+    listener = StatusListener("params_dds_listener", STATUS_NAME, lambda: [guidance, sim])
+    statuses, spin_until = listener.statuses, listener.spin_until
     try:
         spin_until(lambda: statuses, 60, "no guidance status")  # its heartbeat reaches us
         sim = start_test_node(
@@ -80,7 +53,7 @@ def test_guidance_from_params_file_alone_completes_within_tolerances(tmp_path) -
             log_dir=tmp_path,
         )
         spin_until(lambda: sim.poll() is not None, 180, "sim did not finish")
-        assert sim.returncode == 0, output()
+        assert sim.returncode == 0, listener.logs()
         spin_until(
             lambda: any(s["values"].get("stage") == "complete" for s in statuses),
             30,
@@ -89,9 +62,7 @@ def test_guidance_from_params_file_alone_completes_within_tolerances(tmp_path) -
     finally:
         stop_process(sim)
         stop_process(guidance)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        listener.close()
 
     final = next(s for s in statuses if s["values"].get("stage") == "complete")
     v = final["values"]
