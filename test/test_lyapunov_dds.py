@@ -67,7 +67,7 @@ def test_lyapunov_mode_over_dds(scenario_file, tmp_path) -> None:
             ex.spin_once(timeout_sec=0.05)
             return node.count_publishers("/deputy1/accel_cmd") >= 1
 
-        wait_for(connected, 60, message="guidance did not come up")
+        guidance.wait_ready(connected, 60)  # fails at once should the guidance exit
         sim = start_test_node(
             "sim",
             "formation_sim.sim_node",
