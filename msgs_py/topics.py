@@ -223,6 +223,7 @@ class TopicIndex:
     def __init__(self, rows: list[TopicSpec]) -> None:
         self.rows = rows
         self._by_key = {(r.role, r.spacecraft): r for r in rows}
+        self._by_name = {r.name: r for r in rows}
 
     @classmethod
     def of(cls, chief: str, deputies: list[str] | tuple[str, ...]) -> TopicIndex:
@@ -231,6 +232,11 @@ class TopicIndex:
     def get(self, role: str, spacecraft: str | None = None) -> TopicSpec:
         """The row of ``role`` for ``spacecraft`` (None: a shared topic); KeyError if absent."""
         return self._by_key[(role, spacecraft)]
+
+    def named(self, name: str) -> TopicSpec | None:
+        """The row of a topic name (e.g. a bag's channel), whose role and spacecraft say
+        what it is without parsing the name; None when the table has no such topic."""
+        return self._by_name.get(name)
 
     def with_role(self, role: str) -> list[TopicSpec]:
         """Every row of ``role``, in table order."""

@@ -124,3 +124,20 @@ def test_foxglove_layout_opens_the_viz_topics() -> None:
             assert topic in table, topic
         if "topicPath" in panel:
             assert panel["topicPath"] in table
+
+
+def test_topic_index_finds_each_row_by_role_and_spacecraft_and_by_name() -> None:
+    rows = topics.topic_table("chief", ["deputy1", "deputy2"])
+    index = topics.TopicIndex(rows)
+    for row in rows:
+        assert index.get(row.role, row.spacecraft) is row
+        assert index.named(row.name) is row
+    assert index.get(topics.Role.ACCEL_CMD, "deputy2").name == topics.accel_cmd_topic("deputy2")
+    assert index.get(topics.Role.STATE, "chief").name == topics.state_topic("chief")
+    assert index.get(topics.Role.CLOCK).spacecraft is None
+    assert [r.spacecraft for r in index.with_role(topics.Role.STATE)] == [
+        "chief",
+        "deputy1",
+        "deputy2",
+    ]
+    assert index.named("/nobody/state") is None
