@@ -8,13 +8,11 @@ as possible. The test sees the plan, the stages on /diagnostics in order and a f
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 
 import pytest
 import yaml
-from common import init_test_context, ros_test_env, stop_process, wait_for
+from common import StatusListener, start_test_node, stop_process
 from test_guidance import DEPUTY, SCENARIO
 
 from msgs_py import convert, topics
@@ -25,69 +23,42 @@ STATUS_NAME = f"formation_guidance/{DEPUTY}"
 
 
 def test_start_service_plans_executes_and_reports(tmp_path) -> None:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import Trigger
 
     scenario_file = tmp_path / "short.yaml"
     scenario_file.write_text(yaml.safe_dump(SCENARIO))
-    env = ros_test_env()
-    logs = {n: tmp_path / f"{n}.log" for n in ("guidance", "sim")}
 
-    def output() -> str:
-        return "\n".join(
-            f"--- {p.name}\n{p.read_text(errors='replace')[-3000:]}"
-            for p in logs.values()
-            if p.exists()
-        )
-
-    common_args = ["--ros-args", "-p", f"scenario:={scenario_file}"]
-    guidance = subprocess.Popen(
-        [
-            sys.executable, "-m", "formation_guidance.guidance_node", *common_args,
-            "-p", "autostart:=false", "-p", "status_wall_period_s:=0.2",
-        ],
-        env=env, stdout=logs["guidance"].open("w"), stderr=subprocess.STDOUT,
-    )  # fmt: skip
+    scenario_param = {"scenario": str(scenario_file)}
+    guidance = start_test_node(
+        "guidance",
+        "formation_guidance.guidance_node",
+        {**scenario_param, "autostart": False, "status_wall_period_s": 0.2},
+        log_dir=tmp_path,
+    )
     sim = None
-    context = init_test_context()
-    node = rclpy.create_node("guidance_dds_listener", context=context)
-    table = {s.name: s for s in topics.topic_table("chief", [DEPUTY])}
-    statuses: list[dict] = []
-    schedules: list = []
-
-    def on_diag(msg) -> None:
-        statuses.extend(
-            s for s in convert.status_from_diagnostics(msg) if s["name"] == STATUS_NAME
-        )
-
-    subs = ((topics.DIAGNOSTICS, on_diag), (topics.burn_schedule_topic(DEPUTY), schedules.append))
-    for name, cb in subs:
-        s = table[name]
-        node.create_subscription(s.msg_class, name, cb, topics.rclpy_qos(s.qos))
-    client = node.create_client(Trigger, topics.start_service(DEPUTY))
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(node)
-
-    def spin_until(cond, timeout: float, what: str):
-        def step():
-            ex.spin_once(timeout_sec=0.05)
-            return cond()
-
-        return wait_for(step, timeout, message=lambda: f"{what}\n{output()}")
+    listener = StatusListener("guidance_dds_listener", STATUS_NAME, lambda: [guidance, sim])
+    statuses, schedules = listener.statuses, []
+    table = topics.TopicIndex.of("chief", [DEPUTY])
+    listener.subscribe(table.get(topics.Role.BURN_SCHEDULE, DEPUTY), schedules.append)
+    client = listener.node.create_client(Trigger, topics.start_service(DEPUTY))
+    spin_until = listener.spin_until
 
     try:
         # The guidance reports (heartbeat) before any state: start the sim once heard.
         spin_until(lambda: statuses, 60, "no guidance status")
-        sim = subprocess.Popen(
-            [
-                sys.executable, "-m", "formation_sim.sim_node", *common_args,
-                "-p", "step_s:=10.0", "-p", "real_time_factor:=0.0",
-                "-p", "min_subscribers:=1", "-p", "hold_until_schedule:=true",
-                "-p", "hold_timeout_s:=90.0",
-            ],
-            env=env, stdout=logs["sim"].open("w"), stderr=subprocess.STDOUT,
-        )  # fmt: skip
+        sim = start_test_node(
+            "sim",
+            "formation_sim.sim_node",
+            {
+                **scenario_param,
+                "step_s": 10.0,
+                "real_time_factor": 0.0,
+                "min_subscribers": 1,
+                "hold_until_schedule": True,
+                "hold_timeout_s": 90.0,
+            },
+            log_dir=tmp_path,
+        )
         # Without a start request the guidance only reports that it waits for one.
         spin_until(
             lambda: any(s["message"] == "idle: waiting for a start request" for s in statuses),
@@ -102,7 +73,7 @@ def test_start_service_plans_executes_and_reports(tmp_path) -> None:
         assert resp.success, resp.message
         assert resp.message == "planning (stm_corrected) from t=0.0s"
         spin_until(lambda: sim.poll() is not None, 120, "sim did not finish")
-        assert sim.returncode == 0, output()
+        assert sim.returncode == 0, listener.logs()
         spin_until(
             lambda: any(s["values"].get("stage") == "complete" for s in statuses),
             30,
@@ -110,13 +81,11 @@ def test_start_service_plans_executes_and_reports(tmp_path) -> None:
         )
         end = time.monotonic() + 0.3
         while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
+            listener.ex.spin_once(timeout_sec=0.05)
     finally:
         stop_process(sim)
         stop_process(guidance)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        listener.close()
 
     assert len(schedules) == 1
     _, t0, burns = convert.burns_from_schedule(schedules[0])
