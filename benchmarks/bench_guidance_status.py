@@ -17,7 +17,7 @@ import subprocess
 import sys
 import time
 
-from msgs_py import convert, topics
+from msgs_py import convert, qos, topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
 HEARTBEAT_S = 0.2
@@ -43,7 +43,7 @@ def one_run(scenario: str, method: str, domain: int) -> tuple[float, float, int]
                 seen.append((time.monotonic(), str(s["values"].get("stage"))))
 
     spec = next(s for s in topics.topic_table("chief", []) if s.name == topics.DIAGNOSTICS)
-    node.create_subscription(spec.msg_class, spec.name, on_diag, topics.rclpy_qos(spec.qos))
+    node.create_subscription(spec.msg_class, spec.name, on_diag, qos.rclpy_qos(spec.qos))
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     guidance = subprocess.Popen(

@@ -20,7 +20,7 @@ from formation_guidance.flight_summary import PAPER_FIGURES, FlightResult, summa
 from formation_guidance.problem import within_tolerance
 from formation_guidance.scenario import Scenario, load_scenario
 from formation_guidance.state_gate import same_time
-from msgs_py import topics
+from msgs_py import qos, topics
 from msgs_py.processes import NodeProcess, start_node
 from msgs_py.ros_env import ensure_localhost_discovery
 
@@ -81,7 +81,7 @@ class _ClockWatcher:
         def on_clock(msg: Clock) -> None:
             self.t = seconds_from_clock(msg)
 
-        node.create_subscription(Clock, topics.CLOCK, on_clock, topics.rclpy_qos(spec.qos))
+        node.create_subscription(Clock, topics.CLOCK, on_clock, qos.rclpy_qos(spec.qos))
         from rclpy.executors import SingleThreadedExecutor
 
         ex = SingleThreadedExecutor(context=ctx)

@@ -6,7 +6,7 @@ T_on = |dv| / U_max (Eq. 6), flown in the project's one propagator (J2-J6); the 
 the position and velocity overshoot x~, v~ (LVLH, 3 components each) at t_f (Eq. 7). Many
 cases are flown in one ``propagate_ensemble`` call. Chief and deputy are integrated together
 so both see the same adaptive steps: their integration errors cancel in the relative state,
-which is why the search integrator can be loose (checked in test/test_stm.py).
+which is why the search integrator can be loose (checked in test/formation_guidance/test_stm.py).
 """
 
 from __future__ import annotations
@@ -170,7 +170,8 @@ class TwoImpulseProblem:
 
         The chief is propagated once (PLAN_INTEGRATOR) on a 30 s grid and interpolated by
         quintic Hermite in (r, v, a), a from the gravity model: errors ~h^6 n^6 r, direction
-        errors < 1e-9 rad (test/test_stm.py), for 1/30 of the steps of a 1 s grid.
+        errors < 1e-9 rad (test/formation_guidance/test_stm.py), for 1/30 of the steps of a 1 s
+        grid.
         """
         if self._ephemeris is None:
             grid = np.unique(np.r_[np.arange(self.t0_s, self.tf_s, EPHEMERIS_STEP_S), self.tf_s])

@@ -2,7 +2,7 @@
 
 The same ``ContinuousGuidanceExecutive`` the guidance node runs, fed the Simulator's J2-J6
 truth states with a zero-order hold of each command over one control period; the guidance
-node in lockstep reproduces this run bit for bit (test/test_sim_dds.py).
+node in lockstep reproduces this run bit for bit (test/integration/test_sim_dds.py).
 """
 
 from __future__ import annotations

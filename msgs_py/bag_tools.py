@@ -27,9 +27,6 @@ from msgs_py.bag import (
     read_messages,
 )
 
-# check_bag stays importable from here, its old home (the replay tests import it so).
-from msgs_py.bag_check import check_bag  # noqa: F401
-
 # ---------------------------------------------------------------------------------------------
 # info
 

@@ -8,7 +8,7 @@ import sys
 from collections.abc import Callable, Collection
 from typing import Any
 
-from msgs_py import topics
+from msgs_py import qos, topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
 
@@ -81,11 +81,9 @@ def refuse_read_only(params: list, read_only: Collection[str]) -> Any | None:
 
 def publisher(node: Any, spec: topics.TopicSpec) -> Any:
     """A publisher for one topic-table row (its type and QoS)."""
-    return node.create_publisher(spec.msg_class, spec.name, topics.rclpy_qos(spec.qos))
+    return node.create_publisher(spec.msg_class, spec.name, qos.rclpy_qos(spec.qos))
 
 
 def subscription(node: Any, spec: topics.TopicSpec, callback: Callable[[Any], None]) -> Any:
     """A subscription to one topic-table row (its type and QoS)."""
-    return node.create_subscription(
-        spec.msg_class, spec.name, callback, topics.rclpy_qos(spec.qos)
-    )
+    return node.create_subscription(spec.msg_class, spec.name, callback, qos.rclpy_qos(spec.qos))

@@ -65,8 +65,6 @@ import importlib
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from msgs_py.qos import rclpy_qos  # noqa: F401  (built in msgs_py.qos; importable here too)
-
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 ECI_FRAME = "eci"

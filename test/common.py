@@ -4,7 +4,6 @@ ROS environment per test run."""
 from __future__ import annotations
 
 import os
-import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -69,14 +68,10 @@ def start_test_node(
     )
 
 
-def stop_process(proc: subprocess.Popen | NodeProcess | None, timeout: float = 15.0) -> bool:
-    """``NodeProcess.stop`` for a bare Popen too (test_replay.py starts its own). True if it
-    was not running or exited on SIGINT."""
-    if proc is None:
-        return True
-    if isinstance(proc, subprocess.Popen):
-        proc = NodeProcess(str(proc.args), proc, Path(os.devnull))
-    return proc.stop(timeout)
+def stop_process(proc: NodeProcess | None, timeout: float = 15.0) -> bool:
+    """``NodeProcess.stop`` of a process that may not have started (None). True if it was
+    not running or exited on SIGINT."""
+    return True if proc is None else proc.stop(timeout)
 
 
 def init_test_context(domain_id: int = TEST_DOMAIN_ID) -> Any:
@@ -117,11 +112,9 @@ class StatusListener:
 
     def subscribe(self, spec: Any, callback: Callable[[Any], None]) -> None:
         """Subscribe to one topic-table row with its QoS."""
-        from msgs_py import topics
+        from msgs_py import qos
 
-        self.node.create_subscription(
-            spec.msg_class, spec.name, callback, topics.rclpy_qos(spec.qos)
-        )
+        self.node.create_subscription(spec.msg_class, spec.name, callback, qos.rclpy_qos(spec.qos))
 
     def logs(self) -> str:
         return "\n".join(p.log_tail() for p in self._processes() if p is not None)

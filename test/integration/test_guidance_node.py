@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import yaml
 from common import init_test_context, wait_for
-from test_guidance import DEPUTY, SCENARIO
+from sample_scenarios import DEPUTY, SCENARIO
 
 from formation_guidance.planning import plan_maneuver
 from formation_guidance.scenario import load_scenario
-from msgs_py import convert, topics
+from msgs_py import convert, qos, topics
 
 pytestmark = pytest.mark.ros
 LYAPUNOV = "sengupta_lowe_pco1000_pco2000_a0_j2j6"
@@ -50,7 +50,7 @@ def ros(tmp_path):
 
     def pub(name):
         s = table[name]
-        return test.create_publisher(s.msg_class, name, topics.rclpy_qos(s.qos))
+        return test.create_publisher(s.msg_class, name, qos.rclpy_qos(s.qos))
 
     got = {"status": [], "schedule": []}
 
@@ -64,7 +64,7 @@ def ros(tmp_path):
         (topics.burn_schedule_topic(DEPUTY), got["schedule"].append),
     ):
         s = table[name]
-        test.create_subscription(s.msg_class, name, cb, topics.rclpy_qos(s.qos))
+        test.create_subscription(s.msg_class, name, cb, qos.rclpy_qos(s.qos))
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
     ex.add_node(test)

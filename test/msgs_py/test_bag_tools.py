@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from mcap.writer import Writer
 from rclpy.serialization import serialize_message
-from test_bag import BUILDERS, DEPUTIES, _write_table_bag
+from sample_messages import BUILDERS, DEPUTIES, _write_table_bag
 
 from formation_guidance.cli import main as formation_main
 from msgs_py.bag import BagWriter

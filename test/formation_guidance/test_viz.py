@@ -23,7 +23,7 @@ from msgs_py.viz_msgs import (
     scene_from_marker_array,
 )
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 CHIEF = np.array([7.0e6, 1.0e5, -2.0e5, 10.0, 7.4e3, 1.1e3])
 
 

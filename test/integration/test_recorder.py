@@ -59,7 +59,7 @@ class Recorder:
             env=ros_test_env(),
             stdout=self._log_file,
             stderr=subprocess.STDOUT,
-            cwd=Path(__file__).resolve().parent.parent,
+            cwd=Path(__file__).resolve().parents[2],
         )
 
     def output(self) -> str:

@@ -20,7 +20,7 @@ from formation_guidance.scenario import load_scenario
 
 pytestmark = pytest.mark.ros
 
-PARAMS_FILE = Path(__file__).resolve().parent.parent / "config/guidance_canx45_ato500.params.yaml"
+PARAMS_FILE = Path(__file__).resolve().parents[2] / "config/guidance_canx45_ato500.params.yaml"
 SCENARIO = "canx45_ato1000_ato500"
 STATUS_NAME = "formation_guidance/deputy1"
 

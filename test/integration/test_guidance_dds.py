@@ -13,7 +13,7 @@ import time
 import pytest
 import yaml
 from common import StatusListener, start_test_node, stop_process
-from test_guidance import DEPUTY, SCENARIO
+from sample_scenarios import DEPUTY, SCENARIO
 
 from msgs_py import convert, topics
 

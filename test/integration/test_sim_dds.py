@@ -15,7 +15,7 @@ from common import init_test_context, start_test_node, stop_process, wait_for
 
 from formation_guidance.scenario import load_scenario
 from formation_sim.simulator import NavigationError, SimSettings, Simulator
-from msgs_py import convert, topics
+from msgs_py import convert, qos, topics
 from msgs_py.processes import NodeProcess
 
 pytestmark = pytest.mark.ros
@@ -53,7 +53,7 @@ class Listener:
                     spec.msg_class,
                     topic,
                     lambda m, key=(name, kind): self._on_state(key, m),
-                    topics.rclpy_qos(spec.qos),
+                    qos.rclpy_qos(spec.qos),
                 )
         diag = table[topics.DIAGNOSTICS]
         self.node.create_subscription(
@@ -62,13 +62,13 @@ class Listener:
             lambda m: self.statuses.extend(
                 s for s in convert.status_from_diagnostics(m) if s["name"] == "formation_sim"
             ),
-            topics.rclpy_qos(diag.qos),
+            qos.rclpy_qos(diag.qos),
         )
         self.pubs = {}
         for spec in table.values():
             if spec.name.endswith("/accel_cmd") or spec.name == topics.LOCKSTEP_ACK:
                 self.pubs[spec.name] = self.node.create_publisher(
-                    spec.msg_class, spec.name, topics.rclpy_qos(spec.qos)
+                    spec.msg_class, spec.name, qos.rclpy_qos(spec.qos)
                 )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -297,7 +297,7 @@ def test_lockstep_timeout_names_the_node_that_did_not_answer(tmp_path) -> None:
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_nan_in_propagation_stops_with_error_status_and_a_clean_bag(tmp_path) -> None:
     from msgs_py.bag import read_messages
-    from msgs_py.bag_tools import check_bag
+    from msgs_py.bag_check import check_bag
 
     data = copy.deepcopy(load_scenario("canx45_ato1000_ato500").source)
     data["deputies"][0]["thruster"] = {"accel_max_mps2": 1e308}
@@ -371,7 +371,7 @@ def test_real_time_factor_paces_the_sim(tmp_path) -> None:
         Clock,
         topics.CLOCK,
         lambda m: arrivals.append((convert.seconds_from_clock(m), time.monotonic())),
-        topics.rclpy_qos(clk.qos),
+        qos.rclpy_qos(clk.qos),
     )
     sim = None
     log = tmp_path / "sim.log"

@@ -23,21 +23,20 @@ For the Lyapunov golden (continuous control, one command per sim step):
 from __future__ import annotations
 
 import itertools
-import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from common import init_test_context, ros_test_env, stop_process, wait_for
+from common import init_test_context, start_test_node, wait_for
 
 from formation_guidance.impulsive_executive import GuidanceExecutive
 from formation_guidance.propagator import Burn
 from formation_guidance.scenario import Scenario, load_scenario
 from formation_sim.simulator import SimSettings, Simulator
 from msgs_py.bag import read_messages
-from msgs_py.bag_tools import check_bag, diff_bags, filter_bag
+from msgs_py.bag_check import check_bag
+from msgs_py.bag_tools import diff_bags, filter_bag
+from msgs_py.processes import NodeProcess
 from msgs_py.topics import (
     CLOCK,
     DIAGNOSTICS,
@@ -47,7 +46,7 @@ from msgs_py.topics import (
     topic_table,
 )
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 BAGS = REPO / "bags"
 GOLDENS = ["canx45_stm_corrected", "canx45_stm"]
 LYAPUNOV = "sengupta_lyapunov"
@@ -76,34 +75,27 @@ def _scenario(name: str) -> Scenario:
     return load_scenario(BAGS / f"{name}.scenario.yaml")
 
 
-def _recorded(name: str) -> tuple[dict[str, list[tuple[float, np.ndarray]]], list[tuple]]:
-    """(states per spacecraft as (t, x) in bag order, recorded burns (t0, dur, accel))."""
-    from msgs_py.convert import seconds_from_duration, seconds_from_time
+def _recorded(name: str) -> tuple[dict[str, list[tuple[float, np.ndarray]]], list[Burn]]:
+    """(states per spacecraft as (t, x) in bag order, the last recorded burn schedule)."""
+    from msgs_py.convert import burns_from_schedule, state_from_odometry
 
     states: dict[str, list[tuple[float, np.ndarray]]] = {}
-    burns: list[tuple] = []
+    burns: list[Burn] = []
     for msg in read_messages(BAGS / name):
-        m = msg.message
         if msg.topic.endswith("/state"):
-            p, v = m.pose.pose.position, m.twist.twist.linear
-            states.setdefault(m.child_frame_id, []).append(
-                (seconds_from_time(m.header.stamp), np.array([p.x, p.y, p.z, v.x, v.y, v.z]))
-            )
+            s = state_from_odometry(msg.message)
+            states.setdefault(s.name, []).append((s.t_s, s.vector))
         elif msg.topic == burn_schedule_topic(DEPUTY):
-            t0 = seconds_from_time(m.header.stamp)
-            burns = []
-            for cur, nxt in zip(m.points, m.points[1:], strict=False):
-                a = cur.accelerations[0].linear
-                acc = np.array([a.x, a.y, a.z])
-                if np.any(acc != 0):
-                    ta = t0 + seconds_from_duration(cur.time_from_start)
-                    burns.append((ta, t0 + seconds_from_duration(nxt.time_from_start) - ta, acc))
+            burns = burns_from_schedule(msg.message)[2]
     return states, burns
 
 
-def _assert_burns_match(planned: list[tuple], recorded: list[tuple]) -> None:
+def _assert_burns_match(planned: list[Burn], recorded: list[Burn]) -> None:
     assert len(planned) == len(recorded) > 0
-    for (t0, dur, acc), (r0, rdur, racc) in zip(planned, recorded, strict=True):
+    for p, r in zip(planned, recorded, strict=True):
+        (t0, dur, acc), (r0, rdur, racc) = (
+            (b.t_start_s, b.duration_s, np.asarray(b.accel_eci_mps2)) for b in (p, r)
+        )
         assert abs(t0 - r0) <= BURN_TIME_TOL_S, (t0, r0)
         assert abs(dur - rdur) <= BURN_TIME_TOL_S, (dur, rdur)
         np.testing.assert_allclose(acc, racc, rtol=0, atol=BURN_ACCEL_RTOL * np.linalg.norm(racc))
@@ -131,8 +123,7 @@ def test_offline_guidance_reproduces_recorded_plan(name: str) -> None:
     assert start is not None, "no synchronized states in the bag"
     t0, states0 = start
     plan = core.compute_plan(t0, states0)
-    planned = [(b.t_start_s, b.duration_s, b.accel_eci_mps2) for b in plan.burns]
-    _assert_burns_match(planned, recorded_burns)
+    _assert_burns_match(plan.burns, recorded_burns)
 
 
 @pytest.mark.parametrize("name", GOLDENS)
@@ -145,7 +136,7 @@ def test_offline_sim_reproduces_recorded_states(name: str) -> None:
     sim = Simulator(scenario, SimSettings(step_s=step, cmd_timeout_s=2 * step))
     # The recorded initial states are the scenario's (what the sim started from).
     np.testing.assert_allclose(states[DEPUTY][0][1], sim.states[1], rtol=0, atol=1e-9)
-    sim.set_schedule(DEPUTY, [Burn(1, *b) for b in burns])
+    sim.set_schedule(DEPUTY, burns)
     worst_r = worst_v = 0.0
     for (tc, xc), (td, xd) in zip(chief, deputy, strict=True):
         assert tc == td
@@ -174,28 +165,19 @@ def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path
     from rclpy.executors import SingleThreadedExecutor
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from msgs_py.topics import LATCHED_QOS, STREAM_QOS, rclpy_qos
+    from msgs_py.qos import rclpy_qos
+    from msgs_py.topics import LATCHED_QOS, STREAM_QOS
 
     scenario_file = BAGS / f"{name}.scenario.yaml"
-    env = ros_test_env()
-    logs: list[Path] = []
+    procs: list[NodeProcess] = []
 
-    def start(module: str, *params: str) -> subprocess.Popen:
-        args = []
-        for p in params:
-            args += ["-p", p]
-        log = tmp_path / f"{module.rsplit('.', 1)[-1]}.log"
-        logs.append(log)
-        return subprocess.Popen(
-            [sys.executable, "-m", module, "--ros-args", *args],
-            env=env,
-            stdout=log.open("wb"),
-            stderr=subprocess.STDOUT,
-            cwd=REPO,
-        )
+    def start(module: str, params: dict[str, object]) -> NodeProcess:
+        proc = start_test_node(module.rsplit(".", 1)[-1], module, params, log_dir=tmp_path)
+        procs.append(proc)
+        return proc
 
     def output() -> str:
-        return "\n".join(f"--- {log.name}\n{log.read_text(errors='replace')}" for log in logs)
+        return "\n".join(f"--- {p.name}\n{p.log_tail()}" for p in procs)
 
     replayed = tmp_path / "replayed"
     schedule = burn_schedule_topic(DEPUTY)
@@ -214,19 +196,17 @@ def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path
     )
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    procs = []
     try:
         recorder = start(
-            "msgs_py.recorder_node", f"bag:={replayed}", f"scenario:={scenario_file}",
-            f"topics:=['{schedule}']",
-        )  # fmt: skip
+            "msgs_py.recorder_node",
+            {"bag": replayed, "scenario": scenario_file, "topics": [schedule]},
+        )
         # The player runs on while the guidance plans (no sim holds for the schedule), so
         # the plan is late by construction: publish it anyway, as recorded.
-        guidance = start(
-            "formation_guidance.guidance_node", f"scenario:={scenario_file}", f"deputy:={DEPUTY}",
-            "execute_late_plans:=true",
-        )  # fmt: skip
-        procs = [recorder, guidance]
+        start(
+            "formation_guidance.guidance_node",
+            {"scenario": scenario_file, "deputy": DEPUTY, "execute_late_plans": True},
+        )
         wait_for(lambda: executor.spin_once(timeout_sec=0.05) or heard, 90.0, message=output)
         # Only the first states (the plan comes from them): played as fast as possible, a
         # whole flight's 200 states per topic can overflow the reader queue (keep_last 100) of
@@ -235,21 +215,25 @@ def test_live_guidance_node_replans_from_played_states(name: str, tmp_path: Path
         played = [CLOCK, state_topic("chief"), state_topic(DEPUTY)]
         filter_bag(BAGS / name, first, played, max_per_topic=FIRST_STATES)
         player = start(
-            "msgs_py.player_node", f"bag:={first}", "rate:=0.0",
-            "wait_for_subscribers:=1", "wait_timeout_s:=60.0", f"start_delay_s:={MATCH_DELAY_S}",
-        )  # fmt: skip
-        procs.append(player)
+            "msgs_py.player_node",
+            {
+                "bag": first,
+                "rate": 0.0,
+                "wait_for_subscribers": 1,
+                "wait_timeout_s": 60.0,
+                "start_delay_s": MATCH_DELAY_S,
+            },
+        )
         wait_for(
             lambda: executor.spin_once(timeout_sec=0.05) or got,
             90.0,
             message=output,
         )
-        assert player.wait(timeout=60) == 0, output()
-        recorder.send_signal(signal.SIGINT)
-        assert recorder.wait(timeout=20) == 0, output()
+        assert player.wait(60) == 0, output()
+        assert recorder.stop(20) and recorder.returncode == 0, output()
     finally:
         for p in procs:
-            stop_process(p, timeout=10)
+            p.stop(10)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -29,7 +29,7 @@ from formation_guidance.propagator import Burn
 from msgs_py import convert
 from msgs_py.msg_definitions import message_definition_text
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 T_MAX_S = 1.0e6  # ~11.6 days since the epoch: far beyond any scenario
 # Half a nanosecond of quantisation plus float64 rounding of t0 + offset at T_MAX_S.
 TIME_ATOL_S = 0.5e-9 + 4 * T_MAX_S * sys.float_info.epsilon

@@ -14,7 +14,7 @@ import pytest
 import yaml
 from common import init_test_context, ros_test_env, wait_for
 from rclpy.serialization import serialize_message
-from test_bag import BUILDERS, DEPUTIES, _write_table_bag
+from sample_messages import BUILDERS, DEPUTIES, _write_table_bag
 from test_recorder import START_TIMEOUT_S, Recorder
 
 from msgs_py.bag import BagWriter
@@ -24,7 +24,7 @@ from msgs_py.topics import CLOCK, LATCHED_QOS, burn_schedule_topic, state_topic,
 
 pytestmark = pytest.mark.ros
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 PLAY_TIMEOUT_S = 60.0
 # A publisher counts a subscriber before that subscriber has matched it back; volatile
 # messages sent in between are lost. A margin for loaded machines (see formation-player).

@@ -18,7 +18,7 @@ from msgs_py.topics import topic_table
 
 pytestmark = pytest.mark.ros
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 DURATION_S = 1500.0
 STEP_S = 10.0  # formation_guidance.demo.SIM_STEP_S
 SHORT_SCENARIO = {
