@@ -249,6 +249,10 @@ GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
 # maneuver keys the ManeuverSpec holds itself; every other maneuver key is an option.
 MANEUVER_FIELDS = ("method", "periods", "duration_s", "pos_tol_m", "vel_tol_mps")
 _POS = {"lo": 0.0, "lo_open": True}
+NAVIGATION_KEY = Key(
+    "navigation", "mapping", "navigation error of its published state", section="navigation",
+    shown="{}",
+)  # fmt: skip
 
 SECTIONS: dict[str, Section] = {
     s.path: s
@@ -303,13 +307,7 @@ SECTIONS: dict[str, Section] = {
                 Key("argp_deg", "number", "argument of perigee", 0.0),
                 Key("M_deg", "number", "mean anomaly (or nu_deg)", 0.0),
                 Key("nu_deg", "number", "true anomaly (or M_deg)"),
-                Key(
-                    "navigation",
-                    "mapping",
-                    "navigation error of its published state",
-                    section="navigation",
-                    shown="{}",
-                ),
+                NAVIGATION_KEY,
             ),
         ),
         Section(
@@ -320,13 +318,7 @@ SECTIONS: dict[str, Section] = {
                 Key("name", "name", "spacecraft name", "chief"),
                 Key("r_eci_m", "vector3", "ECI position", REQUIRED),
                 Key("v_eci_mps", "vector3", "ECI velocity", REQUIRED),
-                Key(
-                    "navigation",
-                    "mapping",
-                    "navigation error of its published state",
-                    section="navigation",
-                    shown="{}",
-                ),
+                NAVIGATION_KEY,
             ),
         ),
         Section(
@@ -351,13 +343,7 @@ SECTIONS: dict[str, Section] = {
                     "unless maneuver.method is none",
                 ),
                 Key("thruster", "mapping", "its thruster", section="thruster", shown="{}"),
-                Key(
-                    "navigation",
-                    "mapping",
-                    "navigation error of its published state",
-                    section="navigation",
-                    shown="{}",
-                ),
+                NAVIGATION_KEY,
             ),
         ),
         Section(

@@ -4,6 +4,8 @@ ROS environment per test run."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -132,3 +134,17 @@ class StatusListener:
         self.ex.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+def run_demo(scenario: Path, bag: Path, cwd: Path, *extra: str, timeout: float = 180.0):
+    """``formation demo --scenario S --bag B [extra]`` as a user runs it, in this test run's
+    ROS domain; the CompletedProcess with its text output."""
+    return subprocess.run(
+        [sys.executable, "-m", "formation_guidance.cli", "demo", "--scenario", str(scenario),
+         "--bag", str(bag), *extra],
+        env=ros_test_env(),
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )  # fmt: skip

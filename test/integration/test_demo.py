@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import itertools
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
-from common import ros_test_env
+from common import run_demo
 from rosbags.highlevel import AnyReader
 
 from msgs_py.bag import read_messages
@@ -50,23 +49,7 @@ def flown(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.Complete
     scenario = tmp / "short.yaml"
     scenario.write_text(yaml.safe_dump(SHORT_SCENARIO))
     bag = tmp / "bag"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "formation_guidance.cli",
-            "demo",
-            "--scenario",
-            str(scenario),
-            "--bag",
-            str(bag),
-        ],
-        env=ros_test_env(),
-        cwd=tmp,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
+    proc = run_demo(scenario, bag, tmp)
     return proc, bag
 
 
@@ -132,15 +115,7 @@ def test_demo_in_lockstep_meets_constraints_and_acks_every_step(tmp_path) -> Non
     scenario = tmp_path / "short.yaml"
     scenario.write_text(yaml.safe_dump(SHORT_SCENARIO))
     bag = tmp_path / "bag"
-    cmd = [sys.executable, "-m", "formation_guidance.cli", "demo", "--scenario", str(scenario)]
-    proc = subprocess.run(
-        [*cmd, "--bag", str(bag), "--lockstep", "--no-plots"],
-        env=ros_test_env(),
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
+    proc = run_demo(scenario, bag, tmp_path, "--lockstep", "--no-plots")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "result            OK" in proc.stdout
     sim_log = (tmp_path / "bag_logs" / "sim.log").read_text()

@@ -3,14 +3,18 @@ the test listening on /diagnostics (V, errors) and /deputy1/accel_cmd."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
 import yaml
-from common import init_test_context, ros_test_env, start_test_node, stop_process, wait_for
+from common import (
+    init_test_context,
+    run_demo,
+    start_test_node,
+    stop_process,
+    wait_for,
+)
 
 from formation_guidance.scenario import load_scenario
 
@@ -119,24 +123,7 @@ def test_demo_flies_lyapunov_and_judges_against_the_desired_orbit(scenario_file,
     scenario = tmp_path / "demo.yaml"
     scenario.write_text(yaml.safe_dump(data))
     bag = tmp_path / "bag"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "formation_guidance.cli",
-            "demo",
-            "--scenario",
-            str(scenario),
-            "--bag",
-            str(bag),
-            "--no-plots",
-        ],
-        env=ros_test_env(),
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
+    proc = run_demo(scenario, bag, tmp_path, "--no-plots")
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
     assert "(method lyapunov)" in out and "Sengupta 2003, Table 5.1" in out
