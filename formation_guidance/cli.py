@@ -40,29 +40,39 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             f"Ex={ev.Ex_m:.4f} m, constraints {'met' if met else 'NOT met'}",
             file=sys.stderr,
         )
+    if plans and "separation" in plans[0].extra:
+        sep = plans[0].extra["separation"]
+        pairs = ", ".join(
+            f"{a['a']}-{a['b']} {a['distance_m']:.2f} m at {a['t_s']:.0f} s" for a in sep["pairs"]
+        )
+        print(f"closest approaches (keep-out {sep['keep_out_m']:g} m): {pairs}", file=sys.stderr)
     return 0
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from formation_guidance.offline import plan_scenario
     from formation_guidance.planning import plan_from_dict
     from formation_guidance.scenario import load_scenario
     from formation_sim.offline import simulate_scenario
 
     scenario = load_scenario(args.scenario)
+    plans = None
+    if args.plan and args.method:
+        raise FormationError("--method: not with --plan (a plan names its method)")
     if args.plan:
         data = json.loads(Path(args.plan).read_text())
         plans = [plan_from_dict(d) for d in data.get("plans", [data])]
-    elif scenario.maneuver.method == "none":
-        plans = []
-    else:
-        plans = plan_scenario(scenario)
-    result = simulate_scenario(scenario, plans)
+    result = simulate_scenario(scenario, plans, args.method)
     text = json.dumps(result, indent=2) + "\n"
     if args.output:
         Path(args.output).write_text(text)
     else:
         sys.stdout.write(text)
+    for dep, err in result["errors_vs_target"].items():
+        print(
+            f"{dep}: {result['method']}, dv={result['dv_used_mps'][dep]:.5f} m/s, "
+            f"Ex={err['Ex_m']:.4f} m",
+            file=sys.stderr,
+        )
     return 0
 
 
@@ -150,6 +160,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="fly a scenario offline in the J2-J6 truth model")
     p.add_argument("scenario", help="built-in name or path")
     p.add_argument("--plan", default=None, help="plan JSON to fly (default: plan it now)")
+    p.add_argument(
+        "--method",
+        default=None,
+        choices=methods.names(),
+        help=f"{' | '.join(methods.names())} (default: the scenario's; not with --plan)",
+    )
     p.add_argument("-o", "--output", default=None, help="result JSON path (default stdout)")
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("elements", help="osculating and Brouwer mean elements of an ECI state")

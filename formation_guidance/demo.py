@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from formation_guidance import methods
+from formation_guidance.errors import ScenarioError
 from formation_guidance.flight_summary import PAPER_FIGURES, FlightResult, summary_table
 from formation_guidance.problem import within_tolerance
 from formation_guidance.scenario import Scenario, load_scenario
@@ -209,6 +210,37 @@ def _desired_lvlh(scenario: Scenario, deputy: str, chief_x: np.ndarray, t_s: flo
     return relative_state(chief_x, x_des, scenario.gravity)
 
 
+def preflight(scenario: Scenario) -> list[str]:
+    """The deputies the demo guides, once the scenario's method is one the guidance node
+    flies (methods.py, node=True) or ``none`` (coast: no guidance node) and each guided
+    deputy's task is one that method accepts; ScenarioError naming the key otherwise. Run
+    before any process starts, so a bad choice costs one line, not a flight."""
+    method = scenario.maneuver.method
+    kind = methods.METHODS[method].kind
+    if kind == "coast":
+        return []
+    if not methods.METHODS[method].node:
+        flies = ", ".join(methods.names(node=True))
+        raise ScenarioError(
+            f"maneuver.method: the guidance node cannot fly '{method}' (it flies {flies}); "
+            f"try `formation plan` or `formation simulate` for it"
+        )
+    guided = [d.name for d in scenario.deputies if d.target is not None]
+    for dep in guided:
+        spec = scenario.guidance_spec(dep)
+        if kind == "continuous":
+            # What the continuous guidance node builds first (ContinuousGuidanceNode).
+            from formation_guidance.continuous_guidance import ContinuousConfig
+
+            ContinuousConfig.from_spec(spec)
+    return guided
+
+
+def _first_failure(procs: dict[str, NodeProcess]) -> str | None:
+    """The node that ended with a non-zero code on its own, if any (the sim included)."""
+    return next((n for n, p in procs.items() if p.poll() not in (None, 0)), None)
+
+
 def run_demo(
     scenario_name: str,
     bag: str | None,
@@ -230,6 +262,7 @@ def run_demo(
         return 2
     ensure_localhost_discovery()
     scenario = load_scenario(scenario_name)
+    guided = preflight(scenario)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     bag_path = Path(bag) if bag else Path("out") / f"{scenario.name}_{stamp}"
     if bag_path.exists():
@@ -252,7 +285,6 @@ def run_demo(
     def start(name: str, module: str, params: dict[str, object]) -> None:
         procs[name] = start_node(name, module, params, log_path=log_dir / f"{name}.log")
 
-    guided = [d.name for d in scenario.deputies if d.target is not None]
     continuous = methods.is_continuous(scenario.maneuver.method)
     # Continuous control without lockstep is paced so each command lands in its own step.
     if lockstep:
@@ -295,12 +327,13 @@ def run_demo(
             deadline = time.monotonic() + PROCESS_TIMEOUT_S
             while procs["sim"].poll() is None and time.monotonic() < deadline:
                 watch.draw()
-                if any(p.poll() not in (None, 0) for n, p in procs.items() if n != "sim"):
+                if _first_failure(procs) is not None:
                     break
                 time.sleep(0.2)
             watch.draw(final=True)
-        sim_rc = procs["sim"].poll()
-        if sim_rc is None:
+        # A node that failed on its own is the reason; the others are stopped below.
+        first = _first_failure(procs)
+        if first is None and procs["sim"].poll() is None:
             print("error: the sim did not finish in time", file=sys.stderr)
     finally:
         codes = {}
@@ -310,13 +343,20 @@ def run_demo(
                 codes[name] = procs[name].returncode
     wall = time.monotonic() - wall0
     failed = {n: c for n, c in codes.items() if c not in (0, None)}
-    if failed:
-        for n, c in failed.items():
-            print(
-                f"error: {n} exited with {c}: {procs[n].last_error_line()}; "
-                f"see {procs[n].log_path}",
-                file=sys.stderr,
-            )
+    if first is not None:
+        # Its own error line, not the symptoms downstream (a bag without states).
+        p = procs[first]
+        print(
+            f"error: {first} exited with {p.returncode}: {p.last_error_line()}; see {p.log_path}",
+            file=sys.stderr,
+        )
+        print(f"  result            FAILED ({first} exited)")
+        return 1
+    for n, c in failed.items():
+        print(
+            f"error: {n} exited with {c}: {procs[n].last_error_line()}; see {procs[n].log_path}",
+            file=sys.stderr,
+        )
     try:
         summaries = summarize_bag(bag_path, scenario)
     except Exception as exc:  # a broken bag is itself a failure to report, not a crash

@@ -408,6 +408,14 @@ SECTIONS: dict[str, Section] = {
                 ),
                 Key("perturbation_terms", "bool", "lyapunov: cancel the J2 terms", True),
                 Key("oe_gain_scale", "number", "mean_oe_feedback: gain scale", 1.0, **_POS),
+                Key(
+                    "keep_out_m",
+                    "number",
+                    "planned methods: least distance between any two spacecraft (chief "
+                    "included); a plan coming closer is re-timed or refused",
+                    10.0,
+                    lo=0.0,
+                ),
             ),
         ),
         Section(
