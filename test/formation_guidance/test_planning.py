@@ -30,6 +30,7 @@ PLAN_KEYS = {
 }  # fmt: skip
 RESULT_KEYS = {
     "scenario",
+    "method",
     "t_final_s",
     "final",
     "relative_lvlh_final",
