@@ -3,13 +3,15 @@ then the bag read back with independent decoders: topics, types, counts, monoton
 
 from __future__ import annotations
 
+import copy
 import itertools
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 import yaml
-from common import run_demo
+from common import ros_test_env, run_demo
 from rosbags.highlevel import AnyReader
 
 from msgs_py.bag import read_messages
@@ -130,3 +132,49 @@ def test_demo_in_lockstep_meets_constraints_and_acks_every_step(tmp_path) -> Non
     for a in acks:
         assert round(a.stamp.sec + a.stamp.nanosec * 1e-9, 6) in grid
         assert a.frame_id == "formation_guidance/deputy1"
+
+
+def _short(method: str) -> dict:
+    data = copy.deepcopy(SHORT_SCENARIO)
+    data["maneuver"]["method"] = method
+    return data
+
+
+def test_demo_refuses_a_method_the_node_cannot_fly_before_starting_anything(tmp_path) -> None:
+    scenario = tmp_path / "baseline.yaml"
+    scenario.write_text(yaml.safe_dump(_short("baseline")))
+    bag = tmp_path / "bag"
+    proc = run_demo(scenario, bag, tmp_path, timeout=60.0)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: maneuver.method: the guidance node")
+    assert "baseline" in lines[0] and proc.stdout == ""
+    assert not bag.exists() and not (tmp_path / "bag_logs").exists()  # nothing started
+
+
+# The demo with its pre-flight check off, so a guidance node meets what it refuses.
+_NO_PREFLIGHT = (
+    "import sys; from formation_guidance import cli, demo; "
+    "demo.preflight = lambda sc: [d.name for d in sc.deputies if d.target is not None]; "
+    "sys.exit(cli.main(sys.argv[1:]))"
+)
+
+
+def test_demo_prints_the_failing_nodes_own_error_line_and_stops_the_rest(tmp_path) -> None:
+    scenario = tmp_path / "baseline.yaml"
+    scenario.write_text(yaml.safe_dump(_short("baseline")))
+    bag = tmp_path / "bag"
+    proc = subprocess.run(
+        [sys.executable, "-c", _NO_PREFLIGHT, "demo", "--scenario", str(scenario),
+         "--bag", str(bag), "--no-plots"],
+        env=ros_test_env(), cwd=tmp_path, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    # The guidance node's own line (it refuses the method), not the symptoms downstream.
+    assert "error: guidance_deputy1 exited with 2: error: parameter method:" in proc.stderr
+    assert "did not finish in time" not in proc.stderr
+    assert "could not read the bag" not in proc.stderr
+    assert "result            FAILED (guidance_deputy1 exited)" in proc.stdout
+    # The rest were stopped cleanly (SIGINT, exit 0), each log ends without a traceback.
+    for log in (tmp_path / "bag_logs").glob("*.log"):
+        assert "Traceback" not in log.read_text(), log.name
