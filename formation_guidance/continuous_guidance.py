@@ -6,10 +6,17 @@ On the first synchronized chief/deputy states it fixes the desired deputy trajec
 (``formation_design.DesiredTrajectory``, Sengupta 2003 Sec. 5.3.5). A missing, stale or
 non-finite state gives a zero command and a status saying why.
 
+Any target that maps to desired relative motion (``formation_design.desired_initial``:
+ato, pco, lvlh, pco_elements, elements_delta). The status stage is ``controlling`` until the
+LVLH errors against the desired state have stayed within the spec's tolerances
+(``problem.within_tolerance``) for ``converged_dwell_s``, then ``converged`` (back to
+``controlling`` when they leave).
+
 Options (``GuidanceSpec.options``, the scenario's ``maneuver`` keys): control_period_s (10),
 desired (truth | mean), desired_at_orbits (N of Sec. 5.3.5, default 0), perturbation_terms
 (true), gains: {c1_sqrt_c2, c2_n2, c3_sqrt_2c4, c4_n2, c5_n} (Table 5.4 form; default
-Eqs 5.30-5.31 with c2 = n^2), oe_gain_scale (mean_oe_feedback, 1.0).
+Eqs 5.30-5.31 with c2 = n^2), oe_gain_scale (mean_oe_feedback, 1.0), converged_dwell_s
+(default 0.1 of the chief's orbit period).
 """
 
 from __future__ import annotations
@@ -26,19 +33,26 @@ from formation_guidance.elements import elements_from_eci
 from formation_guidance.errors import ScenarioError
 from formation_guidance.formation_design import (
     DESIRED_KINDS,
+    LVLH_TARGETS,
     DesiredTrajectory,
-    pco_mean_elements,
+    desired_initial,
 )
 from formation_guidance.frames import lvlh_from_eci
 from formation_guidance.gravity import gravity_accel
 from formation_guidance.guidance_status import GuidanceStatus
 from formation_guidance.lyapunov import LyapunovGains, lyapunov_control
-from formation_guidance.mean_elements import mean_elements_from_eci, propagate_mean
-from formation_guidance.mean_oe_feedback import default_gain_matrix, mean_oe_feedback
-from formation_guidance.problem import GuidanceSpec
+from formation_guidance.mean_elements import mean_elements_from_eci
+from formation_guidance.mean_oe_feedback import (
+    ERROR_NAMES,
+    default_gain_matrix,
+    mean_oe_feedback,
+)
+from formation_guidance.problem import GuidanceSpec, within_tolerance
 from formation_guidance.state_gate import StateGate, same_time
 
 GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
+TARGET_TYPES = (*LVLH_TARGETS, "pco_elements", "elements_delta")
+DWELL_ORBITS = 0.1  # default converged dwell, in chief orbits
 
 
 @dataclass(frozen=True)
@@ -59,14 +73,18 @@ class ContinuousConfig:
     oe_gain_scale: float
     accel_max_mps2: float
     stale_after_s: float
+    converged_dwell_s: float | None = None  # None: DWELL_ORBITS of the chief's period
 
     @classmethod
     def from_spec(cls, spec: GuidanceSpec, stale_after_s: float = 60.0) -> ContinuousConfig:
         opts, method = spec.options, spec.method
         if not methods.is_continuous(method):
             raise ScenarioError(f"maneuver.method: {method!r} is not a continuous method")
-        if spec.target.type != "pco_elements":
-            raise ScenarioError(f"{spec.deputy}.target.type: {method} needs a pco_elements target")
+        if spec.target.type not in TARGET_TYPES:
+            raise ScenarioError(
+                f"{spec.deputy}.target.type: {method} needs a target of type "
+                f"{', '.join(TARGET_TYPES)}, got {spec.target.type!r}"
+            )
 
         def num(key: str, default: float, zero_ok: bool = False) -> float:
             v = opts.get(key, default)
@@ -100,7 +118,19 @@ class ContinuousConfig:
             oe_gain_scale=num("oe_gain_scale", 1.0),
             accel_max_mps2=spec.accel_max_mps2,
             stale_after_s=stale_after_s,
+            converged_dwell_s=(
+                num("converged_dwell_s", 0.0, zero_ok=True)
+                if "converged_dwell_s" in opts
+                else None
+            ),
         )
+
+    def dwell_s(self, chief_x0: NDArray, mu: float) -> float:
+        """How long the errors must stay within tolerance before the status says converged."""
+        if self.converged_dwell_s is not None:
+            return self.converged_dwell_s
+        el = elements_from_eci(chief_x0[:3], chief_x0[3:], mu)
+        return DWELL_ORBITS * el.period_s(mu)
 
     def gains_for(self, chief_x0: NDArray, mu: float) -> LyapunovGains:
         """Gains for the chief's osculating orbit at ECI state ``chief_x0`` (n, a)."""
@@ -114,19 +144,13 @@ class ContinuousConfig:
 def desired_trajectory(
     spec: GuidanceSpec, config: ContinuousConfig, t0_s: float, chief_x0: NDArray
 ) -> DesiredTrajectory:
-    """The desired deputy motion fixed from the chief's ECI state at t0_s: its Brouwer mean
-    elements plus the target's Table 3.2 differences, N orbits on (Sengupta 2003 Sec. 5.3.5)."""
-    g = spec.gravity
-    mean0 = pco_mean_elements(
-        chief_x0[:3],
-        chief_x0[3:],
-        spec.target.params,
-        g.mu,
-        g.zonals.get(2, 0.0),
-        g.re_m,
-        config.desired_at_orbits,
+    """The desired deputy motion fixed from the chief's ECI state at t0_s: the target's mean
+    elements about the chief's (``desired_initial``), N orbits on (Sengupta 2003
+    Sec. 5.3.5). Both methods fly toward this one trajectory."""
+    mean0, x0 = desired_initial(
+        chief_x0, spec.target, t0_s, spec.gravity, config.desired_at_orbits
     )
-    return DesiredTrajectory(mean0, t0_s, g, config.desired)
+    return DesiredTrajectory(mean0, t0_s, spec.gravity, config.desired, x0)
 
 
 @dataclass(frozen=True)
@@ -155,7 +179,7 @@ class ControlStep:
 
 
 class ContinuousGuidanceExecutive:
-    """Closed-loop continuous control of one deputy toward its pco_elements target."""
+    """Closed-loop continuous control of one deputy toward its target's desired motion."""
 
     def __init__(self, spec: GuidanceSpec, config: ContinuousConfig) -> None:
         self.spec = spec
@@ -167,6 +191,8 @@ class ContinuousGuidanceExecutive:
         self.tcr_mps = 0.0  # integral of |u| dt of the (held) commands
         self._last: tuple[float, float] | None = None  # (t, |u|) of the last command
         self._j2 = spec.gravity.zonals.get(2, 0.0)
+        self.dwell_s = math.inf  # fixed with ``desired``
+        self._inside_since: float | None = None  # errors within tolerance since then
 
     def on_state(self, name: str, t_s: float, x: NDArray) -> None:
         self.gate.on_state(name, t_s, x)
@@ -178,6 +204,7 @@ class ContinuousGuidanceExecutive:
 
     def _hold(self, now_s: float, why: str, level: str = "warn") -> ControlStep:
         self._account(now_s, 0.0)
+        self._inside_since = None
         status = GuidanceStatus(level, f"holding zero thrust: {why}", {}, "holding", True)
         return ControlStep(now_s, np.zeros(3), status)
 
@@ -199,6 +226,7 @@ class ContinuousGuidanceExecutive:
         if self.desired is None:
             self.desired = desired_trajectory(self.spec, self.config, tc, xc)
             self.gains = self.config.gains_for(xc, self.spec.gravity.mu)
+            self.dwell_s = self.config.dwell_s(xc, self.spec.gravity.mu)
         x_des = self.desired.state(tc)
         if self.config.method == "lyapunov":
             u_eci, values = self._lyapunov(xd, x_des)
@@ -214,16 +242,27 @@ class ContinuousGuidanceExecutive:
             xc[:3], xc[3:], np.array([xd[:3], x_des[:3]]), np.array([xd[3:], x_des[3:]])
         )
         err = np.concatenate([rel[0][0] - rel[0][1], rel[1][0] - rel[1][1]])
+        stage = self._stage(tc, err)
         values.update(
             {
                 "pos_err_m": float(np.linalg.norm(err[:3])),
                 "vel_err_mps": float(np.linalg.norm(err[3:])),
                 "tcr_mps": self.tcr_mps,
                 "u_mps2": mag,
+                "within_tol_s": 0.0 if self._inside_since is None else tc - self._inside_since,
             }
         )
-        status = GuidanceStatus("ok", f"{self.config.method}: controlling", values, "controlling")
+        status = GuidanceStatus("ok", f"{self.config.method}: {stage}", values, stage)
         return ControlStep(tc, u_eci, status)
+
+    def _stage(self, t_s: float, err_lvlh: NDArray) -> str:
+        """converged once the LVLH errors have stayed within tolerance for the dwell."""
+        if not within_tolerance(err_lvlh, self.spec.pos_tol_m, self.spec.vel_tol_mps):
+            self._inside_since = None
+            return "controlling"
+        if self._inside_since is None:
+            self._inside_since = t_s
+        return "converged" if t_s - self._inside_since >= self.dwell_s else "controlling"
 
     def _perturbations(self, xd: NDArray, x_des: NDArray) -> NDArray:
         r = np.array([xd[:3], x_des[:3]])
@@ -263,13 +302,9 @@ class ContinuousGuidanceExecutive:
     def _mean_oe(self, t_s: float, xd: NDArray) -> tuple[NDArray, dict]:
         g = self.spec.gravity
         assert self.desired is not None
-        mean_des = propagate_mean(
-            self.desired.mean0, t_s - self.desired.t0_s, g.mu, self._j2, g.re_m
-        )
+        mean_des = self.desired.mean_elements(t_s)
         mean_dep = mean_elements_from_eci(xd[:3], xd[3:], g.mu, self._j2, g.re_m)
-        K = default_gain_matrix(
-            mean_des.a_m, mean_des.mean_motion(g.mu), self.config.oe_gain_scale
-        )
+        K = default_gain_matrix(self.config.oe_gain_scale)
         u, d, V = mean_oe_feedback(mean_dep, mean_des, K, g.mu)
         r, v = xd[:3], xd[3:]
         xh = r / np.linalg.norm(r)
@@ -277,7 +312,7 @@ class ContinuousGuidanceExecutive:
         zh /= np.linalg.norm(zh)
         yh = np.cross(zh, xh)
         values: dict[str, float | str] = {"V": V}
-        for k, name in enumerate(("da_m", "dpsi", "di", "dq1", "dq2", "draan")):
+        for k, name in enumerate(ERROR_NAMES):
             values[name] = float(d[k])
         for c, uc in zip(("r", "theta", "h"), u, strict=True):
             values[f"u_{c}_mps2"] = float(uc)

@@ -4,6 +4,9 @@ Sengupta 2003 Table 3.2 (checked against Tables 3.3, 3.4, 4.1 in the tests) and 
 desired-deputy construction of Sec. 5.3.5: the desired elements are fixed N orbits after the
 start and carried back to t = 0 with the desired orbit's own mean rates (Eqs 2.15), so the
 desired motion is a natural mean-element motion.
+
+``target_mean_elements`` is the one translation "target formation -> desired deputy mean
+elements" the continuous methods use, for every target type (docs/methods/lyapunov.md).
 """
 
 from __future__ import annotations
@@ -15,8 +18,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.constants import MU_EARTH, R_EARTH
-from formation_guidance.elements import OrbitalElements
-from formation_guidance.gravity import GravityModel
+from formation_guidance.elements import OrbitalElements, elements_from_eci
+from formation_guidance.errors import ScenarioError
+from formation_guidance.frames import dcm_lvlh_eci, eci_from_lvlh, lvlh_from_eci
+from formation_guidance.gravity import GravityModel, gravity_accel
 from formation_guidance.mean_elements import (
     J2_EARTH,
     eci_from_mean_elements,
@@ -25,6 +30,7 @@ from formation_guidance.mean_elements import (
     propagate_mean,
 )
 from formation_guidance.propagator import propagate
+from formation_guidance.relative_orbits import FormationSpec
 
 
 def pco_element_differences(
@@ -119,6 +125,86 @@ def pco_mean_elements(
     )
 
 
+# Targets given as an LVLH state (HCW forms); pco_elements and elements_delta are given in
+# mean element differences.
+LVLH_TARGETS = ("ato", "pco", "lvlh")
+TARGET_DIFFERENCES = ("da_m", "de", "di_rad", "draan_rad", "dargp_rad", "dM_rad")
+
+
+def truth_rate_matched(
+    chief_x0: NDArray, deputy_x0: NDArray, t0_s: float, model: GravityModel, orbits: float = 2.0
+) -> NDArray:
+    """``deputy_x0`` with its along-track velocity (chief's LVLH y) corrected so that, in the
+    truth model, its mean along-track drift relative to the chief is zero over ``orbits``.
+
+    The J2 rate-matching condition (Sengupta 2003 Eq. 3.28a, Vadali 1999 Eq. 17) solved on
+    the propagator itself: at e ~ 5e-4 first-order Brouwer mean elements misplace the
+    matching a by metres (measured: the wrong sign for a 150 m PCO at 6778 km, 51.6 deg).
+    The drift is the slope of a least-squares fit of y(t) to 1, t, sin n t, cos n t (the
+    periodic part removed); it is linear in the velocity change, so one secant step."""
+    n = elements_from_eci(chief_x0[:3], chief_x0[3:], model.mu).mean_motion(model.mu)
+    dcm = dcm_lvlh_eci(chief_x0[:3], chief_x0[3:])
+    probe = 1e-3  # m/s along-track: drift ~ 6 pi / n * probe per orbit, far above noise
+    kick = deputy_x0.copy()
+    kick[3:] += probe * dcm[1]
+    t = t0_s + np.linspace(0.0, orbits * 2 * math.pi / n, int(120 * orbits) + 1)
+    traj = propagate(np.array([chief_x0, deputy_x0, kick]), t0_s, t[-1], model, t_eval=t)
+    X = traj.states  # (K, 3, 6)
+    tt = t - t0_s
+    basis = np.column_stack([np.ones_like(tt), tt, np.sin(n * tt), np.cos(n * tt)])
+    y = np.array(
+        [lvlh_from_eci(x[0, :3], x[0, 3:], x[1:, :3], x[1:, 3:])[0][:, 1] for x in X]
+    )  # (K, 2) along-track positions of deputy and kicked deputy
+    slopes = np.linalg.lstsq(basis, y, rcond=None)[0][1]
+    dv = -slopes[0] * probe / (slopes[1] - slopes[0])
+    out = deputy_x0.copy()
+    out[3:] += dv * dcm[1]
+    return out
+
+
+def desired_initial(
+    chief_x0: NDArray,
+    target: FormationSpec,
+    t0_s: float,
+    model: GravityModel,
+    n_orbits: float = 0.0,
+) -> tuple[OrbitalElements, NDArray | None]:
+    """The one translation "target -> desired deputy motion" of the continuous methods: the
+    desired deputy's mean elements at t0_s and, where it is not their Brouwer osculating
+    state, its ECI state (None otherwise). See docs/methods/lyapunov.md.
+
+    pco_elements: the chief's mean elements plus Table 3.2, reached N orbits on (Sec. 5.3.5;
+    ``pco_mean_elements``). elements_delta: the given differences added to the chief's mean
+    elements (N orbits on likewise; the user's da is kept), placed about the chief's true
+    state by the difference of the two mean-to-osculating maps, so the map's own metre-level
+    error cancels. ato / pco / lvlh: the target's LVLH state at t0_s (pco: Eq. 3.12 at phase
+    n t0 + alpha0) mapped to ECI about the chief (``eci_from_lvlh``, rotating-frame velocity)
+    and rate matched in the truth model (``truth_rate_matched``), so J2 does not make it
+    drift and the controller does not fight J2 to hold an HCW state.
+    """
+    mu, re_m = model.mu, model.re_m
+    j2 = model.zonals.get(2, 0.0)
+    r_c, v_c = chief_x0[:3], chief_x0[3:]
+    if target.type == "pco_elements":
+        return pco_mean_elements(r_c, v_c, target.params, mu, j2, re_m, n_orbits), None
+    if target.type == "elements_delta":
+        chief = mean_elements_from_eci(r_c, v_c, mu, j2, re_m)
+        t_N = n_orbits * 2 * math.pi * math.sqrt(chief.a_m**3 / mu)
+        d = np.array([target.params.get(k, 0.0) for k in TARGET_DIFFERENCES])
+        chief_N = propagate_mean(chief, t_N, mu, j2, re_m)
+        mean0 = propagate_mean(add_differences(chief_N, d), -t_N, mu, j2, re_m)
+        x_dep = np.concatenate(eci_from_mean_elements(mean0, mu, j2, re_m))
+        x_chief = np.concatenate(eci_from_mean_elements(chief, mu, j2, re_m))
+        return mean0, chief_x0 + (x_dep - x_chief)
+    if target.type not in LVLH_TARGETS:
+        raise ScenarioError(f"a '{target.type}' target maps to no desired relative motion")
+    n = elements_from_eci(r_c, v_c, mu).mean_motion(mu)
+    x = target.lvlh_state(n, t0_s)
+    r_d, v_d = eci_from_lvlh(r_c, v_c, x[:3], x[3:], gravity_accel(r_c, model))
+    x0 = truth_rate_matched(chief_x0, np.concatenate([r_d, v_d]), t0_s, model)
+    return mean_elements_from_eci(x0[:3], x0[3:], mu, j2, re_m), x0
+
+
 DESIRED_KINDS = ("truth", "mean")
 
 
@@ -137,11 +223,15 @@ class DesiredTrajectory:
     t0_s: float
     model: GravityModel
     kind: str = "truth"
+    x0: NDArray | None = None  # truth: start here instead of mean0's osculating state
 
     def __post_init__(self) -> None:
         self._j2 = self.model.zonals.get(2, 0.0)
-        r, v = eci_from_mean_elements(self.mean0, self.model.mu, self._j2, self.model.re_m)
         self._t = self.t0_s
+        if self.x0 is not None:
+            self._x = np.array(self.x0, dtype=float)
+            return
+        r, v = eci_from_mean_elements(self.mean0, self.model.mu, self._j2, self.model.re_m)
         self._x = np.concatenate([r, v])
 
     def state(self, t_s: float) -> NDArray:
@@ -156,3 +246,13 @@ class DesiredTrajectory:
             self._x = propagate(self._x, self._t, t_s, m).final[0]
             self._t = t_s
         return self._x.copy()
+
+    def mean_elements(self, t_s: float) -> OrbitalElements:
+        """Desired Brouwer mean elements at t_s: the mean-rate propagation (``mean``) or the
+        mean elements of the propagated truth state (``truth``), so the mean-element error
+        of a deputy on the desired motion is zero either way."""
+        m = self.model
+        if self.kind == "mean":
+            return propagate_mean(self.mean0, t_s - self.t0_s, m.mu, self._j2, m.re_m)
+        x = self.state(t_s)
+        return mean_elements_from_eci(x[:3], x[3:], m.mu, self._j2, m.re_m)

@@ -1,14 +1,17 @@
-"""Mean-element Lyapunov feedback (Schaub et al. 2000, Sengupta 2003 ref. 17).
+"""Mean-element Lyapunov feedback (Schaub et al. 2000, Sengupta 2003 ref. 17; the form of
+Basilisk's meanOEFeedback, AVSLab/basilisk src/fswAlgorithms/formationFlying/meanOEFeedback).
 
-u = -G(oe)^T K d_oe with d_oe the Brouwer mean element error of the deputy against the
-desired mean elements and G Gauss's matrix (Sengupta 2003 Eq. 2.21) at the deputy's mean
-elements, so V = d_oe^T K d_oe / 2 has V_dot = -|G^T K d_oe|^2 <= 0 in the mean dynamics
-(plus the mean-rate difference d_oe^T K d_f, which the a-error feedback removes).
+u = -B(oe)^T K d_oe with d_oe the Brouwer mean element error of the deputy against the
+desired mean elements and B Gauss's matrix at the deputy's mean elements, so V = d_oe^T K
+d_oe / 2 has V_dot = -|B^T K d_oe|^2 <= 0 in the mean dynamics (plus the mean-rate
+difference d_oe^T K d_f, which the a-error feedback removes).
 
-The law runs in the nonsingular elements of Sengupta 2003 Sec. 2.3.3, (a, psi = argp + M, i,
-q1 = e cos argp, q2 = e sin argp, RAAN): with classical elements d_argp and d_M each carry
-1 / e and at e = 0.005 (Table 5.4 case 1) their large, nearly cancelling errors saturate
-the thruster and the loop diverges. Singular only for i -> 0 (the RAAN row).
+The law runs in equinoctial elements (a, P1 = e sin(RAAN + argp), P2 = e cos(RAAN + argp),
+Q1 = tan(i/2) sin RAAN, Q2 = tan(i/2) cos RAAN, l = RAAN + argp + M), with the a error
+normalised by a, and Basilisk's constant gains K = diag(1e6, 5e4, 5e4, 5e4, 5e4, 1e4)
+(m/s^2 per unit error, unit mass): nonsingular for e -> 0 and i -> 0 (singular at i = 180
+deg only). The classical (Eq. 2.21) and Sec. 2.3.3 nonsingular matrices stay for reference:
+with classical elements d_argp and d_M each carry 1 / e and saturate the thruster at low e.
 """
 
 from __future__ import annotations
@@ -20,6 +23,11 @@ from numpy.typing import NDArray
 
 from formation_guidance.elements import OrbitalElements
 from formation_guidance.kepler import true_from_mean
+
+# Basilisk's example gains (issue 10): a strong, fast a loop (time constant ~ 15 s at LEO, stable
+# for a 10 s zero-order hold), weaker e / i loops, a slow l loop (~ one orbit).
+BASILISK_GAINS = (1e6, 5e4, 5e4, 5e4, 5e4, 1e4)
+ERROR_NAMES = ("da_rel", "dP1", "dP2", "dQ1", "dQ2", "dl")
 
 
 def _orbit_geometry(el: OrbitalElements, mu: float) -> tuple[float, ...]:
@@ -58,20 +66,73 @@ def element_error(el: OrbitalElements, el_des: OrbitalElements) -> NDArray:
     return d
 
 
-def default_gain_matrix(a_m: float, n_rad_s: float, scale: float = 1.0) -> NDArray:
-    """K = scale n^3 diag(4, a^2, a^2, a^2, a^2, a^2): each element error weighted as the
-    position error it makes (d_a, a d_angle, a d_q), so u ~ n^2 (position error); d_a counts
-    4 times as much because it also drifts psi (3 pi d_a / a per orbit). More weight on d_a
-    makes its loop (rate ~ 4 n K_a / n^3) too fast for a 10-30 s zero-order hold."""
-    return scale * n_rad_s**3 * np.diag([4.0, a_m**2, a_m**2, a_m**2, a_m**2, a_m**2])
+def default_gain_matrix(scale: float = 1.0) -> NDArray:
+    """K = scale diag(BASILISK_GAINS) on the equinoctial error (da / a, dP1, dP2, dQ1, dQ2,
+    dl): m/s^2 per unit error."""
+    return scale * np.diag(BASILISK_GAINS)
+
+
+def equinoctial(el: OrbitalElements) -> NDArray:
+    """(a, P1, P2, Q1, Q2, l) of classical elements (Basilisk's clElem2eqElem)."""
+    w = el.raan_rad + el.argp_rad
+    t = math.tan(el.i_rad / 2)
+    return np.array(
+        [
+            el.a_m,
+            el.e * math.sin(w),
+            el.e * math.cos(w),
+            t * math.sin(el.raan_rad),
+            t * math.cos(el.raan_rad),
+            w + el.M_rad,
+        ]
+    )
+
+
+def equinoctial_error(el: OrbitalElements, el_des: OrbitalElements) -> NDArray:
+    """(da / a_des, dP1, dP2, dQ1, dQ2, dl) of el against el_des, dl wrapped to (-pi, pi]."""
+    q, q_des = equinoctial(el), equinoctial(el_des)
+    d = q - q_des
+    d[0] /= q_des[0]
+    d[5] = (d[5] + np.pi) % (2 * np.pi) - np.pi
+    return d
+
+
+def equinoctial_gauss_matrix(el: OrbitalElements, mu: float) -> NDArray:
+    """d(a / a, P1, P2, Q1, Q2, l)/dt per unit (r, theta, h) acceleration (6 x 3): Gauss's
+    equations in equinoctial elements (Naasz, Karlgaard & Hall 2002 in Basilisk's element
+    definitions, its calc_B_eq), the a row divided by a."""
+    a, P1, P2, Q1, Q2, _ = equinoctial(el)
+    L = el.raan_rad + el.argp_rad + float(true_from_mean(el.M_rad, el.e))
+    b = a * math.sqrt(1 - P1 * P1 - P2 * P2)
+    h = math.sqrt(mu / a**3) * a * b
+    sL, cL = math.sin(L), math.cos(L)
+    p_r = 1 + P1 * sL + P2 * cL
+    r_h = h / (mu * p_r)
+    r = r_h * h
+    p = p_r * r
+    s2 = 0.5 * r_h * (1 + Q1 * Q1 + Q2 * Q2)
+    return np.array(
+        [
+            [2 * a / h * (P2 * sL - P1 * cL), 2 * a * p_r / h, 0.0],
+            [-p * cL / h, (r * P1 + (r + p) * sL) / h, r_h * P2 * (Q2 * sL - Q1 * cL)],
+            [p * sL / h, (r * P2 + (r + p) * cL) / h, r_h * P1 * (Q1 * cL - Q2 * sL)],
+            [0.0, 0.0, s2 * sL],
+            [0.0, 0.0, s2 * cL],
+            [
+                -p * a / (h * (a + b)) * ((P1 * sL + P2 * cL) + 2 * b / a),
+                r_h * a * (1 + p_r) / (a + b) * (P2 * sL - P1 * cL),
+                r_h * (Q2 * sL - Q1 * cL),
+            ],
+        ]
+    )
 
 
 def mean_oe_feedback(
     mean_dep: OrbitalElements, mean_des: OrbitalElements, K: NDArray, mu: float
 ) -> tuple[NDArray, NDArray, float]:
-    """(u in the deputy's (r, theta, h) axes m/s^2, d_oe nonsingular, V = d_oe^T K d_oe / 2)."""
-    d = nonsingular_error(mean_dep, mean_des)
-    u = -nonsingular_gauss_matrix(mean_dep, mu).T @ (K @ d)
+    """(u in the deputy's (r, theta, h) axes m/s^2, d_oe equinoctial, V = d_oe^T K d_oe / 2)."""
+    d = equinoctial_error(mean_dep, mean_des)
+    u = -equinoctial_gauss_matrix(mean_dep, mu).T @ (K @ d)
     return u, d, float(0.5 * d @ K @ d)
 
 
