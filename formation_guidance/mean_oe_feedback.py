@@ -100,7 +100,8 @@ def equinoctial_error(el: OrbitalElements, el_des: OrbitalElements) -> NDArray:
 def equinoctial_gauss_matrix(el: OrbitalElements, mu: float) -> NDArray:
     """d(a / a, P1, P2, Q1, Q2, l)/dt per unit (r, theta, h) acceleration (6 x 3): Gauss's
     equations in equinoctial elements (Naasz, Karlgaard & Hall 2002 in Basilisk's element
-    definitions, its calc_B_eq), the a row divided by a."""
+    definitions, its calc_B_eq), the a row divided by a; the l row from
+    ``nonsingular_gauss_matrix``."""
     a, P1, P2, Q1, Q2, _ = equinoctial(el)
     L = el.raan_rad + el.argp_rad + float(true_from_mean(el.M_rad, el.e))
     b = a * math.sqrt(1 - P1 * P1 - P2 * P2)
@@ -111,6 +112,9 @@ def equinoctial_gauss_matrix(el: OrbitalElements, mu: float) -> NDArray:
     r = r_h * h
     p = p_r * r
     s2 = 0.5 * r_h * (1 + Q1 * Q1 + Q2 * Q2)
+    # l = psi + RAAN: Basilisk's l row has about half the radial term at e -> 0 (-r/h for
+    # -2 r/h; test_lyapunov checks every row against an impulse), so it comes from ours.
+    ns = nonsingular_gauss_matrix(el, mu)
     return np.array(
         [
             [2 * a / h * (P2 * sL - P1 * cL), 2 * a * p_r / h, 0.0],
@@ -118,11 +122,7 @@ def equinoctial_gauss_matrix(el: OrbitalElements, mu: float) -> NDArray:
             [p * sL / h, (r * P2 + (r + p) * cL) / h, r_h * P1 * (Q1 * cL - Q2 * sL)],
             [0.0, 0.0, s2 * sL],
             [0.0, 0.0, s2 * cL],
-            [
-                -p * a / (h * (a + b)) * ((P1 * sL + P2 * cL) + 2 * b / a),
-                r_h * a * (1 + p_r) / (a + b) * (P2 * sL - P1 * cL),
-                r_h * (Q2 * sL - Q1 * cL),
-            ],
+            ns[1] + ns[5],
         ]
     )
 

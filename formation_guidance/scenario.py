@@ -339,7 +339,8 @@ SECTIONS: dict[str, Section] = {
                 Key(
                     "target",
                     "formation",
-                    "the relative orbit to reach (ato, pco, lvlh or pco_elements); needed "
+                    "the relative orbit to reach (ato, pco, lvlh, pco_elements; "
+                    "elements_delta for continuous methods); needed "
                     "unless maneuver.method is none",
                 ),
                 Key("thruster", "mapping", "its thruster", section="thruster", shown="{}"),
@@ -408,6 +409,13 @@ SECTIONS: dict[str, Section] = {
                 ),
                 Key("perturbation_terms", "bool", "lyapunov: cancel the J2 terms", True),
                 Key("oe_gain_scale", "number", "mean_oe_feedback: gain scale", 1.0, **_POS),
+                Key(
+                    "converged_dwell_s",
+                    "number",
+                    "continuous methods: time within tolerance before the status says "
+                    "converged (default 0.1 chief orbit)",
+                    lo=0.0,
+                ),
             ),
         ),
         Section(
@@ -476,7 +484,8 @@ FORMATIONS: dict[str, Section] = {
         ),
         Section(
             "elements_delta",
-            "osculating element offsets from the chief (initial only)",
+            "element offsets from the chief: osculating as initial, mean as a target "
+            "(continuous methods)",
             (
                 Key("da_m", "number", "semi-major axis offset", 0.0),
                 Key("de", "number", "eccentricity offset", 0.0),
@@ -489,7 +498,7 @@ FORMATIONS: dict[str, Section] = {
     )
 }
 FORMATION_TYPES = tuple(FORMATIONS)
-TARGET_TYPES = ("ato", "pco", "lvlh", "pco_elements")
+TARGET_TYPES = ("ato", "pco", "lvlh", "pco_elements", "elements_delta")
 
 
 def builtin_scenarios() -> dict[str, Path]:

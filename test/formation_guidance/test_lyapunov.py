@@ -308,10 +308,159 @@ def test_nonsingular_gauss_matrix_is_eq_2_21_in_nonsingular_elements():
 
 def test_mean_oe_feedback_decreases_v_unsaturated_at_low_eccentricity():
     """Schaub et al. 2000 law at e = 0.005: V falls and the command stays far from the
-    thruster limit (classical elements saturated here: d_argp, d_M carry 1 / e)."""
+    thruster limit (equinoctial elements: no 1 / e)."""
     sc = load_scenario("sengupta_lowe_pco1000_pco2000_a0_kepler")
     run = fly_continuous(sc, t_end_s=0.5 * sc.period_s, method="mean_oe_feedback")
     V = run.series("V")
     assert V[-1] < 0.5 * V[0]
     assert np.max(run.series("u_mps2")) < 0.01 * sc.deputies[0].thruster.accel_max_mps2
+    assert not any(v.get("saturated") for v in run.values)
+
+
+# --- any target, converged status, mean_oe_feedback that converges (issue 10 item 5) --------
+
+
+def _iss_scenario(method: str, initial: dict, target: dict, e: float = 0.0005, a: float = 6778e3):
+    """ISS-like chief (i 51.6 deg), J2-J6, 2e-3 m/s^2, 3 orbits, 10 s control period."""
+    return load_scenario(
+        {
+            "name": "iss_like",
+            "chief": {
+                "a_m": a,
+                "e": e,
+                "i_deg": 51.6,
+                "raan_deg": 30,
+                "argp_deg": 40,
+                "M_deg": 10,
+            },
+            "deputies": [
+                {
+                    "name": "deputy1",
+                    "initial": initial,
+                    "target": target,
+                    "thruster": {"accel_max_mps2": 2e-3},
+                }
+            ],
+            "maneuver": {"method": method, "periods": 3, "control_period_s": 10},
+            "gravity": {"zonals": [2, 3, 4, 5, 6]},
+        }
+    )
+
+
+def test_equinoctial_gauss_matrix_matches_a_small_impulse():
+    """Gauss's equations: an impulse dv (deputy r, theta, h) changes the osculating
+    equinoctial elements by B dv (Keplerian elements of the kicked states)."""
+    from formation_guidance.mean_oe_feedback import equinoctial_error, equinoctial_gauss_matrix
+
+    for el in (OrbitalElements(7.1e6, 0.1, 1.2, 0.4, 0.7, 2.1), LOW_E):
+        r, v = eci_from_elements(el, MU_EARTH)
+        B = equinoctial_gauss_matrix(el, MU_EARTH)
+        axes = dcm_lvlh_eci(r, v)
+        for k in range(3):
+            dv = 1e-3
+            plus = elements_from_eci(r, v + dv * axes[k], MU_EARTH)
+            minus = elements_from_eci(r, v - dv * axes[k], MU_EARTH)
+            d = equinoctial_error(plus, minus) / (2 * dv)  # central: no dv^2 term
+            np.testing.assert_allclose(d, B[:, k], rtol=1e-5, atol=1e-10)
+
+
+@pytest.mark.parametrize(
+    "target",
+    [
+        {"type": "ato", "separation_m": -200},
+        {"type": "pco", "radius_m": 150, "phase_deg": 30},
+        {"type": "lvlh", "r_m": [10, 100, -20], "v_mps": [0, -0.02, 0.01]},
+        {"type": "elements_delta", "di_deg": 0.002, "dM_deg": -0.003},
+        {"type": "pco_elements", "radius_m": 150},
+    ],
+)
+def test_every_target_gives_a_desired_motion_that_does_not_drift(target):
+    """ATO / PCO / LVLH targets start at their LVLH state and, rate matched in the truth
+    model, stay within a metre of it along-track over two orbits; element targets are
+    natural motions too. Both methods accept every type."""
+    from formation_guidance.continuous_guidance import desired_trajectory
+    from formation_guidance.frames import lvlh_from_eci
+    from formation_guidance.propagator import propagate
+
+    sc = _iss_scenario("lyapunov", {"type": "ato", "separation_m": 300}, target)
+    spec = sc.guidance_spec()
+    for method in ("lyapunov", "mean_oe_feedback"):
+        ContinuousConfig.from_spec(sc.guidance_spec(method=method))
+    x0 = sc.initial_states()[0]
+    traj = desired_trajectory(spec, ContinuousConfig.from_spec(spec), 0.0, x0)
+    T = sc.period_s
+    ts = np.linspace(0.0, 2 * T, 9)
+    chief = propagate(x0, 0.0, ts[-1], sc.gravity, t_eval=ts).states[:, 0]
+    rel = np.array(
+        [
+            lvlh_from_eci(c[:3], c[3:], *np.split(traj.state(t), 2))[0]
+            for c, t in zip(chief, ts, strict=True)
+        ]
+    )
+    if target["type"] in ("ato", "pco", "lvlh"):
+        want = spec.target.lvlh_state(sc.mean_motion, 0.0)
+        np.testing.assert_allclose(rel[0], want[:3], atol=1e-6)
+    # Sampled at whole orbits: the along-track drift of the desired motion. Element targets
+    # are rate matched only in first-order Brouwer mean elements (Table 3.2; elements_delta
+    # not at all), which at e ~ 5e-4 leaves tens of metres per two orbits.
+    drift = abs(rel[8, 1] - rel[0, 1])
+    assert drift < (1.0 if target["type"] in ("ato", "pco", "lvlh") else 60.0), drift
+
+
+def test_status_says_converged_after_the_dwell_and_controlling_when_errors_leave():
+    from formation_guidance.propagator import propagate
+
+    sc = _iss_scenario(
+        "lyapunov", {"type": "ato", "separation_m": 300}, {"type": "pco", "radius_m": 150}
+    )
+    spec = sc.guidance_spec()
+    spec = type(spec)(**{**spec.__dict__, "options": {**spec.options, "converged_dwell_s": 20.0}})
+    ex = ContinuousGuidanceExecutive(spec, ContinuousConfig.from_spec(spec))
+    x0 = sc.initial_states()[0]
+    ts = [0.0, 10.0, 20.0, 30.0, 40.0]
+    chief = propagate(x0, 0.0, ts[-1], sc.gravity, t_eval=np.array(ts)).states[:, 0]
+    stages = []
+    for k, (t, xc) in enumerate(zip(ts, chief, strict=True)):
+        ex.on_state("chief", t, xc)
+        ex.on_state("deputy1", t, x0 if k == 0 else ex.desired.state(t) + (k == 4) * 10.0)
+        if k == 0:
+            ex.step(t)  # fixes the desired motion; the deputy is still 300 m off it
+            ex.on_state("deputy1", t, ex.desired.state(t))
+        step = ex.step(t)
+        stages.append(step.status.stage)
+    assert stages == ["controlling", "controlling", "converged", "converged", "controlling"]
+    assert step.message == "lyapunov: controlling"
+
+
+@pytest.mark.slow
+def test_lyapunov_ato300_to_pco150_iss_converges_below_1m_in_3_orbits():
+    """Issue 10 target: ISS-like orbit, 2e-3 m/s^2, J2-J6 truth, offline closed loop."""
+    sc = _iss_scenario(
+        "lyapunov", {"type": "ato", "separation_m": 300}, {"type": "pco", "radius_m": 150}
+    )
+    run = fly_continuous(sc)
+    assert run.series("pos_err_m")[-1] < 1.0
+    assert run.series("within_tol_s")[-1] > 0.5 * sc.period_s
+    assert not any(v.get("saturated") for v in run.values)
+
+
+@pytest.mark.slow
+def test_lyapunov_converges_at_e_0_1():
+    sc = _iss_scenario(
+        "lyapunov", {"type": "pco", "radius_m": 500}, {"type": "pco", "radius_m": 1000}, 0.1, 7.8e6
+    )
+    run = fly_continuous(sc)
+    assert run.series("pos_err_m")[-1] < 1.0
+
+
+@pytest.mark.slow
+def test_mean_oe_feedback_matches_basilisk_on_the_1km_to_2km_case():
+    """Basilisk's meanOEFeedback on this case (issue 10): mean-element errors ~1e-6 after 3
+    orbits for 1.60 m/s."""
+    sc = load_scenario("sengupta_lowe_pco1000_pco2000_a0_j2j6")
+    run = fly_continuous(sc, method="mean_oe_feedback")
+    last = run.values[-1]
+    errs = [abs(last[k]) for k in ("da_rel", "dP1", "dP2", "dQ1", "dQ2", "dl")]
+    assert max(errs) < 3e-6, errs
+    assert 1.5 < run.dv_used_mps < 1.7
     assert not any(v.get("saturated") for v in run.values)
