@@ -339,7 +339,8 @@ SECTIONS: dict[str, Section] = {
                 Key(
                     "target",
                     "formation",
-                    "the relative orbit to reach (ato, pco, lvlh or pco_elements); needed "
+                    "the relative orbit to reach (ato, pco, lvlh, pco_elements; "
+                    "elements_delta for continuous methods); needed "
                     "unless maneuver.method is none",
                 ),
                 Key("thruster", "mapping", "its thruster", section="thruster", shown="{}"),
@@ -416,6 +417,13 @@ SECTIONS: dict[str, Section] = {
                     10.0,
                     lo=0.0,
                 ),
+                Key(
+                    "converged_dwell_s",
+                    "number",
+                    "continuous methods: time within tolerance before the status says "
+                    "converged (default 0.1 chief orbit)",
+                    lo=0.0,
+                ),
             ),
         ),
         Section(
@@ -484,7 +492,8 @@ FORMATIONS: dict[str, Section] = {
         ),
         Section(
             "elements_delta",
-            "osculating element offsets from the chief (initial only)",
+            "element offsets from the chief: osculating as initial, mean as a target "
+            "(continuous methods)",
             (
                 Key("da_m", "number", "semi-major axis offset", 0.0),
                 Key("de", "number", "eccentricity offset", 0.0),
@@ -497,7 +506,7 @@ FORMATIONS: dict[str, Section] = {
     )
 }
 FORMATION_TYPES = tuple(FORMATIONS)
-TARGET_TYPES = ("ato", "pco", "lvlh", "pco_elements")
+TARGET_TYPES = ("ato", "pco", "lvlh", "pco_elements", "elements_delta")
 
 
 def builtin_scenarios() -> dict[str, Path]:
