@@ -13,6 +13,7 @@ import pytest
 import yaml
 from common import ros_test_env, run_demo
 from rosbags.highlevel import AnyReader
+from sample_scenarios import SCENARIO
 
 from msgs_py.bag import read_messages
 from msgs_py.topics import topic_table
@@ -20,29 +21,9 @@ from msgs_py.topics import topic_table
 pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parents[2]
-DURATION_S = 1500.0
 STEP_S = 10.0  # formation_guidance.demo.SIM_STEP_S
-SHORT_SCENARIO = {
-    "name": "short_ato1000_ato900",
-    "chief": {"perigee_alt_m": 550000, "e": 0.025, "i_deg": 97.6, "raan_deg": 99.56},
-    "deputies": [
-        {
-            "name": "deputy1",
-            "initial": {"type": "ato", "separation_m": 1000},
-            "target": {"type": "ato", "separation_m": 900},
-            "thruster": {"accel_max_mps2": 0.0008475},
-        }
-    ],
-    "maneuver": {
-        "method": "stm_corrected",
-        "duration_s": DURATION_S,
-        "t1_s": 10.0,
-        "t2_s": 1100.0,
-        "pos_tol_m": 2.5,
-        "vel_tol_mps": 0.1,
-    },
-    "gravity": {"zonals": [2, 3, 4, 5, 6]},
-}
+SHORT_SCENARIO = SCENARIO
+DURATION_S = SHORT_SCENARIO["maneuver"]["duration_s"]
 
 
 @pytest.fixture(scope="module")
