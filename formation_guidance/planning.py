@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -178,7 +179,22 @@ def plan_from_impulses(
 ) -> Plan:
     """A plan flying LVLH impulses (absolute t, dv) as finite burns, predicted with
     PLAN_INTEGRATOR (Eyer & Damaren 2009 Eq. 6 burns, Eq. 7 overshoot)."""
-    burns = problem.burns(impulses)
+    return plan_from_burns(
+        problem, spec, method, problem.burns(impulses), extra, check_timing=check_timing
+    )
+
+
+def plan_from_burns(
+    problem: TwoImpulseProblem,
+    spec: GuidanceSpec,
+    method: str,
+    burns: list[Burn],
+    extra: dict[str, Any],
+    *,
+    check_timing: bool = True,
+) -> Plan:
+    """A plan flying ``burns``, predicted with PLAN_INTEGRATOR; with ``check_timing`` a
+    PlanningError when a burn ends after the window or two overlap."""
     tf = problem.tf_s
     if check_timing:
         if burns and burns[-1].t_end_s > tf + 1e-9:
@@ -310,7 +326,8 @@ def _plan_stm_corrected(
     spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float
 ) -> Plan:
     """The impulses corrected against the nonlinear model and (t1, t2) re-optimised with that
-    correction (beyond Eyer & Damaren 2009); fixed t1_s, t2_s: the stm plan, corrected."""
+    correction (beyond Eyer & Damaren 2009); where that finds no plan meeting the tolerances,
+    finite-burn targeting (``_plan_finite_burns``). Fixed t1_s, t2_s: the stm plan, corrected."""
     fixed = _fixed_times(spec)
     if fixed is not None:
         plan = plan_two_impulse(spec, chief0, deputy0, *fixed, t0_s=t0_s, method="stm")
@@ -318,19 +335,57 @@ def _plan_stm_corrected(
     from formation_guidance.stm_corrected import optimize_corrected
 
     problem = TwoImpulseProblem.from_spec(spec, chief0, deputy0, t0_s, SEARCH_INTEGRATOR)
-    sol = optimize_corrected(problem)
-    t1, t2 = sol.correction.t_imp
+    t_start = time.perf_counter()
+    try:
+        sol = optimize_corrected(problem)
+        t1, t2 = sol.correction.t_imp
+        info = {
+            "t1_s": sol.t1_s,
+            "t2_s": sol.t2_s,
+            "optimizer": {
+                "propagations": sol.propagations,
+                "wall_s": sol.wall_s,
+                "outer_iterations": sol.outer_iterations,
+            },
+        }
+        impulses = [(t1, sol.u[:3]), (t2, sol.u[3:])]
+        plan = plan_from_impulses(problem, spec, "stm_corrected", impulses, info)
+        if spec.meets(plan.predicted.err):
+            return plan
+        why = "the corrected impulses miss the tolerances as finite burns"
+    except PlanningError as exc:
+        why = str(exc)
+    return _plan_finite_burns(problem, spec, why, time.perf_counter() - t_start)
+
+
+def _plan_finite_burns(
+    problem: TwoImpulseProblem, spec: GuidanceSpec, why: str, spent_s: float
+) -> Plan:
+    """Finite-burn targeting (``finite_burn``) where the impulsive correction failed: two
+    burns centred on HCW impulse times, or N spread burns (a multi-burn plan) where two do
+    not fit; the plan's ``extra.targeting`` says which. PlanningError with the physics when
+    no start converges or the re-flown plan misses the tolerances."""
+    from formation_guidance.finite_burn import refusal, solve_finite_burns
+
+    t_start = time.perf_counter()
+    sol = solve_finite_burns(problem)
     info = {
-        "t1_s": sol.t1_s,
-        "t2_s": sol.t2_s,
-        "optimizer": {
+        "targeting": {
+            "kind": "finite_burn",
+            "burns": len(sol.burns),
+            "multi_burn": len(sol.burns) > 2,
+            "centres_s": [float(c) for c in sol.centres_s],
+            "iterations": sol.iterations,
+            "starts_tried": sol.starts_tried,
             "propagations": sol.propagations,
-            "wall_s": sol.wall_s,
-            "outer_iterations": sol.outer_iterations,
-        },
+            "wall_s": spent_s + time.perf_counter() - t_start,
+            "impulsive_correction": why,
+        }
     }
-    impulses = [(t1, sol.u[:3]), (t2, sol.u[3:])]
-    return plan_from_impulses(problem, spec, "stm_corrected", impulses, info)
+    plan = plan_from_burns(problem, spec, "stm_corrected", sol.burns, info)
+    if not spec.meets(plan.predicted.err):
+        raise refusal(problem, sol.starts_tried)
+    return plan
 
 
 def _plan_baseline(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float) -> Plan:
