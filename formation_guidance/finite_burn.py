@@ -16,14 +16,13 @@ when none converges inside the window, raises a PlanningError that states the ph
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.errors import PlanningError
-from formation_guidance.hcw import hcw_stm
 from formation_guidance.propagator import Burn
 from formation_guidance.two_impulse import TwoImpulseProblem, dv_total
 
@@ -33,6 +32,8 @@ CONVERGED_FRACTION = 1e-4
 FD_STEP_MPS = 1e-5
 FIT_MARGIN = 1.15  # burns may grow by this much during the correction and still fit
 MULTI_BURN_COUNTS = (3, 4, 6, 8)
+PINV_RCOND = 1e-9
+BURN_MODEL_PASSES = 5
 
 
 @dataclass
@@ -78,12 +79,82 @@ def fits(problem: TwoImpulseProblem, burns: Sequence[Burn]) -> bool:
     return ok and all(b0.t_end_s <= b1.t_start_s + 1e-9 for b0, b1 in itertools.pairwise(burns))
 
 
-def impulses_min_norm(problem: TwoImpulseProblem, centres_s: NDArray) -> NDArray:
-    """LVLH impulses (N, 3) at absolute times that reach x_T in the HCW model: Eyer & Damaren
-    2009 Eq. 14 for N = 2, the minimum sum |dv_k|^2 solution for N > 2."""
-    B = np.hstack([hcw_stm(problem.n, problem.tf_s - c)[:, 3:] for c in centres_s])
-    u = np.linalg.lstsq(B, problem.free_response(), rcond=None)[0]
-    return u.reshape(-1, 3)
+def impulses_min_norm(
+    problem: TwoImpulseProblem, centres_s: NDArray, weights: NDArray | None = None
+) -> NDArray:
+    """LVLH dv (N, 3) of burns centred at absolute times that reach x_T in the HCW model of
+    finite burns (``_min_norm_grid``): Eyer & Damaren 2009 Eq. 14 for N = 2 short burns, the
+    least sum w_k |dv_k|^2 for N > 2."""
+    c = np.asarray(centres_s, float)[None, :]
+    return _min_norm_grid(problem, c, weights=weights)[0].reshape(-1, 3)
+
+
+def _min_norm_grid(
+    problem: TwoImpulseProblem,
+    centres_s: NDArray,
+    passes: int = BURN_MODEL_PASSES,
+    weights: NDArray | None = None,
+) -> NDArray:
+    """Minimum-norm LVLH dv (M, 3N), each at its burn's start, for M sets of N burn centres
+    (M, N), in the HCW model of finite burns (``_burn_inputs``): a fixed point in the burn
+    durations, which the inputs depend on. A pseudo-inverse rather than Eq. 14's inverse:
+    two burns one orbit apart make [B1 B2] singular in the cross-track pair only, and with
+    no cross-track demand that pair is still a good start."""
+    c = np.asarray(centres_s, float)
+    T = np.zeros_like(c)
+    rhs = problem.free_response()
+    # Weighted minimum norm, sum w_k |dv_k|^2: columns scaled by w^-1/2, solution back.
+    w = np.ones(c.shape[1]) if weights is None else np.asarray(weights, float)
+    col = np.repeat(w**-0.5, 3)
+    for it in range(passes + 1):
+        start = _starts(problem, c, T)
+        B = np.concatenate(
+            [_burn_inputs(problem, start[:, k], T[:, k]) for k in range(c.shape[1])], axis=2
+        )
+        u = np.einsum("mij,j->mi", np.linalg.pinv(B * col, rcond=PINV_RCOND), rhs) * col
+        if it < passes:
+            T = np.linalg.norm(u.reshape(*c.shape, 3), axis=2) / problem.accel_max_mps2
+    # Not a solution where the pseudo-inverse dropped a demanded direction or the durations
+    # did not settle: the final-state miss, scaled like the Newton residual, must be tiny.
+    scale = np.r_[np.ones(3), np.full(3, 1.0 / problem.n)]
+    miss = np.linalg.norm((np.einsum("mij,mj->mi", B, u) - rhs) * scale, axis=1)
+    u[miss > 1e-3 * (1.0 + np.linalg.norm(rhs * scale))] = np.nan
+    return u
+
+
+def _starts(problem: TwoImpulseProblem, centres_s: NDArray, T_s: NDArray) -> NDArray:
+    """Burn starts (absolute s) centred on the centres, clipped into the window."""
+    lo = problem.t0_s
+    return np.maximum(np.minimum(np.maximum(centres_s - 0.5 * T_s, lo), problem.tf_s - T_s), lo)
+
+
+def _burn_inputs(problem: TwoImpulseProblem, start_s: NDArray, T_s: NDArray) -> NDArray:
+    """HCW final-state response (M, 6, 3) to a unit LVLH dv (direction at the burn start)
+    spread over a burn of T_s from start_s, its direction fixed in ECI, i.e. turning by
+    -n (t - start) about the orbit normal in LVLH (Gauss-Legendre over the burn; an
+    impulse at the start, Eyer & Damaren 2009 Eq. 14's B_i, for T = 0)."""
+    n = problem.n
+    x, w = np.polynomial.legendre.leggauss(6)
+    t = start_s[:, None] + 0.5 * (x + 1.0) * T_s[:, None]  # (M, q)
+    tau, ang = problem.tf_s - t, -n * (t - start_s[:, None])
+    s, c = np.sin(n * tau), np.cos(n * tau)
+    z = np.zeros_like(s)
+    V = np.stack(
+        [
+            np.stack([s / n, 2 * (1 - c) / n, z], -1),
+            np.stack([-2 * (1 - c) / n, (4 * s - 3 * n * tau) / n, z], -1),
+            np.stack([z, z, s / n], -1),
+            np.stack([c, 2 * s, z], -1),
+            np.stack([-2 * s, 4 * c - 3, z], -1),
+            np.stack([z, z, c], -1),
+        ],
+        axis=-2,
+    )  # (M, q, 6, 3)
+    ca, sa, o, i = np.cos(ang), np.sin(ang), np.zeros_like(ang), np.ones_like(ang)
+    R = np.stack(
+        [np.stack([ca, -sa, o], -1), np.stack([sa, ca, o], -1), np.stack([o, o, i], -1)], -2
+    )
+    return np.einsum("q,mqij,mqjk->mik", 0.5 * w, V, R)
 
 
 def two_burn_centres(problem: TwoImpulseProblem, n_grid: int = 48, max_starts: int = 3):
@@ -101,11 +172,11 @@ def two_burn_centres(problem: TwoImpulseProblem, n_grid: int = 48, max_starts: i
     sel = C1.ravel() < C2.ravel()
     c1, c2 = C1.ravel()[sel], C2.ravel()[sel]
     for _ in range(3):
-        u = problem.linear_impulses_grid(c1, c2)
+        u = _min_norm_grid(problem, np.stack([c1, c2], axis=1))
         T = FIT_MARGIN * np.linalg.norm(np.nan_to_num(u).reshape(-1, 2, 3), axis=2) / a
         c1 = np.maximum(c1, t0 + 0.5 * T[:, 0])
         c2 = np.minimum(c2, tf - 0.5 * T[:, 1])
-    u = problem.linear_impulses_grid(c1, c2)
+    u = _min_norm_grid(problem, np.stack([c1, c2], axis=1))
     T = FIT_MARGIN * np.linalg.norm(np.nan_to_num(u).reshape(-1, 2, 3), axis=2) / a
     ok = np.all(np.isfinite(u), axis=1)
     ok &= (c1 - 0.5 * T[:, 0] >= t0 - 1e-9) & (c2 + 0.5 * T[:, 1] <= tf + 1e-9)
@@ -162,7 +233,7 @@ def target_burns(
     for it in range(1, max_iter + 1):  # noqa: B007 (reported after the loop)
         if np.all(np.abs(err) <= goal):
             break
-        step = -np.linalg.lstsq(J * scale[:, None], err * scale, rcond=None)[0]
+        step = -np.linalg.pinv(J * scale[:, None], rcond=PINV_RCOND) @ (err * scale)
         x_try = x + alpha * step
         err_try, J_try = fly(x_try)
         r_try = float(np.linalg.norm(err_try * scale))
@@ -184,35 +255,69 @@ def target_burns(
     )
 
 
-def _lvlh_to_eci(problem: TwoImpulseProblem, centres: NDArray, u_lvlh: NDArray) -> NDArray:
-    return np.einsum("kji,kj->ki", problem.dcms(centres), u_lvlh)
+def _initial_dv_eci(problem: TwoImpulseProblem, centres: NDArray, weights: NDArray) -> NDArray:
+    """The HCW finite-burn dv (``impulses_min_norm``) in ECI (N, 3), each rotated with the
+    chief's LVLH at its burn start."""
+    u = impulses_min_norm(problem, centres, weights)
+    T = np.linalg.norm(u, axis=1) / problem.accel_max_mps2
+    C = problem.dcms(_starts(problem, np.asarray(centres, float), T))
+    return np.einsum("kji,kj->ki", C, u)
 
 
-def candidate_starts(problem: TwoImpulseProblem) -> list[NDArray]:
+def fit_centres(problem: TwoImpulseProblem, centres_s: NDArray, passes: int = 8):
+    """Move burn centres (absolute s) until their HCW minimum-norm burns, FIT_MARGIN longer,
+    lie inside the window without overlapping; None when they do not fit.
+
+    Each pass clips the burns to the edges and pushes them apart (forwards, then
+    backwards), and re-weights the minimum norm so burns longer than their share of the
+    window (the edge burns, where the unweighted solution puts most dv) give dv to the rest.
+    Returns (centres, weights).
+    """
+    c = np.array(centres_s, float)
+    w = np.ones(c.size)
+    t0, tf, a, D = problem.t0_s, problem.tf_s, problem.accel_max_mps2, problem.duration_s
+    for _ in range(passes):
+        T = FIT_MARGIN * np.linalg.norm(impulses_min_norm(problem, c, w), axis=1) / a
+        if not np.all(np.isfinite(T)):
+            return None
+        if _fit(c, T, t0, tf):
+            return c, w
+        w = w * np.maximum(1.0, T / (D / c.size)) ** 2
+        c = np.clip(c, t0 + 0.5 * T, tf - 0.5 * T)
+        for k in range(1, c.size):
+            c[k] = max(c[k], c[k - 1] + 0.5 * (T[k - 1] + T[k]))
+        for k in range(c.size - 2, -1, -1):
+            c[k] = min(c[k], c[k + 1] - 0.5 * (T[k + 1] + T[k]))
+    T = FIT_MARGIN * np.linalg.norm(impulses_min_norm(problem, c, w), axis=1) / a
+    return (c, w) if np.all(np.isfinite(T)) and _fit(c, T, t0, tf) else None
+
+
+def _fit(c: NDArray, T: NDArray, t0: float, tf: float) -> bool:
+    lo, hi = c - 0.5 * T, c + 0.5 * T
+    return bool(lo[0] >= t0 - 1e-9 and hi[-1] <= tf + 1e-9 and np.all(hi[:-1] <= lo[1:] + 1e-9))
+
+
+def candidate_starts(problem: TwoImpulseProblem) -> Iterator[tuple[NDArray, NDArray]]:
     """Burn centres to start the targeting from, in the order tried: the distinct cheapest
-    two-burn pairs that fit, then N spread burns for N in MULTI_BURN_COUNTS whose HCW
-    minimum-norm burns each fit their slot."""
-    starts = [np.array(c) for c in two_burn_centres(problem)]
-    a, D = problem.accel_max_mps2, problem.duration_s
-    for count in MULTI_BURN_COUNTS:
+    two-burn pairs that fit, then N spread burns (N in MULTI_BURN_COUNTS, moved by
+    ``fit_centres``) whose HCW minimum-norm burns fit the window; (centres, weights)."""
+    for c in two_burn_centres(problem):
+        yield np.array(c), np.ones(2)
+    for count in MULTI_BURN_COUNTS:  # only built when every two-burn start failed
         for offset in (0.5, 0.3, 0.7):
-            c = spread_centres(problem, count, offset)
-            T = FIT_MARGIN * np.linalg.norm(impulses_min_norm(problem, c), axis=1) / a
-            lo = np.r_[problem.t0_s, c[:-1] + 0.5 * T[:-1]]
-            room = np.minimum(c - lo, np.r_[c[1:] - 0.5 * T[1:], problem.tf_s] - c)
-            if np.all(0.5 * T <= room) and T.sum() < D:
-                starts.append(c)
+            fit = fit_centres(problem, spread_centres(problem, count, offset))
+            if fit is not None:
+                yield fit
                 break
-    return starts
 
 
 def linear_dv_estimate(problem: TwoImpulseProblem, n_grid: int = 48) -> float:
-    """Least HCW two-impulse dv (m/s) over all start-time pairs, timing ignored: what any
-    plan needs at least, for messages."""
+    """Least HCW two-impulse dv (m/s) over all impulse-time pairs, burn lengths ignored:
+    about what any plan needs at least, for messages."""
     c = problem.t0_s + np.linspace(0.0, problem.duration_s, n_grid + 1)
     C1, C2 = np.meshgrid(c, c, indexing="ij")
     sel = C1.ravel() < C2.ravel()
-    u = problem.linear_impulses_grid(C1.ravel()[sel], C2.ravel()[sel])
+    u = _min_norm_grid(problem, np.stack([C1.ravel()[sel], C2.ravel()[sel]], axis=1), 0)
     dv = dv_total(u)
     return float(np.nanmin(dv)) if np.isfinite(dv).any() else float("nan")
 
@@ -233,15 +338,14 @@ def solve_finite_burns(problem: TwoImpulseProblem) -> FiniteBurnSolution:
     """The first start of ``candidate_starts`` whose targeting converges with the burns
     inside the window and not overlapping; PlanningError (``refusal``) when none does."""
     props0 = problem.propagations
-    starts = candidate_starts(problem)
-    for k, centres in enumerate(starts, start=1):
-        u = impulses_min_norm(problem, centres)
+    k = 0
+    for k, (centres, weights) in enumerate(candidate_starts(problem), start=1):
         try:
-            sol = target_burns(problem, centres, _lvlh_to_eci(problem, centres, u))
+            sol = target_burns(problem, centres, _initial_dv_eci(problem, centres, weights))
         except PlanningError:
             continue
         if fits(problem, sol.burns):
             sol.starts_tried = k
             sol.propagations = problem.propagations - props0
             return sol
-    raise refusal(problem, len(starts))
+    raise refusal(problem, k)
