@@ -1,5 +1,6 @@
 """Seeded random LEO reconfigurations through ``plan_maneuver`` (stm_corrected): success by
-category, re-simulated with PLAN_INTEGRATOR, and wall time per plan.
+category, re-simulated with PLAN_INTEGRATOR, dv against the HCW impulsive optimum
+(``linear_dv_estimate``, burn lengths ignored) and wall time per plan.
 
 The envelope of issue 10 (a 6750-7500 km, e 0.0005-0.03, any inclination, ATO or PCO of 50 m
 to 2 km in either direction, 5e-4 to 5e-3 m/s^2, windows of 0.5 to 2 orbits). An interim
@@ -17,8 +18,10 @@ from collections import defaultdict
 import numpy as np
 
 from formation_guidance.errors import PlanningError
+from formation_guidance.finite_burn import linear_dv_estimate
 from formation_guidance.planning import plan_maneuver
 from formation_guidance.scenario import load_scenario
+from formation_guidance.two_impulse import TwoImpulseProblem
 from formation_sim.offline import simulate_scenario
 
 
@@ -71,6 +74,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     table: dict[str, list[int]] = defaultdict(lambda: [0, 0, 0, 0])  # ok, refused, bad, n
     times = []
+    ratios: dict[str, list[float]] = defaultdict(list)
     for k in range(args.cases):
         cat, data = random_case(rng, k)
         sc = load_scenario(data)
@@ -86,6 +90,8 @@ def main() -> None:
             e = simulate_scenario(sc, [plan])["errors_vs_target"]["deputy1"]
             met = sc.guidance_spec("deputy1").meets(np.r_[e["pos_err_m"], e["vel_err_mps"]])
             outcome = 0 if met else 2
+            bound = linear_dv_estimate(TwoImpulseProblem.from_spec(sc.guidance_spec(), x[0], x[1]))
+            ratios[cat].append(plan.predicted.dv_total_mps / bound)
             why = (
                 f"{len(plan.burns)} burns, dv {plan.predicted.dv_total_mps:.4f} Ex {e['Ex_m']:.2e}"
             )
@@ -94,13 +100,17 @@ def main() -> None:
         if args.verbose:
             word = ("ok", "refused", "MISSED")[outcome]
             print(f"{data['name']} {cat:9s} {times[-1]:6.2f}s {word:8s} {why}", flush=True)
-    print(f"{'category':10s} {'cases':>6s} {'planned':>8s} {'refused':>8s} {'missed':>7s}")
+    head = f"{'category':10s} {'cases':>6s} {'planned':>8s} {'refused':>8s} {'missed':>7s}"
+    print(head + "  dv/impulsive (median, max)")
     tot = np.zeros(4, int)
     for cat in sorted(table):
         ok, ref, bad, n = table[cat]
         tot += table[cat]
-        print(f"{cat:10s} {n:6d} {ok:8d} {ref:8d} {bad:7d}")
-    print(f"{'all':10s} {tot[3]:6d} {tot[0]:8d} {tot[1]:8d} {tot[2]:7d}")
+        r = np.array(ratios[cat]) if ratios[cat] else np.full(1, np.nan)
+        print(f"{cat:10s} {n:6d} {ok:8d} {ref:8d} {bad:7d}  {np.median(r):.2f} {r.max():.2f}")
+    r = np.concatenate([v for v in ratios.values()] or [np.full(1, np.nan)])
+    row = f"{'all':10s} {tot[3]:6d} {tot[0]:8d} {tot[1]:8d} {tot[2]:7d}"
+    print(f"{row}  {np.median(r):.2f} {r.max():.2f}")
     t = np.array(times)
     print(f"plan time: median {np.median(t):.2f} s, worst {t.max():.2f} s")
 

@@ -327,25 +327,40 @@ def refusal(problem: TwoImpulseProblem, tried: int) -> PlanningError:
     dv = linear_dv_estimate(problem)
     a, D = problem.accel_max_mps2, problem.duration_s
     t_on = dv / a
+    why = (
+        f"no finite-burn plan from {tried} starts met the tolerances inside the window"
+        if tried
+        else "no schedule of 2 to 8 burns fits the window even in the linear model"
+    )
     return PlanningError(
         f"needs about {dv:.2g} m/s: {t_on:.0f} s of thrust at {a:.2g} m/s^2, "
-        f"{100 * t_on / D:.0f}% of the {D:.0f} s window; no finite-burn plan from {tried} "
-        "starts met the tolerances inside the window; lengthen the window or use lyapunov"
+        f"{100 * t_on / D:.0f}% of the {D:.0f} s window; {why}; "
+        "lengthen the window or use lyapunov"
     )
 
 
 def solve_finite_burns(problem: TwoImpulseProblem) -> FiniteBurnSolution:
-    """The first start of ``candidate_starts`` whose targeting converges with the burns
-    inside the window and not overlapping; PlanningError (``refusal``) when none does."""
+    """The least-dv solution of ``candidate_starts`` whose targeting converges with the
+    burns inside the window and not overlapping: every two-burn start is tried (they are
+    distinct local optima of the linear model, and the nonlinear cost can order them
+    differently), multi-burn starts only when none of those converges, the first that does.
+    PlanningError (``refusal``) when none does."""
     props0 = problem.propagations
+    best: FiniteBurnSolution | None = None
     k = 0
-    for k, (centres, weights) in enumerate(candidate_starts(problem), start=1):
+    for k, (centres, weights) in enumerate(candidate_starts(problem), start=1):  # noqa: B007
+        if best is not None and centres.size > 2:
+            break
         try:
             sol = target_burns(problem, centres, _initial_dv_eci(problem, centres, weights))
         except PlanningError:
             continue
-        if fits(problem, sol.burns):
-            sol.starts_tried = k
-            sol.propagations = problem.propagations - props0
-            return sol
-    raise refusal(problem, k)
+        if fits(problem, sol.burns) and (best is None or sol.dv_mps < best.dv_mps):
+            best = sol
+            if centres.size > 2:
+                break
+    if best is None:
+        raise refusal(problem, k)
+    best.starts_tried = k
+    best.propagations = problem.propagations - props0
+    return best
