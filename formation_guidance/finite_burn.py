@@ -34,6 +34,8 @@ FIT_MARGIN = 1.15  # burns may grow by this much during the correction and still
 MULTI_BURN_COUNTS = (3, 4, 6, 8)
 PINV_RCOND = 1e-9
 BURN_MODEL_PASSES = 5
+# A burn held in LVLH is flown as ECI-fixed segments turning at most this much (rad) each.
+SEGMENT_ANGLE_RAD = 0.1
 
 
 @dataclass
@@ -42,7 +44,8 @@ class FiniteBurnSolution:
 
     burns: list[Burn]
     centres_s: NDArray
-    dv_eci: NDArray  # (N, 3)
+    dv: NDArray  # (N, 3): ECI, or LVLH for burns held in LVLH (``segments``)
+    segments: NDArray | None  # ECI-fixed segments per LVLH-held burn; None: ECI-fixed burns
     err: NDArray  # [x~, v~] on the search integrator
     iterations: int
     propagations: int
@@ -50,24 +53,45 @@ class FiniteBurnSolution:
 
     @property
     def dv_mps(self) -> float:
-        return float(np.linalg.norm(self.dv_eci, axis=1).sum())
+        return float(np.linalg.norm(self.dv, axis=1).sum())
 
 
-def burns_at(problem: TwoImpulseProblem, centres_s: NDArray, dv_eci: NDArray) -> list[Burn]:
-    """Burns of ECI delta-v ``dv_eci`` (N, 3) centred on ``centres_s`` (absolute s), each
-    clipped into [t0, tf]; ``dv_lvlh_mps`` records dv in the chief's LVLH at the burn start."""
+def burns_at(
+    problem: TwoImpulseProblem,
+    centres_s: NDArray,
+    dv: NDArray,
+    segments: NDArray | None = None,
+) -> list[Burn]:
+    """Burns of delta-v ``dv`` (N, 3) centred on ``centres_s`` (absolute s), each clipped
+    into [t0, tf]; ``dv_lvlh_mps`` records dv in the chief's LVLH at each burn's start.
+
+    ``segments`` None: ``dv`` is ECI and each burn is fixed in ECI. Otherwise ``dv`` is LVLH
+    and burn k is held in LVLH, flown as ``segments[k]`` equal back-to-back ECI-fixed burns,
+    each pointed along dv from the chief's LVLH at its own start.
+    """
     a = problem.accel_max_mps2
-    mags = np.linalg.norm(dv_eci, axis=1)
+    mags = np.linalg.norm(dv, axis=1)
     keep = mags > 1e-12
     if not keep.any():
         return []
     T = mags[keep] / a
-    starts = np.clip(np.asarray(centres_s)[keep] - 0.5 * T, problem.t0_s, problem.tf_s - T)
-    starts = np.maximum(starts, problem.t0_s)
-    C = problem.dcms(starts)
+    starts = _starts(problem, np.asarray(centres_s, float)[keep], T)
+    units = dv[keep] / mags[keep, None]
+    if segments is None:
+        C = problem.dcms(starts)
+        return [
+            Burn(1, t, dur, a * d, m * (Ck @ d))
+            for t, dur, d, m, Ck in zip(starts, T, units, mags[keep], C, strict=True)
+        ]
+    m = np.asarray(segments, int)[keep]
+    k = np.repeat(np.arange(m.size), m)
+    j = np.concatenate([np.arange(mk) for mk in m])
+    h = (T / m)[k]
+    t = starts[k] + j * h
+    C = problem.dcms(t)
     return [
-        Burn(1, t, dur, a * dv / m, Ck @ dv)
-        for t, dur, dv, m, Ck in zip(starts, T, dv_eci[keep], mags[keep], C, strict=True)
+        Burn(1, tj, hj, a * (Cj.T @ units[kj]), a * hj * units[kj])
+        for tj, hj, Cj, kj in zip(t, h, C, k, strict=True)
     ]
 
 
@@ -80,13 +104,17 @@ def fits(problem: TwoImpulseProblem, burns: Sequence[Burn]) -> bool:
 
 
 def impulses_min_norm(
-    problem: TwoImpulseProblem, centres_s: NDArray, weights: NDArray | None = None
+    problem: TwoImpulseProblem,
+    centres_s: NDArray,
+    weights: NDArray | None = None,
+    hold: bool = False,
+    rhs: NDArray | None = None,
 ) -> NDArray:
     """LVLH dv (N, 3) of burns centred at absolute times that reach x_T in the HCW model of
     finite burns (``_min_norm_grid``): Eyer & Damaren 2009 Eq. 14 for N = 2 short burns, the
     least sum w_k |dv_k|^2 for N > 2."""
     c = np.asarray(centres_s, float)[None, :]
-    return _min_norm_grid(problem, c, weights=weights)[0].reshape(-1, 3)
+    return _min_norm_grid(problem, c, weights=weights, hold=hold, rhs=rhs)[0].reshape(-1, 3)
 
 
 def _min_norm_grid(
@@ -94,6 +122,8 @@ def _min_norm_grid(
     centres_s: NDArray,
     passes: int = BURN_MODEL_PASSES,
     weights: NDArray | None = None,
+    hold: bool = False,
+    rhs: NDArray | None = None,
 ) -> NDArray:
     """Minimum-norm LVLH dv (M, 3N), each at its burn's start, for M sets of N burn centres
     (M, N), in the HCW model of finite burns (``_burn_inputs``): a fixed point in the burn
@@ -102,23 +132,29 @@ def _min_norm_grid(
     no cross-track demand that pair is still a good start."""
     c = np.asarray(centres_s, float)
     T = np.zeros_like(c)
-    rhs = problem.free_response()
+    rhs = problem.free_response() if rhs is None else rhs
     # Weighted minimum norm, sum w_k |dv_k|^2: columns scaled by w^-1/2, solution back.
     w = np.ones(c.shape[1]) if weights is None else np.asarray(weights, float)
     col = np.repeat(w**-0.5, 3)
-    for it in range(passes + 1):
+
+    def inputs(T: NDArray) -> NDArray:
         start = _starts(problem, c, T)
-        B = np.concatenate(
-            [_burn_inputs(problem, start[:, k], T[:, k]) for k in range(c.shape[1])], axis=2
+        return np.concatenate(
+            [_burn_inputs(problem, start[:, k], T[:, k], hold) for k in range(c.shape[1])],
+            axis=2,
         )
+
+    for _ in range(passes + 1):
+        B = inputs(T)
         u = np.einsum("mij,j->mi", np.linalg.pinv(B * col, rcond=PINV_RCOND), rhs) * col
-        if it < passes:
-            T = np.linalg.norm(u.reshape(*c.shape, 3), axis=2) / problem.accel_max_mps2
+        T = np.linalg.norm(u.reshape(*c.shape, 3), axis=2) / problem.accel_max_mps2
+    if passes:
+        B = inputs(T)  # the model at the durations of the dv found
     # Not a solution where the pseudo-inverse dropped a demanded direction or the durations
-    # did not settle: the final-state miss, scaled like the Newton residual, must be tiny.
+    # did not settle: the final-state miss, scaled like the Newton residual, must be small.
     scale = np.r_[np.ones(3), np.full(3, 1.0 / problem.n)]
     miss = np.linalg.norm((np.einsum("mij,mj->mi", B, u) - rhs) * scale, axis=1)
-    u[miss > 1e-3 * (1.0 + np.linalg.norm(rhs * scale))] = np.nan
+    u[miss > 1e-2 * (1.0 + np.linalg.norm(rhs * scale))] = np.nan
     return u
 
 
@@ -128,15 +164,18 @@ def _starts(problem: TwoImpulseProblem, centres_s: NDArray, T_s: NDArray) -> NDA
     return np.maximum(np.minimum(np.maximum(centres_s - 0.5 * T_s, lo), problem.tf_s - T_s), lo)
 
 
-def _burn_inputs(problem: TwoImpulseProblem, start_s: NDArray, T_s: NDArray) -> NDArray:
+def _burn_inputs(
+    problem: TwoImpulseProblem, start_s: NDArray, T_s: NDArray, hold: bool = False
+) -> NDArray:
     """HCW final-state response (M, 6, 3) to a unit LVLH dv (direction at the burn start)
     spread over a burn of T_s from start_s, its direction fixed in ECI, i.e. turning by
     -n (t - start) about the orbit normal in LVLH (Gauss-Legendre over the burn; an
-    impulse at the start, Eyer & Damaren 2009 Eq. 14's B_i, for T = 0)."""
+    impulse at the start, Eyer & Damaren 2009 Eq. 14's B_i, for T = 0); ``hold``: the
+    direction held in LVLH instead."""
     n = problem.n
     x, w = np.polynomial.legendre.leggauss(6)
     t = start_s[:, None] + 0.5 * (x + 1.0) * T_s[:, None]  # (M, q)
-    tau, ang = problem.tf_s - t, -n * (t - start_s[:, None])
+    tau, ang = problem.tf_s - t, -n * (t - start_s[:, None]) * (not hold)
     s, c = np.sin(n * tau), np.cos(n * tau)
     z = np.zeros_like(s)
     V = np.stack(
@@ -157,7 +196,13 @@ def _burn_inputs(problem: TwoImpulseProblem, start_s: NDArray, T_s: NDArray) -> 
     return np.einsum("q,mqij,mqjk->mik", 0.5 * w, V, R)
 
 
-def two_burn_centres(problem: TwoImpulseProblem, n_grid: int = 48, max_starts: int = 3):
+def two_burn_centres(
+    problem: TwoImpulseProblem,
+    n_grid: int = 48,
+    max_starts: int = 3,
+    hold: bool = False,
+    rhs: NDArray | None = None,
+):
     """Up to ``max_starts`` (c1, c2) pairs (absolute s), cheapest HCW dv first, whose centred
     burns fit the window with FIT_MARGIN room; [] when no pair does.
 
@@ -172,11 +217,11 @@ def two_burn_centres(problem: TwoImpulseProblem, n_grid: int = 48, max_starts: i
     sel = C1.ravel() < C2.ravel()
     c1, c2 = C1.ravel()[sel], C2.ravel()[sel]
     for _ in range(3):
-        u = _min_norm_grid(problem, np.stack([c1, c2], axis=1))
+        u = _min_norm_grid(problem, np.stack([c1, c2], axis=1), hold=hold, rhs=rhs)
         T = FIT_MARGIN * np.linalg.norm(np.nan_to_num(u).reshape(-1, 2, 3), axis=2) / a
         c1 = np.maximum(c1, t0 + 0.5 * T[:, 0])
         c2 = np.minimum(c2, tf - 0.5 * T[:, 1])
-    u = _min_norm_grid(problem, np.stack([c1, c2], axis=1))
+    u = _min_norm_grid(problem, np.stack([c1, c2], axis=1), hold=hold, rhs=rhs)
     T = FIT_MARGIN * np.linalg.norm(np.nan_to_num(u).reshape(-1, 2, 3), axis=2) / a
     ok = np.all(np.isfinite(u), axis=1)
     ok &= (c1 - 0.5 * T[:, 0] >= t0 - 1e-9) & (c2 + 0.5 * T[:, 1] <= tf + 1e-9)
@@ -201,11 +246,13 @@ def spread_centres(problem: TwoImpulseProblem, count: int, offset: float = 0.5) 
 def target_burns(
     problem: TwoImpulseProblem,
     centres_s: NDArray,
-    dv_eci0: NDArray,
+    dv0: NDArray,
+    segments: NDArray | None = None,
     *,
     max_iter: int = 15,
 ) -> FiniteBurnSolution:
-    """Damped Newton on the ECI delta-v of burns centred on ``centres_s`` (absolute s).
+    """Damped Newton on the delta-v of burns centred on ``centres_s`` (absolute s): ECI
+    vectors, or LVLH ones for burns held in LVLH (``segments``, as ``burns_at``).
 
     Residual: the LVLH error at t_f, velocity scaled by 1/n to metres. Step: minimum-norm
     least squares (square for two burns). Each iteration flies the trial point and its 3N
@@ -213,7 +260,7 @@ def target_burns(
     residual halves the step. Raises PlanningError when it does not converge.
     """
     centres = np.asarray(centres_s, float)
-    x = np.asarray(dv_eci0, float).ravel()
+    x = np.asarray(dv0, float).ravel()
     m = x.size
     scale = np.r_[np.ones(3), np.full(3, 1.0 / problem.n)]
     tol = np.r_[np.full(3, problem.pos_tol_m), np.full(3, problem.vel_tol_mps)]
@@ -222,7 +269,7 @@ def target_burns(
 
     def fly(x_trial: NDArray) -> tuple[NDArray, NDArray]:
         pts = [x_trial] + [x_trial + FD_STEP_MPS * np.eye(m)[k] for k in range(m)]
-        sets = [burns_at(problem, centres, p.reshape(-1, 3)) for p in pts]
+        sets = [burns_at(problem, centres, p.reshape(-1, 3), segments) for p in pts]
         errs = np.array([e.err for e in problem.evaluate(sets)])
         return errs[0], (errs[1:] - errs[0]).T / FD_STEP_MPS
 
@@ -251,20 +298,33 @@ def target_burns(
         )
     dv = x.reshape(-1, 3)
     return FiniteBurnSolution(
-        burns_at(problem, centres, dv), centres, dv, err, it, problem.propagations - props0, 1
-    )
+        burns_at(problem, centres, dv, segments), centres, dv, segments, err, it,
+        problem.propagations - props0, 1,
+    )  # fmt: skip
 
 
-def _initial_dv_eci(problem: TwoImpulseProblem, centres: NDArray, weights: NDArray) -> NDArray:
-    """The HCW finite-burn dv (``impulses_min_norm``) in ECI (N, 3), each rotated with the
-    chief's LVLH at its burn start."""
-    u = impulses_min_norm(problem, centres, weights)
+def _initial_dv(
+    problem: TwoImpulseProblem, centres: NDArray, weights: NDArray, hold: bool, rhs: NDArray
+) -> tuple[NDArray, NDArray | None]:
+    """The HCW finite-burn dv (``impulses_min_norm``) as ``target_burns`` takes it, and the
+    segments: in ECI (each rotated with the chief's LVLH at its burn start) and None, or
+    held in LVLH with enough segments that each turns at most SEGMENT_ANGLE_RAD."""
+    u = impulses_min_norm(problem, centres, weights, hold, rhs)
     T = np.linalg.norm(u, axis=1) / problem.accel_max_mps2
+    if hold:
+        segs = np.maximum(1, np.ceil(FIT_MARGIN * T * problem.n / SEGMENT_ANGLE_RAD))
+        return u, segs.astype(int)
     C = problem.dcms(_starts(problem, np.asarray(centres, float), T))
-    return np.einsum("kji,kj->ki", C, u)
+    return np.einsum("kji,kj->ki", C, u), None
 
 
-def fit_centres(problem: TwoImpulseProblem, centres_s: NDArray, passes: int = 8):
+def fit_centres(
+    problem: TwoImpulseProblem,
+    centres_s: NDArray,
+    passes: int = 8,
+    hold: bool = False,
+    rhs: NDArray | None = None,
+):
     """Move burn centres (absolute s) until their HCW minimum-norm burns, FIT_MARGIN longer,
     lie inside the window without overlapping; None when they do not fit.
 
@@ -277,7 +337,7 @@ def fit_centres(problem: TwoImpulseProblem, centres_s: NDArray, passes: int = 8)
     w = np.ones(c.size)
     t0, tf, a, D = problem.t0_s, problem.tf_s, problem.accel_max_mps2, problem.duration_s
     for _ in range(passes):
-        T = FIT_MARGIN * np.linalg.norm(impulses_min_norm(problem, c, w), axis=1) / a
+        T = FIT_MARGIN * np.linalg.norm(impulses_min_norm(problem, c, w, hold, rhs), axis=1) / a
         if not np.all(np.isfinite(T)):
             return None
         if _fit(c, T, t0, tf):
@@ -288,7 +348,7 @@ def fit_centres(problem: TwoImpulseProblem, centres_s: NDArray, passes: int = 8)
             c[k] = max(c[k], c[k - 1] + 0.5 * (T[k - 1] + T[k]))
         for k in range(c.size - 2, -1, -1):
             c[k] = min(c[k], c[k + 1] - 0.5 * (T[k + 1] + T[k]))
-    T = FIT_MARGIN * np.linalg.norm(impulses_min_norm(problem, c, w), axis=1) / a
+    T = FIT_MARGIN * np.linalg.norm(impulses_min_norm(problem, c, w, hold, rhs), axis=1) / a
     return (c, w) if np.all(np.isfinite(T)) and _fit(c, T, t0, tf) else None
 
 
@@ -297,34 +357,53 @@ def _fit(c: NDArray, T: NDArray, t0: float, tf: float) -> bool:
     return bool(lo[0] >= t0 - 1e-9 and hi[-1] <= tf + 1e-9 and np.all(hi[:-1] <= lo[1:] + 1e-9))
 
 
-def candidate_starts(problem: TwoImpulseProblem) -> Iterator[tuple[NDArray, NDArray]]:
-    """Burn centres to start the targeting from, in the order tried: the distinct cheapest
-    two-burn pairs that fit, then N spread burns (N in MULTI_BURN_COUNTS, moved by
-    ``fit_centres``) whose HCW minimum-norm burns fit the window; (centres, weights)."""
-    for c in two_burn_centres(problem):
-        yield np.array(c), np.ones(2)
-    for count in MULTI_BURN_COUNTS:  # only built when every two-burn start failed
+Start = tuple[NDArray, NDArray, bool]  # burn centres (absolute s), weights, held in LVLH
+
+
+def candidate_starts(problem: TwoImpulseProblem, rhs: NDArray) -> Iterator[list[Start]]:
+    """Groups of starts for the targeting, in the order tried, each built only when asked
+    for: the distinct cheapest two-burn centre pairs that fit, with burns fixed in ECI, then
+    the same with burns held in LVLH (long burns lose less to the turning frame), then N
+    spread burns (N in MULTI_BURN_COUNTS, moved by ``fit_centres``), ECI-fixed and then held
+    in LVLH, one group per N. ``rhs``: what the burns must add (``demand``)."""
+    for hold in (False, True):
+        yield [
+            (np.array(c), np.ones(2), hold) for c in two_burn_centres(problem, hold=hold, rhs=rhs)
+        ]
+    for count, hold in itertools.product(MULTI_BURN_COUNTS, (False, True)):
         for offset in (0.5, 0.3, 0.7):
-            fit = fit_centres(problem, spread_centres(problem, count, offset))
+            fit = fit_centres(problem, spread_centres(problem, count, offset), hold=hold, rhs=rhs)
             if fit is not None:
-                yield fit
+                yield [(*fit, hold)]
                 break
 
 
-def linear_dv_estimate(problem: TwoImpulseProblem, n_grid: int = 48) -> float:
+def demand(problem: TwoImpulseProblem) -> NDArray:
+    """What the burns must add to the final LVLH state, -(coast miss): the nonlinear coast
+    (one propagation) replaces Eq. 14's HCW free response x_T - Phi x0, so the linear
+    starts already account for J2 and eccentricity drift (an HCW-form ATO or PCO in an
+    eccentric orbit drifts tens of metres an orbit; picking burn times without knowing
+    that can put the burns where correcting it costs metres per second)."""
+    return -problem.evaluate([[]])[0].err
+
+
+def linear_dv_estimate(
+    problem: TwoImpulseProblem, n_grid: int = 48, rhs: NDArray | None = None
+) -> float:
     """Least HCW two-impulse dv (m/s) over all impulse-time pairs, burn lengths ignored:
     about what any plan needs at least, for messages."""
     c = problem.t0_s + np.linspace(0.0, problem.duration_s, n_grid + 1)
     C1, C2 = np.meshgrid(c, c, indexing="ij")
     sel = C1.ravel() < C2.ravel()
-    u = _min_norm_grid(problem, np.stack([C1.ravel()[sel], C2.ravel()[sel]], axis=1), 0)
+    c = np.stack([C1.ravel()[sel], C2.ravel()[sel]], axis=1)
+    u = _min_norm_grid(problem, c, 0, rhs=rhs)
     dv = dv_total(u)
     return float(np.nanmin(dv)) if np.isfinite(dv).any() else float("nan")
 
 
-def refusal(problem: TwoImpulseProblem, tried: int) -> PlanningError:
+def refusal(problem: TwoImpulseProblem, tried: int, rhs: NDArray | None = None) -> PlanningError:
     """The error of a case no start could plan, with the physics in numbers."""
-    dv = linear_dv_estimate(problem)
+    dv = linear_dv_estimate(problem, rhs=rhs)
     a, D = problem.accel_max_mps2, problem.duration_s
     t_on = dv / a
     why = (
@@ -340,27 +419,26 @@ def refusal(problem: TwoImpulseProblem, tried: int) -> PlanningError:
 
 
 def solve_finite_burns(problem: TwoImpulseProblem) -> FiniteBurnSolution:
-    """The least-dv solution of ``candidate_starts`` whose targeting converges with the
-    burns inside the window and not overlapping: every two-burn start is tried (they are
-    distinct local optima of the linear model, and the nonlinear cost can order them
-    differently), multi-burn starts only when none of those converges, the first that does.
-    PlanningError (``refusal``) when none does."""
+    """The least-dv converged solution of the first group of ``candidate_starts`` that has
+    one, its burns inside the window and not overlapping (the two-burn starts are distinct
+    local optima of the linear model, and the nonlinear cost can order them differently).
+    PlanningError (``refusal``) when no start converges."""
     props0 = problem.propagations
-    best: FiniteBurnSolution | None = None
-    k = 0
-    for k, (centres, weights) in enumerate(candidate_starts(problem), start=1):  # noqa: B007
-        if best is not None and centres.size > 2:
-            break
-        try:
-            sol = target_burns(problem, centres, _initial_dv_eci(problem, centres, weights))
-        except PlanningError:
-            continue
-        if fits(problem, sol.burns) and (best is None or sol.dv_mps < best.dv_mps):
-            best = sol
-            if centres.size > 2:
-                break
-    if best is None:
-        raise refusal(problem, k)
-    best.starts_tried = k
-    best.propagations = problem.propagations - props0
-    return best
+    rhs = demand(problem)
+    tried = 0
+    for group in candidate_starts(problem, rhs):
+        best: FiniteBurnSolution | None = None
+        for centres, weights, hold in group:
+            tried += 1
+            dv0, segments = _initial_dv(problem, centres, weights, hold, rhs)
+            try:
+                sol = target_burns(problem, centres, dv0, segments)
+            except PlanningError:
+                continue
+            if fits(problem, sol.burns) and (best is None or sol.dv_mps < best.dv_mps):
+                best = sol
+        if best is not None:
+            best.starts_tried = tried
+            best.propagations = problem.propagations - props0
+            return best
+    raise refusal(problem, tried, rhs)

@@ -374,6 +374,8 @@ def _plan_finite_burns(
             "kind": "finite_burn",
             "burns": len(sol.burns),
             "multi_burn": len(sol.burns) > 2,
+            "lvlh_held": sol.segments is not None,
+            "segments_per_burn": None if sol.segments is None else sol.segments.tolist(),
             "centres_s": [float(c) for c in sol.centres_s],
             "iterations": sol.iterations,
             "starts_tried": sol.starts_tried,
