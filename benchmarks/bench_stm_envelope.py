@@ -1,6 +1,7 @@
 """Seeded random LEO reconfigurations through ``plan_maneuver`` (stm_corrected): success by
-category, re-simulated with PLAN_INTEGRATOR, dv against the HCW impulsive optimum
-(``linear_dv_estimate``, burn lengths ignored) and wall time per plan.
+category, re-simulated with PLAN_INTEGRATOR, dv against the impulsive optimum
+(``linear_dv_estimate``: HCW impulses, burn lengths ignored, aimed at the nonlinear coast
+miss) and wall time per plan.
 
 The envelope of issue 10 (a 6750-7500 km, e 0.0005-0.03, any inclination, ATO or PCO of 50 m
 to 2 km in either direction, 5e-4 to 5e-3 m/s^2, windows of 0.5 to 2 orbits). An interim
@@ -18,7 +19,7 @@ from collections import defaultdict
 import numpy as np
 
 from formation_guidance.errors import PlanningError
-from formation_guidance.finite_burn import linear_dv_estimate
+from formation_guidance.finite_burn import demand, linear_dv_estimate
 from formation_guidance.planning import plan_maneuver
 from formation_guidance.scenario import load_scenario
 from formation_guidance.two_impulse import TwoImpulseProblem
@@ -90,11 +91,13 @@ def main() -> None:
             e = simulate_scenario(sc, [plan])["errors_vs_target"]["deputy1"]
             met = sc.guidance_spec("deputy1").meets(np.r_[e["pos_err_m"], e["vel_err_mps"]])
             outcome = 0 if met else 2
-            bound = linear_dv_estimate(TwoImpulseProblem.from_spec(sc.guidance_spec(), x[0], x[1]))
+            problem = TwoImpulseProblem.from_spec(sc.guidance_spec(), x[0], x[1])
+            bound = linear_dv_estimate(problem, rhs=demand(problem))
             ratios[cat].append(plan.predicted.dv_total_mps / bound)
-            why = (
-                f"{len(plan.burns)} burns, dv {plan.predicted.dv_total_mps:.4f} Ex {e['Ex_m']:.2e}"
-            )
+            tg = plan.extra.get("targeting")
+            how = "impulsive" if not tg else "lvlh" if tg["lvlh_held"] else "eci"
+            why = f"{len(plan.burns)} burns ({how}), dv {plan.predicted.dv_total_mps:.4f}"
+            why += f" = {ratios[cat][-1]:.2f} x impulsive, Ex {e['Ex_m']:.2e}"
         table[cat][outcome] += 1
         table[cat][3] += 1
         if args.verbose:

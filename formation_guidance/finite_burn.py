@@ -310,6 +310,9 @@ def _initial_dv(
     segments: in ECI (each rotated with the chief's LVLH at its burn start) and None, or
     held in LVLH with enough segments that each turns at most SEGMENT_ANGLE_RAD."""
     u = impulses_min_norm(problem, centres, weights, hold, rhs)
+    if not np.all(np.isfinite(u)):  # no finite-burn fixed point: start from impulses
+        c = np.asarray(centres, float)[None, :]
+        u = _min_norm_grid(problem, c, 0, weights, hold, rhs)[0].reshape(-1, 3)
     T = np.linalg.norm(u, axis=1) / problem.accel_max_mps2
     if hold:
         segs = np.maximum(1, np.ceil(FIT_MARGIN * T * problem.n / SEGMENT_ANGLE_RAD))
@@ -365,7 +368,8 @@ def candidate_starts(problem: TwoImpulseProblem, rhs: NDArray) -> Iterator[list[
     for: the distinct cheapest two-burn centre pairs that fit, with burns fixed in ECI, then
     the same with burns held in LVLH (long burns lose less to the turning frame), then N
     spread burns (N in MULTI_BURN_COUNTS, moved by ``fit_centres``), ECI-fixed and then held
-    in LVLH, one group per N. ``rhs``: what the burns must add (``demand``)."""
+    in LVLH, one group per N; last, 4 and 8 spread LVLH-held burns whatever the linear fit.
+    ``rhs``: what the burns must add (``demand``)."""
     for hold in (False, True):
         yield [
             (np.array(c), np.ones(2), hold) for c in two_burn_centres(problem, hold=hold, rhs=rhs)
@@ -376,6 +380,10 @@ def candidate_starts(problem: TwoImpulseProblem, rhs: NDArray) -> Iterator[list[
             if fit is not None:
                 yield [(*fit, hold)]
                 break
+    # Last: spread burns the linear model says do not fit; the nonlinear solve may still
+    # find burns that do (``fits`` is checked on its answer), and a refusal must come from
+    # the solver having failed, not from the linear model alone.
+    yield [(spread_centres(problem, count), np.ones(count), True) for count in (4, 8)]
 
 
 def demand(problem: TwoImpulseProblem) -> NDArray:
@@ -406,11 +414,7 @@ def refusal(problem: TwoImpulseProblem, tried: int, rhs: NDArray | None = None) 
     dv = linear_dv_estimate(problem, rhs=rhs)
     a, D = problem.accel_max_mps2, problem.duration_s
     t_on = dv / a
-    why = (
-        f"no finite-burn plan from {tried} starts met the tolerances inside the window"
-        if tried
-        else "no schedule of 2 to 8 burns fits the window even in the linear model"
-    )
+    why = f"no finite-burn plan from {tried} starts met the tolerances inside the window"
     return PlanningError(
         f"needs about {dv:.2g} m/s: {t_on:.0f} s of thrust at {a:.2g} m/s^2, "
         f"{100 * t_on / D:.0f}% of the {D:.0f} s window; {why}; "

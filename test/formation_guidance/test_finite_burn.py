@@ -13,6 +13,7 @@ import yaml
 from formation_guidance import cli
 from formation_guidance.errors import PlanningError
 from formation_guidance.finite_burn import (
+    burns_at,
     fit_centres,
     fits,
     impulses_min_norm,
@@ -116,11 +117,13 @@ def test_refusal_states_the_physics_in_numbers():
     msg = str(exc.value)
     m = re.match(
         r"needs about ([\d.]+) m/s: (\d+) s of thrust at ([\d.e-]+) m/s\^2, (\d+)% of the "
-        r"(\d+) s window; .*lengthen the window or use lyapunov$",
+        r"(\d+) s window; no finite-burn plan from (\d+) starts met the tolerances inside the "
+        r"window; lengthen the window or use lyapunov$",
         msg,
     )
     assert m, msg
-    dv, t_on, accel, pct, window = map(float, m.groups())
+    dv, t_on, accel, pct, window, starts = map(float, m.groups())
+    assert starts >= 2  # refused only after the solver failed from several starts
     assert dv == pytest.approx(0.47, abs=0.005) and accel == 1e-4
     assert window == pytest.approx(problem.duration_s, abs=1)
     assert t_on == pytest.approx(dv / accel, rel=0.02) and pct == pytest.approx(83, abs=1)
@@ -144,3 +147,18 @@ def test_cli_plan_writes_the_finite_burn_plan(tmp_path):
     assert cli.main(["plan", str(path), "-o", str(out)]) == 0
     d = json.loads(out.read_text())
     assert d["extra"]["targeting"]["kind"] == "finite_burn" and len(d["burns"]) == 2
+
+
+def test_a_burn_held_in_lvlh_is_back_to_back_eci_segments_along_it():
+    problem, _ = _problem(_swap(6878137.0, 1e-3))
+    dv = np.array([[0.0, 0.5, 0.0]])  # 500 s along-track, held in LVLH
+    centre = problem.t0_s + 1000.0
+    burns = burns_at(problem, np.array([centre]), dv, np.array([8]))
+    assert len(burns) == 8 and fits(problem, burns)
+    assert burns[0].t_start_s == pytest.approx(centre - 250.0)
+    assert burns[-1].t_end_s == pytest.approx(centre + 250.0)
+    assert sum(b.dv_mps for b in burns) == pytest.approx(0.5)
+    C = problem.dcms([b.t_start_s for b in burns])
+    for b, Ck in zip(burns, C, strict=True):
+        # Each segment points along-track in the chief's LVLH at its own start.
+        np.testing.assert_allclose(Ck @ b.accel_eci_mps2, [0.0, 1e-3, 0.0], atol=1e-15)
