@@ -8,6 +8,7 @@ to 2 km in either direction, 5e-4 to 5e-3 m/s^2, windows of 0.5 to 2 orbits). An
 sweep for the finite-burn targeting; the official envelope generator is another tool's.
 
     PYTHONPATH=$PWD .venv/bin/python benchmarks/bench_stm_envelope.py [--cases 24] [--seed 10]
+        [--e-max 0.03] [-v]
 """
 
 from __future__ import annotations
@@ -33,13 +34,13 @@ def formation(rng: np.random.Generator, kind: str) -> dict:
     return {"type": "pco", "radius_m": size, "phase_deg": float(rng.uniform(0, 360))}
 
 
-def random_case(rng: np.random.Generator, k: int) -> tuple[str, dict]:
+def random_case(rng: np.random.Generator, k: int, e_max: float = 0.03) -> tuple[str, dict]:
     kinds = (rng.choice(["ato", "pco"]), rng.choice(["ato", "pco"]))
     data = {
         "name": f"env{k:03d}",
         "chief": {
             "a_m": float(rng.uniform(6750e3, 7500e3)),
-            "e": float(rng.uniform(0.0005, 0.03)),
+            "e": float(rng.uniform(0.0005, e_max)),
             "i_deg": float(rng.uniform(0, 180)),
             "raan_deg": float(rng.uniform(0, 360)),
             "argp_deg": float(rng.uniform(0, 360)),
@@ -70,6 +71,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=24)
     ap.add_argument("--seed", type=int, default=10)
+    ap.add_argument("--e-max", type=float, default=0.03, help="chief e up to this (0.03)")
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
@@ -77,7 +79,7 @@ def main() -> None:
     times = []
     ratios: dict[str, list[float]] = defaultdict(list)
     for k in range(args.cases):
-        cat, data = random_case(rng, k)
+        cat, data = random_case(rng, k, args.e_max)
         sc = load_scenario(data)
         x = sc.initial_states()
         t = time.perf_counter()
