@@ -36,11 +36,13 @@ def formation(rng: np.random.Generator, kind: str) -> dict:
 
 def random_case(rng: np.random.Generator, k: int, e_max: float = 0.03) -> tuple[str, dict]:
     kinds = (rng.choice(["ato", "pco"]), rng.choice(["ato", "pco"]))
+    a_m, e = float(rng.uniform(6750e3, 7500e3)), float(rng.uniform(0.0005, e_max))
+    a_m = max(a_m, (6378137.0 + 250e3) / (1.0 - e))  # perigee 250 km or higher
     data = {
         "name": f"env{k:03d}",
         "chief": {
-            "a_m": float(rng.uniform(6750e3, 7500e3)),
-            "e": float(rng.uniform(0.0005, e_max)),
+            "a_m": a_m,
+            "e": e,
             "i_deg": float(rng.uniform(0, 180)),
             "raan_deg": float(rng.uniform(0, 360)),
             "argp_deg": float(rng.uniform(0, 360)),
