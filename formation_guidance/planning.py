@@ -351,11 +351,34 @@ def _plan_stm_corrected(
         impulses = [(t1, sol.u[:3]), (t2, sol.u[3:])]
         plan = plan_from_impulses(problem, spec, "stm_corrected", impulses, info)
         if spec.meets(plan.predicted.err):
-            return plan
+            return _cheaper_of(plan, problem, spec, time.perf_counter() - t_start)
         why = "the corrected impulses miss the tolerances as finite burns"
     except PlanningError as exc:
         why = str(exc)
     return _plan_finite_burns(problem, spec, why, time.perf_counter() - t_start)
+
+
+# The corrected impulses can converge far from the impulsive optimum (a local optimum of
+# the time re-optimisation); above this ratio the finite-burn targeting is tried as well.
+COSTLY_RATIO = 1.25
+
+
+def _cheaper_of(plan: Plan, problem: TwoImpulseProblem, spec: GuidanceSpec, spent_s: float):
+    """``plan``, or the finite-burn plan when ``plan`` costs more than COSTLY_RATIO times the
+    impulsive optimum (``finite_burn.linear_dv_estimate`` aimed at the coast miss) and the
+    finite-burn plan is cheaper."""
+    from formation_guidance.finite_burn import demand, linear_dv_estimate
+
+    bound = linear_dv_estimate(problem, rhs=demand(problem))
+    ratio = plan.predicted.dv_total_mps / bound
+    if not ratio > COSTLY_RATIO:
+        return plan
+    why = f"the corrected impulses cost {ratio:.2f} times the impulsive optimum"
+    try:
+        other = _plan_finite_burns(problem, spec, why, spent_s)
+    except PlanningError:
+        return plan
+    return other if other.predicted.dv_total_mps < plan.predicted.dv_total_mps else plan
 
 
 def _plan_finite_burns(
