@@ -162,3 +162,32 @@ def test_a_burn_held_in_lvlh_is_back_to_back_eci_segments_along_it():
     for b, Ck in zip(burns, C, strict=True):
         # Each segment points along-track in the chief's LVLH at its own start.
         np.testing.assert_allclose(Ck @ b.accel_eci_mps2, [0.0, 1e-3, 0.0], atol=1e-15)
+
+
+def test_a_costly_impulsive_plan_gives_way_to_a_cheaper_finite_burn_plan():
+    # bench_stm_envelope.py --seed 12 --e-max 0.1, case 48: the corrected impulses meet the
+    # tolerances at 0.0985 m/s, 2.6 x the impulsive optimum; the targeting finds 0.0715.
+    # Full-precision inputs: the corrected re-optimisation is sensitive to them.
+    data = {
+        "name": "env048",
+        "chief": {"a_m": 7418227.412380717, "e": 0.030480515396490892,
+                  "i_deg": 178.70187324415434, "raan_deg": 53.27140509818631,
+                  "argp_deg": 207.48199871738484, "M_deg": 253.320272549465},
+        "deputies": [{
+            "name": "deputy1",
+            "initial": {"type": "ato", "separation_m": -55.16465652716427},
+            "target": {"type": "ato", "separation_m": -378.81613930200285},
+            "thruster": {"accel_max_mps2": 0.0031841477847102846},
+        }],
+        "maneuver": {"method": "stm_corrected", "periods": 1.0512633114372003, "pos_tol_m": 2.5,
+                     "vel_tol_mps": 0.1},
+        "gravity": {"zonals": [2, 3, 4, 5, 6]},
+    }  # fmt: skip
+    sc = load_scenario(data)
+    x = sc.initial_states()
+    spec = sc.guidance_spec("deputy1")
+    plan = plan_maneuver(spec, x[0], x[1])
+    why = plan.extra["targeting"]["impulsive_correction"]
+    assert re.fullmatch(r"the corrected impulses cost [\d.]+ times the impulsive optimum", why)
+    assert plan.predicted.dv_total_mps < 0.08
+    assert spec.meets(_reflown_errors(sc, plan))
