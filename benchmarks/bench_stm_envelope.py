@@ -20,11 +20,15 @@ from collections import defaultdict
 import numpy as np
 
 from formation_guidance.errors import PlanningError
-from formation_guidance.finite_burn import demand, linear_dv_estimate
 from formation_guidance.planning import plan_maneuver
 from formation_guidance.scenario import load_scenario
 from formation_guidance.two_impulse import TwoImpulseProblem
 from formation_sim.offline import simulate_scenario
+
+try:  # absent before the finite-burn targeting: run against such a tree, no dv column
+    from formation_guidance.finite_burn import demand, linear_dv_estimate
+except ImportError:  # pragma: no cover
+    demand = linear_dv_estimate = None
 
 
 def formation(rng: np.random.Generator, kind: str) -> dict:
@@ -96,7 +100,7 @@ def main() -> None:
             met = sc.guidance_spec("deputy1").meets(np.r_[e["pos_err_m"], e["vel_err_mps"]])
             outcome = 0 if met else 2
             problem = TwoImpulseProblem.from_spec(sc.guidance_spec(), x[0], x[1])
-            bound = linear_dv_estimate(problem, rhs=demand(problem))
+            bound = linear_dv_estimate(problem, rhs=demand(problem)) if demand else np.nan
             ratios[cat].append(plan.predicted.dv_total_mps / bound)
             tg = plan.extra.get("targeting")
             how = "impulsive" if not tg else "lvlh" if tg["lvlh_held"] else "eci"
