@@ -26,9 +26,11 @@ from formation_guidance.envelope import (
     case_kind,
     envelope_case,
     envelope_scenarios,
+    impulsive_dv_reference,
     names_physical_reason,
 )
 from formation_guidance.scenario import load_scenario
+from formation_guidance.two_impulse import TwoImpulseProblem
 from formation_sim.envelope import CaseResult, run_case
 
 SEED = 2026
@@ -104,6 +106,19 @@ def test_refusal_messages_are_judged_by_their_physics() -> None:
         "the optimiser stopped after 40 iterations",  # numbers, but nothing physical
     ):
         assert not names_physical_reason(message), message
+
+
+def test_impulsive_reference_of_an_along_track_shift() -> None:
+    # One orbit, 1000 m -> 500 m ATO: two tangential impulses at t0 and tf, each dy n / (6 pi)
+    # (HCW secular drift -3 t dv_y), are a feasible pair, so the optimum is at most their sum;
+    # radial components buy only a little (that pair is the baseline of Eyer & Damaren 2009
+    # Table 3, 0.0559 m/s).
+    sc = load_scenario("canx45_ato1000_ato500")
+    x0 = sc.initial_states()
+    p = TwoImpulseProblem.from_spec(sc.guidance_spec("deputy1"), x0[0], x0[1])
+    tangential = 500.0 * p.n / (3.0 * math.pi)
+    ref = impulsive_dv_reference(p)
+    assert 0.99 * tangential <= ref <= tangential
 
 
 _results: dict[int, CaseResult] = {}
