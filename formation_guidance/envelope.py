@@ -154,9 +154,11 @@ NON_PHYSICAL = ("no converged solution", "singular", "no valid impulse timing")
 
 def names_physical_reason(message: str) -> bool:
     """Whether a refusal tells the user what to change: it quotes quantities with units and
-    speaks of dv (m/s) or the window, and is none of the optimiser's own complaints
-    (``NON_PHYSICAL``)."""
+    speaks of dv (m/s), the window or the keep-out radius, and is none of the optimiser's own
+    complaints (``NON_PHYSICAL``)."""
     low = message.lower()
     if any(p in low for p in NON_PHYSICAL):
         return False
-    return bool(_QUANTITY.search(message)) and ("m/s" in message or "window" in low)
+    return bool(_QUANTITY.search(message)) and (
+        "m/s" in message or "window" in low or "keep_out_m" in low
+    )

@@ -36,9 +36,6 @@ from formation_sim.envelope import CaseResult, run_case
 SEED = 2026
 CASES = 24
 TARGET_RATE = 0.95  # issue 10 Targets: low-e cases planned within tolerances
-# Until the finite-burn targeting of issue 10 item 2 lands, the planner is known to miss the
-# target rate; the per-case check below stays a real assertion.
-TARGETING_MERGED = False
 
 
 def test_generator_is_deterministic_for_a_seed() -> None:
@@ -98,6 +95,10 @@ def test_refusal_messages_are_judged_by_their_physics() -> None:
         "lengthen the window or use lyapunov"
     )
     assert names_physical_reason("the window of 2400 s is too short: the burns need 2600 s")
+    assert names_physical_reason(
+        "chief and deputy1 would come within 8.50 m of each other at t = 812.0 s, inside "
+        "maneuver.keep_out_m = 10 m"
+    )
     for message in (
         "the corrected re-optimisation found no converged solution",
         "no valid impulse timing in the linear model",
@@ -144,12 +145,6 @@ def test_low_e_case_meets_tolerances_or_is_refused_for_a_physical_reason(k: int)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    not TARGETING_MERGED,
-    strict=False,
-    reason="issue 10 item 2 (finite-burn targeting) not merged: stm_corrected plans about "
-    "half the low-e envelope",
-)
 def test_low_e_success_rate_meets_the_target() -> None:
     results = [_result(k) for k in range(CASES)]
     met = sum(r.outcome == "met" for r in results)

@@ -26,8 +26,8 @@ from formation_guidance.stm_corrected import optimize_corrected
 from formation_guidance.two_impulse import TwoImpulseProblem
 from formation_sim.offline import simulate_scenario
 
-# An ordinary case of the issue-10 envelope (benchmarks/bench_stm_envelope.py seed 10, case
-# 2): PCO 458 m -> ATO -87 m, e = 0.010, 8.9e-4 m/s^2; the impulsive correction fails on it.
+# An ordinary case of the issue-10 envelope (drawn during the targeting work, kept inline):
+# PCO 458 m -> ATO -87 m, e = 0.010, 8.9e-4 m/s^2; the impulsive correction fails on it.
 PCO_ATO = {
     "name": "env002",
     "chief": {"a_m": 7204398.75, "e": 0.01034605, "i_deg": 122.156779, "raan_deg": 55.593025,
@@ -165,7 +165,7 @@ def test_a_burn_held_in_lvlh_is_back_to_back_eci_segments_along_it():
 
 
 def test_a_costly_impulsive_plan_gives_way_to_a_cheaper_finite_burn_plan():
-    # bench_stm_envelope.py --seed 12 --e-max 0.1, case 48: the corrected impulses meet the
+    # An e <= 0.1 envelope case (kept inline): the corrected impulses meet the
     # tolerances at 0.0985 m/s, 2.6 x the impulsive optimum; the targeting finds 0.0715.
     # Full-precision inputs: the corrected re-optimisation is sensitive to them.
     data = {

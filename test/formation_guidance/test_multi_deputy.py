@@ -37,14 +37,14 @@ def feasible():
     return sc, plan_scenario(sc)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue 10: the stm_corrected re-optimisation finds no converged solution for long "
-    "finite burns at 1e-3 m/s^2 (finite-burn targeting is issue 10 item 2)",
-)
 def test_the_issue_two_deputy_case_plans_within_tolerances() -> None:
+    """Two deputies 200 m -> 400 m PCO in one orbit at 1e-3 m/s^2 (issue 10); re-flown."""
     sc = load_scenario(ISSUE_CASE)
     plans = plan_scenario(sc)
+    result = simulate_scenario(sc, plans)
+    for name, err in result["errors_vs_target"].items():
+        assert max(map(abs, err["pos_err_m"])) <= sc.maneuver.pos_tol_m, name
+        assert max(map(abs, err["vel_err_mps"])) <= sc.maneuver.vel_tol_mps, name
     assert [p.deputy for p in plans] == ["deputy1", "deputy2"]
     for p in plans:
         assert p.predicted.meets(sc.maneuver.pos_tol_m, sc.maneuver.vel_tol_mps)
