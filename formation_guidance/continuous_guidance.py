@@ -40,7 +40,7 @@ from formation_guidance.formation_design import (
 from formation_guidance.frames import lvlh_from_eci
 from formation_guidance.gravity import gravity_accel
 from formation_guidance.guidance_status import GuidanceStatus
-from formation_guidance.lyapunov import LyapunovGains, lyapunov_control
+from formation_guidance.lyapunov import GAIN_KEYS, LyapunovGains, lyapunov_control
 from formation_guidance.mean_elements import mean_elements_from_eci
 from formation_guidance.mean_oe_feedback import (
     ERROR_NAMES,
@@ -50,7 +50,6 @@ from formation_guidance.mean_oe_feedback import (
 from formation_guidance.problem import GuidanceSpec, within_tolerance
 from formation_guidance.state_gate import StateGate, same_time
 
-GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
 TARGET_TYPES = (*LVLH_TARGETS, "pco_elements", "elements_delta")
 DWELL_ORBITS = 0.1  # default converged dwell, in chief orbits
 

@@ -26,6 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+# The Table 5.4 gain names, the keyword arguments of LyapunovGains.from_table.
+GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
+
 
 @dataclass(frozen=True)
 class LyapunovGains:

@@ -21,6 +21,7 @@ from formation_guidance.elements import OrbitalElements, eci_from_elements, elem
 from formation_guidance.errors import ScenarioError
 from formation_guidance.frames import eci_from_lvlh
 from formation_guidance.gravity import SUPPORTED_DEGREES, GravityModel, gravity_accel
+from formation_guidance.lyapunov import GAIN_KEYS
 from formation_guidance.problem import GuidanceSpec, Thruster
 from formation_guidance.relative_orbits import FormationSpec
 
@@ -245,7 +246,6 @@ class Section:
         return next(k for k in self.keys if k.name == name)
 
 
-GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
 # maneuver keys the ManeuverSpec holds itself; every other maneuver key is an option.
 MANEUVER_FIELDS = ("method", "periods", "duration_s", "pos_tol_m", "vel_tol_mps")
 _POS = {"lo": 0.0, "lo_open": True}

@@ -340,11 +340,9 @@ def test_options_hold_only_the_checked_keys_given(base):
 
 
 def test_option_defaults_in_the_table_are_the_readers_defaults():
-    from formation_guidance.continuous_guidance import GAIN_KEYS, ContinuousConfig
-    from formation_guidance.scenario import GAIN_KEYS as SCENARIO_GAIN_KEYS
+    from formation_guidance.continuous_guidance import ContinuousConfig
     from formation_guidance.scenario import SECTIONS
 
-    assert SCENARIO_GAIN_KEYS == GAIN_KEYS
     data = yaml.safe_load(builtin_scenarios()["sengupta_lowe_pco1000_pco2000_a0_j2j6"].read_text())
     man = data["maneuver"]
     for key in ("control_period_s", "desired", "desired_at_orbits", "perturbation_terms"):
