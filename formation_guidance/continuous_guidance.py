@@ -201,6 +201,11 @@ class ContinuousGuidanceExecutive:
         sync = self.gate.synchronized()
         return sync is not None and same_time(sync[0], t_s)
 
+    def hold(self, now_s: float, why: str, level: str = "warn") -> ControlStep:
+        """Zero thrust from now_s on, for an outside reason (a deactivated node, a publisher
+        gone silent); the next ``step`` commands again from the latest states."""
+        return self._hold(now_s, why, level)
+
     def _hold(self, now_s: float, why: str, level: str = "warn") -> ControlStep:
         self._account(now_s, 0.0)
         self._inside_since = None

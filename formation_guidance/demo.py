@@ -1,7 +1,10 @@
 """``formation demo``: sim, guidance and recorder as three processes over DDS, then a summary.
 
 A shell, like the nodes: it starts processes, shows progress from /clock, and reads the
-bag back (with an rclpy-independent decoder) to judge the flight.
+bag back (with an rclpy-independent decoder) to judge the flight. The sim, guidance and
+recorder run as managed nodes (``managed`` true): the demo is their supervisor, configuring
+every one and then activating them, recorder and guidance before the sim, through the
+standard lifecycle services (msgs_py/lifecycle_client.py).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from formation_guidance.problem import within_tolerance
 from formation_guidance.scenario import Scenario, load_scenario
 from formation_guidance.state_gate import same_time
 from msgs_py import qos, topics
+from msgs_py.lifecycle_client import LifecycleError
 from msgs_py.processes import NodeProcess, start_node
 from msgs_py.ros_env import ensure_localhost_discovery
 
@@ -236,6 +240,45 @@ def preflight(scenario: Scenario) -> list[str]:
     return guided
 
 
+LIFECYCLE_TIMEOUT_S = 60.0  # wall s for a node process to start and answer a transition
+
+
+class _Supervisor:
+    """Drives the managed nodes through configure, then activate (Nav2's lifecycle manager
+    in miniature), in its own rclpy context."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._ctx = Context()
+        rclpy.init(context=self._ctx)
+        self._node = rclpy.create_node("formation_demo_supervisor", context=self._ctx)
+        self._ex = SingleThreadedExecutor(context=self._ctx)
+        self._ex.add_node(self._node)
+
+    def bring_up(self, managed: list[tuple[str, NodeProcess]]) -> None:
+        """configure every (node name, process), then activate them in the same order;
+        LifecycleError naming the node on a refusal, a timeout or an exit."""
+        from msgs_py.lifecycle_client import LifecycleClient
+
+        clients = [
+            LifecycleClient(self._node, self._ex, name, alive=proc.running)
+            for name, proc in managed
+        ]
+        for transition in ("configure", "activate"):
+            for c in clients:
+                c.change_state(transition, LIFECYCLE_TIMEOUT_S)
+
+    def close(self) -> None:
+        import rclpy
+
+        self._ex.shutdown()
+        self._node.destroy_node()
+        rclpy.try_shutdown(context=self._ctx)
+
+
 def _first_failure(procs: dict[str, NodeProcess]) -> str | None:
     """The node that ended with a non-zero code on its own, if any (the sim included)."""
     return next((n for n, p in procs.items() if p.poll() not in (None, 0)), None)
@@ -281,9 +324,23 @@ def run_demo(
     print(f"  bag: {bag_path}   logs: {log_dir}")
     wall0 = time.monotonic()
     procs: dict[str, NodeProcess] = {}
+    lifecycle_error = ""
 
-    def start(name: str, module: str, params: dict[str, object]) -> None:
-        procs[name] = start_node(name, module, params, log_path=log_dir / f"{name}.log")
+    managed: list[tuple[str, NodeProcess]] = []  # (node name, process), activation order
+
+    def start(
+        name: str, module: str, params: dict[str, object], node: str = "", rename: bool = False
+    ) -> None:
+        params = {**params, "managed": True} if node else params
+        procs[name] = start_node(
+            name,
+            module,
+            params,
+            log_path=log_dir / f"{name}.log",
+            node_name=node if rename else None,
+        )
+        if node:
+            managed.append((node, procs[name]))
 
     continuous = methods.is_continuous(scenario.maneuver.method)
     # Continuous control without lockstep is paced so each command lands in its own step.
@@ -298,6 +355,7 @@ def run_demo(
             "recorder",
             "msgs_py.recorder_node",
             {"bag": str(bag_path), "chief": scenario.chief_name, "deputies": deputies},
+            "formation_recorder",
         )
         for dep in guided:
             params: dict[str, object] = {"scenario": scen_arg, "deputy": dep, "lockstep": lockstep}
@@ -305,7 +363,10 @@ def run_demo(
                 params["min_cmd_subscribers"] = 2  # the sim and the recorder
             else:
                 params["min_schedule_subscribers"] = 3  # the sim, the recorder and the viz
-            start(f"guidance_{dep}", "formation_guidance.guidance_node", params)
+            # Several guidance nodes need one node name each (their lifecycle services).
+            several = len(guided) > 1
+            name = f"formation_guidance_{dep}" if several else "formation_guidance"
+            start(f"guidance_{dep}", "formation_guidance.guidance_node", params, name, several)
         start("viz", "formation_guidance.viz_node", {"scenario": scen_arg})
         start(
             "sim",
@@ -322,10 +383,23 @@ def run_demo(
                 # lockstep ids default to formation_guidance/<deputy> of each guided deputy
                 "lockstep": lockstep and bool(guided),
             },
+            "formation_sim",
         )
+        supervisor = _Supervisor()
+        try:
+            supervisor.bring_up(managed)
+        except LifecycleError as exc:
+            failed_node = dict(managed).get(exc.target)
+            lifecycle_error = str(exc)
+            if failed_node is not None:
+                lifecycle_error += f": {failed_node.last_error_line()}; see {failed_node.log_path}"
+        finally:
+            supervisor.close()
         with _ClockWatcher(scenario.t_final_s) as watch:
             deadline = time.monotonic() + PROCESS_TIMEOUT_S
-            while procs["sim"].poll() is None and time.monotonic() < deadline:
+            while (
+                not lifecycle_error and procs["sim"].poll() is None and time.monotonic() < deadline
+            ):
                 watch.draw()
                 if _first_failure(procs) is not None:
                     break
@@ -333,7 +407,7 @@ def run_demo(
             watch.draw(final=True)
         # A node that failed on its own is the reason; the others are stopped below.
         first = _first_failure(procs)
-        if first is None and procs["sim"].poll() is None:
+        if first is None and procs["sim"].poll() is None and not lifecycle_error:
             print("error: the sim did not finish in time", file=sys.stderr)
     finally:
         codes = {}
@@ -351,6 +425,10 @@ def run_demo(
             file=sys.stderr,
         )
         print(f"  result            FAILED ({first} exited)")
+        return 1
+    if lifecycle_error:
+        print(f"error: {lifecycle_error}", file=sys.stderr)
+        print("  result            FAILED (lifecycle)")
         return 1
     for n, c in failed.items():
         print(

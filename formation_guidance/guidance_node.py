@@ -26,6 +26,13 @@ of any true initial state; or with ``scenario`` (a name or path), whose deputy, 
 thruster, gravity, window and options fill the defaults the parameters then override. With
 neither ``scenario`` nor ``target_type`` it flies the default scenario. A bad parameter
 ends the node with exit code 2 and a message naming it.
+
+A managed (lifecycle) node (msgs_py/node_common.py): ``configure`` reads and checks the
+parameters and builds the executive and the topics; ``activate`` commands (plans on the
+first usable states when ``autostart``, so a reactivation replans from fresh states);
+``deactivate`` holds: the schedule is cancelled (an empty one) or zero thrust commanded,
+and the status says "holding zero thrust: deactivated"; while inactive it still acks each
+lockstep step. Unless ``managed`` is true it configures and activates itself at start-up.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ from dataclasses import dataclass
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -52,7 +60,16 @@ from formation_guidance.problem import GuidanceSpec, Thruster
 from formation_guidance.relative_orbits import FormationSpec
 from formation_guidance.scenario import Scenario, load_scenario
 from msgs_py import convert, topics
-from msgs_py.node_common import declare, publisher, refuse_read_only, run_node, subscription
+from msgs_py.node_common import (
+    bring_up,
+    declare,
+    publisher,
+    refuse_read_only,
+    release,
+    run_node,
+    subscription,
+    transition,
+)
 
 NODE_NAME = "formation_guidance"
 SCHEDULE_WAIT_S = 10.0  # wall s a finished plan waits for min_schedule_subscribers
@@ -301,20 +318,30 @@ def node_class(*, context: object = None, cli_args: list[str] | None = None) -> 
 def make_node(
     *, context: object = None, cli_args: list[str] | None = None, planner: Planner | None = None
 ) -> GuidanceNodeBase:
-    """The guidance node of the configured mode; ``context``, ``cli_args`` and ``planner``
-    are for in-process tests."""
+    """The guidance node of the configured mode, configured and active unless its parameter
+    ``managed`` is true; ``context``, ``cli_args`` and ``planner`` are for in-process tests."""
     cls = node_class(context=context, cli_args=cli_args)
     extra = {"planner": planner} if planner is not None and cls is ImpulsiveGuidanceNode else {}
-    return cls(context=context, cli_args=cli_args, **extra)
+    node = cls(context=context, cli_args=cli_args, **extra)
+    if not node.managed:
+        try:
+            bring_up(node)
+        except BaseException:
+            node.destroy_node()
+            raise
+    return node
 
 
-class GuidanceNodeBase(Node):
-    """What both modes share: parameters -> GuidanceSpec and config, the topics and the start
-    service from the one table, statuses, and the lockstep ack after acting on a sim step.
+class GuidanceNodeBase(LifecycleNode):
+    """What both modes share: the lifecycle (configure: parameters -> GuidanceSpec and
+    config, the topics and the start service from the one table; activate: command;
+    deactivate: ``hold``; cleanup/shutdown: release), statuses, and the lockstep ack after
+    acting on a sim step.
 
     A mode supplies ``_init_mode`` (its parameters and ``executive``, whose state ``gate``
-    the lockstep path reads), ``_feed``, ``_on_synced_state``, ``_on_sim_time``,
-    ``_lockstep_step``, ``_outputs_matched``, ``_start`` and ``_set_method``.
+    the lockstep path reads), ``_activate``, ``hold``, ``_feed``, ``_on_synced_state``,
+    ``_on_sim_time``, ``_lockstep_step``, ``_outputs_matched``, ``_start`` and
+    ``_set_method``.
     """
 
     def __init__(self, *, context: object = None, cli_args: list[str] | None = None) -> None:
@@ -324,13 +351,66 @@ class GuidanceNodeBase(Node):
             cli_args=cli_args,
             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
         )
+        self.managed = bool(
+            declare(self, "managed", False, "wait unconfigured for lifecycle transitions")
+        )
+        self.executor_kind = str(declare(self, "executor", "single", "single | multi | events"))
+        self._owned: list = []  # what configure created, released by cleanup
+        self._active = False
+        self._param_callback = None
+        self.transition_error: Exception | None = None
+
+    # -- lifecycle: configure builds, activate commands, deactivate holds ------------------
+
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        return transition(self, "configure", self._configure)
+
+    def _configure(self) -> None:
         self.scenario, method = _declare_scenario_and_method(self)
+        continuous = isinstance(self, ContinuousGuidanceNode)
+        if methods.is_continuous(method) != continuous:
+            kind = "continuous" if continuous else "two-impulse"
+            raise ParameterError(
+                f"parameter method: {method} needs a restart of the node (started for {kind})"
+            )
         self.spec = self._declare_problem(method)
         self.cfg = self._declare_config()
         self._make_io()
         self._init_mode()
         # Last: the callback also sees every later declare_parameter, which it would refuse.
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._param_callback = self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self._active = True
+        self._activate()
+        self.get_logger().info("active")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self._active = False
+        self.hold("deactivated")
+        self.get_logger().info("inactive: holding zero thrust")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _release(self) -> None:
+        self._active = False
+        if self._param_callback is not None:
+            self.remove_on_set_parameters_callback(self._param_callback)
+            self._param_callback = None
+        release(self, self._owned)
+
+    def hold(self, why: str) -> None:
+        """Stop commanding: cancel the schedule or command zero thrust, and say why on
+        /diagnostics (a deactivation, a dead publisher)."""
+        raise NotImplementedError
 
     # -- parameters -> spec and config ------------------------------------------------------
 
@@ -420,7 +500,7 @@ class GuidanceNodeBase(Node):
                 if why:
                     return SetParametersResult(successful=False, reason=why)
             if p.name == "start" and p.value is True:
-                ok, msg = self._start()
+                ok, msg = self._start() if self._active else (False, "the node is not active")
                 if not ok:
                     return SetParametersResult(successful=False, reason=msg)
         return SetParametersResult(successful=True)
@@ -431,16 +511,17 @@ class GuidanceNodeBase(Node):
         deputy, chief = self.spec.deputy, self.spec.chief
         table = topics.TopicIndex.of(chief, [deputy])
         Role = topics.Role
-        self.schedule_pub = publisher(self, table.get(Role.BURN_SCHEDULE, deputy))
-        self.cmd_pub = publisher(self, table.get(Role.ACCEL_CMD, deputy))
-        self.diag_pub = publisher(self, table.get(Role.DIAGNOSTICS))
+        own = self._owned
+        self.schedule_pub = publisher(self, table.get(Role.BURN_SCHEDULE, deputy), own)
+        self.cmd_pub = publisher(self, table.get(Role.ACCEL_CMD, deputy), own)
+        self.diag_pub = publisher(self, table.get(Role.DIAGNOSTICS), own)
         for name in (chief, deputy):
-            subscription(self, table.get(Role.STATE, name), self._on_state)
-        subscription(self, table.get(Role.CLOCK), self._on_clock)
-        self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK))
+            subscription(self, table.get(Role.STATE, name), self._on_state, own)
+        subscription(self, table.get(Role.CLOCK), self._on_clock, own)
+        self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK), own)
         self._acked_t = -1e18
         srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
-        self.create_service(srv.srv_class, srv.name, self._on_start_service)
+        own.append(self.create_service(srv.srv_class, srv.name, self._on_start_service))
         self.status_name = f"{NODE_NAME}/{deputy}"
 
     def _publish_status(self, now: float, status: GuidanceStatus) -> None:
@@ -464,7 +545,10 @@ class GuidanceNodeBase(Node):
             self._on_sim_time(convert.seconds_from_clock(msg))
 
     def _on_start_service(self, _req, resp):
-        resp.success, resp.message = self._start()
+        if not self._active:
+            resp.success, resp.message = False, "start refused: the node is not active"
+        else:
+            resp.success, resp.message = self._start()
         return resp
 
     # -- lockstep ---------------------------------------------------------------------------
@@ -492,6 +576,10 @@ class GuidanceNodeBase(Node):
             # Discovery is per topic: a command sent before the sim's subscription matched
             # would be lost while its ack arrived. Wait; the sim offers these states again.
             return
+        if not self._active:
+            self._on_sim_time(t)  # inactive: report, hold (zero thrust), let the sim go on
+            self._ack(t)
+            return
         self._lockstep_step(t)
 
 
@@ -517,15 +605,42 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
             self.cfg.plan_lead_s,
             **({"planner": self._planner} if self._planner is not None else {}),
         )
-        self.core.start_pending = self.cfg.autostart
         self._lockstep_plan_t: float | None = None  # the step a lockstep plan answers
         self._last_report: tuple[float, float, str] | None = None  # sim, wall, message
+        self._plan_gen = 0  # a hold or cleanup makes a plan in progress stale
         # Statuses keep coming while sim time stands still (a holding sim, planning).
-        self.create_timer(
-            self.cfg.status_wall_period_s,
-            self._heartbeat,
-            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        self._owned.append(
+            self.create_timer(
+                self.cfg.status_wall_period_s,
+                self._heartbeat,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
         )
+
+    def _activate(self) -> None:
+        with self._lock:
+            # Plan on the first usable states from here (a reactivation replans from fresh
+            # states), or wait for a start request.
+            self.core.start_pending = self.cfg.autostart
+
+    def hold(self, why: str) -> None:
+        with self._lock:
+            self._plan_gen += 1
+            cancel = self.core.hold(why)
+            now = self.core.now_s if math.isfinite(self.core.now_s) else 0.0
+            if cancel:
+                self.schedule_pub.publish(convert.schedule_from_burns(self.spec.deputy, now, []))
+            status = self.core.status()
+        self._ack_plan()  # a lockstep sim waiting for the plan coasts on
+        self.get_logger().warn(status.message)
+        self._publish_status(now, status)
+        self._last_report = (now, time.monotonic(), status.message)
+
+    def _release(self) -> None:
+        if hasattr(self, "_lock"):
+            with self._lock:
+                self._plan_gen += 1  # a plan worker still running publishes nothing
+        super()._release()
 
     def _feed(self, s) -> None:
         with self._lock:
@@ -536,7 +651,8 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
 
     def _lockstep_step(self, t: float) -> None:
         with self._lock:
-            decision = self.core.request_start(wait=True) if self.core.start_pending else None
+            pending = self._active and self.core.start_pending
+            decision = self.core.request_start(wait=True) if pending else None
         if decision is not None and decision.accepted:
             self._lockstep_plan_t = t
             self._spawn_planner(decision.t0_s, decision.states0)
@@ -575,21 +691,25 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
     def _on_synced_state(self, s) -> None:
         with self._lock:
             self.core.on_state(s.name, s.t_s, s.vector)
-            decision = self.core.request_start(wait=True) if self.core.start_pending else None
+            pending = self._active and self.core.start_pending
+            decision = self.core.request_start(wait=True) if pending else None
         if decision is not None and decision.accepted:
             self._spawn_planner(decision.t0_s, decision.states0)
         self._on_sim_time(s.t_s)
 
     def _spawn_planner(self, t0: float, states0) -> None:
         self.get_logger().info(f"planning {self.core.method} from t={t0:.1f}s")
-        threading.Thread(target=self._plan_worker, args=(t0, states0), daemon=True).start()
+        gen = self._plan_gen
+        threading.Thread(target=self._plan_worker, args=(t0, states0, gen), daemon=True).start()
 
-    def _plan_worker(self, t0: float, states0) -> None:
+    def _plan_worker(self, t0: float, states0, gen: int) -> None:
         try:
             plan = self.core.compute_plan(t0, states0)
         except Exception as exc:  # any failure must leave "planning", or the node sticks
             why = str(exc) if isinstance(exc, FormationError) else repr(exc)
             with self._lock:
+                if gen != self._plan_gen:
+                    return  # held or cleaned up meanwhile: the failure is moot
                 self.core.plan_failed(why)
             self.get_logger().error(f"planning failed: {why}")
             self._ack_plan()  # answered: the sim coasts on, the failure is on diagnostics
@@ -607,6 +727,8 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
         if not self.context.ok():
             return
         with self._lock:
+            if gen != self._plan_gen:
+                return  # held (deactivated) or cleaned up while planning: discard the plan
             # Decide and publish under the lock so a cancel cannot overtake the schedule.
             decision = self.core.plan_ready(plan, self.cfg.execute_late_plans)
             if decision.execute:
@@ -677,8 +799,21 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
         )
         self._last_cmd_t = -1e18
         self._clock_t0: float | None = None  # first /clock: stale checks count from it
+        self._now_s = -math.inf  # latest sim time heard (state stamps, /clock)
+
+    def _activate(self) -> None:
+        pass  # the next due step commands from the latest states
+
+    def hold(self, why: str) -> None:
+        now = self._now_s if math.isfinite(self._now_s) else 0.0
+        out = self.ccore.hold(now, why)
+        self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
+        self._last_cmd_t = max(self._last_cmd_t, now)
+        self._publish_status(now, out.status)
+        self.get_logger().warn(out.message)
 
     def _feed(self, s) -> None:
+        self._now_s = max(self._now_s, s.t_s)
         self.ccore.on_state(s.name, s.t_s, s.vector)
 
     def _outputs_matched(self) -> bool:
@@ -701,7 +836,7 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
     def _on_synced_state(self, s) -> None:
         self._feed(s)
         # Control once both states of a step are in, whichever topic arrives last.
-        if self.ccore.synchronized(s.t_s) and self._due(s.t_s):
+        if self._active and self.ccore.synchronized(s.t_s) and self._due(s.t_s):
             if self._last_cmd_t < -1e17 and (
                 self.cmd_pub.get_subscription_count() < self.min_cmd_subscribers
             ):
@@ -711,8 +846,11 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
     def _on_sim_time(self, now: float) -> None:
         # States stop arriving or go stale: command zero thrust and say why (not at
         # start-up, where /clock may come a moment before the first states).
+        self._now_s = max(self._now_s, now)
         if self._clock_t0 is None:
             self._clock_t0 = now
+        if not self._active:
+            return  # inactive: the zero command of the hold stands
         if now - max(self._last_cmd_t, self._clock_t0) > self.ccore.config.stale_after_s:
             self._control(now)
 

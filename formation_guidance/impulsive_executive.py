@@ -216,6 +216,17 @@ class GuidanceExecutive:
             msg += " (predicted outside tolerances)"
         return ExecuteDecision(True, msg)
 
+    def hold(self, why: str) -> bool:
+        """Stop on an outside request (a deactivated node, a publisher gone silent): phase
+        ``holding`` with ``why``, no start pending, a plan in progress discarded. True when
+        a schedule is executing and must be cancelled. A new start request replans."""
+        self.start_pending = False
+        if self.phase in ("complete", "failed"):
+            return False
+        executing = self.phase == "executing"
+        self.phase, self.reason = "holding", why
+        return executing
+
     def plan_failed(self, why: str) -> None:
         self.phase = "failed"
         self.reason = why

@@ -7,6 +7,12 @@ factor (e.g. 1 ... 1000), or ``lockstep``: each step only after every id in
 ``lockstep_nodes`` acked the current time on /lockstep/ack (formation_sim/lockstep.py).
 Exit codes: 0 done, 3 hold timed out, 4 propagation failed (non-finite state), 5 a lockstep
 node did not answer; each failure is also an ERROR status on /diagnostics.
+
+A managed (lifecycle) node (msgs_py/node_common.py): ``configure`` reads and checks the
+parameters, loads the scenario and creates the topics; ``activate`` starts the holds and the
+stepping; ``deactivate`` stops stepping at the current sim time (status "inactive: holding");
+``activate`` again resumes from there. Unless ``managed`` is true it configures and
+activates itself at start-up.
 """
 
 from __future__ import annotations
@@ -16,8 +22,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from formation_guidance.errors import ParameterError, PropagationError
 from formation_guidance.frames import relative_state
@@ -25,7 +30,7 @@ from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
 from formation_sim.simulator import NavigationError, RealTimePacer, SimSettings, Simulator
 from msgs_py import convert, topics
-from msgs_py.node_common import declare, publisher, run_node, subscription
+from msgs_py.node_common import declare, publisher, release, run_node, subscription, transition
 
 NODE_NAME = "formation_sim"
 
@@ -54,12 +59,54 @@ def default_lockstep_nodes(scenario) -> tuple[str, ...]:
     return tuple(f"formation_guidance/{d.name}" for d in scenario.deputies if d.target)
 
 
-class SimNode(Node):
-    """The simulator node: holds, steps the Simulator core (paced, as fast as possible or in
-    lockstep) and publishes every state; its own ``spin`` replaces rclpy.spin."""
+class SimNode(LifecycleNode):
+    """The simulator node, managed: configure builds the Simulator core and the topics,
+    activate starts stepping (after the holds), deactivate stops stepping (the sim time stays
+    where it is; a later activate resumes from there); its own ``spin`` replaces rclpy.spin.
+    """
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
+        self.managed = bool(
+            declare(self, "managed", False, "wait unconfigured for lifecycle transitions")
+        )
+        self.executor_kind = str(declare(self, "executor", "single", "single | multi | events"))
+        self.exit_code = 0
+        self._owned: list = []  # what configure created, released by cleanup
+        self._active = False
+        self._phase = "unconfigured"  # -> hold -> run -> done
+        self._executor = None
+
+    # -- lifecycle ----------------------------------------------------------------------------
+
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        return transition(self, "configure", self._configure)
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self._active = True
+        self._hold_start = time.monotonic()
+        if self._phase == "run":  # resume: pace from here, not from the first start
+            self._pacer = RealTimePacer(self.cfg.real_time_factor, time.monotonic(), self.sim.t_s)
+        self.get_logger().info(f"active at t={self.sim.t_s:.1f}s")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self._active = False
+        self.status("ok", f"inactive: holding at t={self.sim.t_s:.1f}s")
+        self.get_logger().info(f"inactive: holding at t={self.sim.t_s:.1f}s")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        release(self, self._owned)
+        self._phase = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        self._active = False
+        release(self, self._owned)
+        return TransitionCallbackReturn.SUCCESS
+
+    def _configure(self) -> None:
         scenario_name = declare(self, "scenario", "canx45_ato1000_ato500", "name or path")
         self.scenario = load_scenario(scenario_name)
         cfg = SimNodeConfig(
@@ -111,7 +158,6 @@ class SimNode(Node):
         self.sim = Simulator(self.scenario, SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout))
         self.nav = NavigationError.from_scenario(self.scenario)
         self.barrier = LockstepBarrier(cfg.lockstep_nodes) if cfg.lockstep else None
-        self.exit_code = 0
         self._deputies = [d.name for d in self.scenario.deputies]
         self._scheduled: set[str] = set()
         self._late_cmds = 0
@@ -119,19 +165,27 @@ class SimNode(Node):
         self._commanded: set[str] = set()
         table = topics.TopicIndex.of(self.scenario.chief_name, self._deputies)
         Role = topics.Role
+        own = self._owned
         self._pubs = {
-            (spec.role, spec.spacecraft): publisher(self, spec)
+            (spec.role, spec.spacecraft): publisher(self, spec, own)
             for spec in table.rows
             if spec.role
             in (Role.CLOCK, Role.DIAGNOSTICS, Role.STATE, Role.STATE_TRUTH, Role.RELATIVE_STATE)
         }
         for dep in self._deputies:
-            subscription(self, table.get(Role.ACCEL_CMD, dep), lambda m, d=dep: self._on_cmd(d, m))
             subscription(
-                self, table.get(Role.BURN_SCHEDULE, dep), lambda m, d=dep: self._on_schedule(d, m)
+                self, table.get(Role.ACCEL_CMD, dep), lambda m, d=dep: self._on_cmd(d, m), own
+            )
+            subscription(
+                self,
+                table.get(Role.BURN_SCHEDULE, dep),
+                lambda m, d=dep: self._on_schedule(d, m),
+                own,
             )
         if self.barrier is not None:
-            subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack)
+            subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
+        self._phase = "hold"
+        self._last_hold_pub = 0.0
 
     def _on_ack(self, msg) -> None:
         self._callbacks_run += 1
@@ -219,25 +273,49 @@ class SimNode(Node):
                 return f"waiting for {what} of {', '.join(missing)}"
         return None
 
-    def spin(self) -> None:
-        hold_start = time.monotonic()
-        last_hold_pub = 0.0
-        while rclpy.ok():
-            rclpy.spin_once(self, timeout_sec=0.0)
-            why = self._holding()
-            if why is None:
-                break
-            if time.monotonic() - hold_start > self.cfg.hold_timeout_s:
-                self.status("error", f"hold timed out: {why}")
-                self.get_logger().error(f"hold timed out after {self.cfg.hold_timeout_s}s: {why}")
-                self.exit_code = 3
-                self._drain()
-                return
-            if time.monotonic() - last_hold_pub > 0.1:
-                self.publish_all()
-                self.status("ok", why)
-                last_hold_pub = time.monotonic()
-            rclpy.spin_once(self, timeout_sec=0.02)
+    def spin(self, executor) -> None:
+        """Serve the lifecycle services and, while active, hold then step to the end."""
+        self._executor = executor
+        executor.add_node(self)
+        while self.context.ok():
+            if not self._active or self._phase in ("unconfigured", "done"):
+                if self._phase == "done" and self.cfg.exit_at_end:
+                    self._drain()
+                    return
+                executor.spin_once(timeout_sec=0.05)
+            elif self._phase == "hold":
+                self._hold_once()
+            else:
+                self._run_once()
+
+    def _spin_once(self, timeout_s: float) -> None:
+        self._executor.spin_once(timeout_sec=timeout_s)
+
+    def _fail(self, code: int, message: str) -> None:
+        self.status("error", message)
+        self.get_logger().error(message)
+        self.exit_code = code
+        self._phase = "done"
+        self._drain()
+        # An error ends the process whatever exit_at_end says (as before).
+        self.cfg = dataclasses.replace(self.cfg, exit_at_end=True)
+
+    def _hold_once(self) -> None:
+        self._spin_once(0.0)
+        why = self._holding()
+        if why is None:
+            self._begin_run()
+            return
+        if time.monotonic() - self._hold_start > self.cfg.hold_timeout_s:
+            self._fail(3, f"hold timed out after {self.cfg.hold_timeout_s}s: {why}")
+            return
+        if time.monotonic() - self._last_hold_pub > 0.1:
+            self.publish_all()
+            self.status("ok", why)
+            self._last_hold_pub = time.monotonic()
+        self._spin_once(0.02)
+
+    def _begin_run(self) -> None:
         mode = (
             f"lockstep with {', '.join(self.cfg.lockstep_nodes)}"
             if self.barrier is not None
@@ -250,56 +328,63 @@ class SimNode(Node):
             f"{len(self._deputies)} deputies, {mode}"
         )
         self.publish_all()
-        pacer = RealTimePacer(self.cfg.real_time_factor, time.monotonic(), self.sim.t_s)
-        t_start = self._t_start = self.sim.t_s
-        next_report = 0.1
-        while rclpy.ok() and self.sim.t_s < self.t_end - 1e-9:
-            if self.barrier is not None and not self._await_acks():
+        self._pacer = RealTimePacer(self.cfg.real_time_factor, time.monotonic(), self.sim.t_s)
+        self._t_start = self.sim.t_s
+        self._next_report = 0.1
+        self._phase = "run"
+
+    def _run_once(self) -> None:
+        """One step (after the acks of the current time in lockstep), or the finish."""
+        if self.barrier is not None:
+            answered = self._await_acks()
+            if answered is None:
+                return  # deactivated while waiting: hold here
+            if not answered:
                 return
-            rclpy.spin_once(self, timeout_sec=0.0)
-            dt = min(self.cfg.step_s, self.t_end - self.sim.t_s)
-            try:
-                self.sim.step(dt)
-            except PropagationError as exc:
-                self.status("error", f"propagation failed: {exc}")
-                self.get_logger().error(f"propagation failed: {exc}")
-                self.exit_code = 4
-                self._drain()
-                return
-            self.publish_all()
-            frac = (self.sim.t_s - t_start) / max(self.t_end - t_start, 1e-9)
-            if frac >= next_report:
-                self.status("ok", f"running: {100 * frac:.0f}%")
-                next_report += 0.1
-            if self.cfg.real_time_factor > 0:
-                target = pacer.deadline(self.sim.t_s)
-                while rclpy.ok() and time.monotonic() < target:
-                    rclpy.spin_once(self, timeout_sec=max(0.0, target - time.monotonic()))
-        if self.barrier is not None and not self._await_acks():
-            return  # the last states must be answered too (a recorder may ack them)
-        self.status("ok", "finished")
-        self.get_logger().info(f"finished at t={self.sim.t_s:.1f}s")
-        if not self.cfg.exit_at_end:
-            rclpy.spin(self)
-        else:
-            self._drain()
+        if self.sim.t_s >= self.t_end - 1e-9:
+            # The last states are answered too (a recorder may ack them).
+            self.status("ok", "finished")
+            self.get_logger().info(f"finished at t={self.sim.t_s:.1f}s")
+            self._phase = "done"
+            return
+        self._spin_once(0.0)
+        if not self._active:
+            return  # deactivated by a callback just taken: do not step
+        dt = min(self.cfg.step_s, self.t_end - self.sim.t_s)
+        try:
+            self.sim.step(dt)
+        except PropagationError as exc:
+            self._fail(4, f"propagation failed: {exc}")
+            return
+        self.publish_all()
+        frac = (self.sim.t_s - self._t_start) / max(self.t_end - self._t_start, 1e-9)
+        if frac >= self._next_report:
+            self.status("ok", f"running: {100 * frac:.0f}%")
+            self._next_report += 0.1
+        if self.cfg.real_time_factor > 0:
+            target = self._pacer.deadline(self.sim.t_s)
+            while self.context.ok() and self._active and time.monotonic() < target:
+                self._spin_once(max(0.0, target - time.monotonic()))
 
     def _drain(self) -> None:
         """Let reliable subscribers take the last messages before the process exits."""
         end = time.monotonic() + 0.5
-        while rclpy.ok() and time.monotonic() < end:
-            rclpy.spin_once(self, timeout_sec=0.05)
+        while self.context.ok() and time.monotonic() < end:
+            self._spin_once(0.05)
 
-    def _await_acks(self) -> bool:
-        """Spin until every lockstep id acked the current time; False after a timeout."""
+    def _await_acks(self) -> bool | None:
+        """Spin until every lockstep id acked the current time: True; False after a timeout
+        (the sim stops); None when deactivated meanwhile (the sim holds)."""
         t = self.sim.t_s
         now = time.monotonic()
         deadline = now + self.cfg.lockstep_timeout_s
         last_pub = now
-        while rclpy.ok():
+        while self.context.ok():
             missing = self.barrier.missing(t)
             if not missing:
                 break
+            if not self._active:
+                return None
             if t == self._t_start and time.monotonic() - last_pub > 0.5:
                 # At start a node's subscriptions may not all be matched yet (volatile
                 # QoS): offer the first states again until everyone has answered them.
@@ -307,25 +392,22 @@ class SimNode(Node):
                 last_pub = time.monotonic()
             if time.monotonic() > deadline:
                 names = ", ".join(missing)
-                msg = (
+                self._fail(
+                    5,
                     f"lockstep: no answer for t={t:.3f}s from {names} within "
-                    f"{self.cfg.lockstep_timeout_s}s"
+                    f"{self.cfg.lockstep_timeout_s}s",
                 )
-                self.status("error", msg)
-                self.get_logger().error(msg)
-                self.exit_code = 5
-                self._drain()
                 return False
-            rclpy.spin_once(self, timeout_sec=0.05)
+            self._spin_once(0.05)
         # Take whatever else already arrived (commands published before the acks). A wait
         # can report a subscription whose take then yields nothing, so stop only after a
         # few idle spins in a row.
         idle = 0
-        while rclpy.ok() and idle < 3:
+        while self.context.ok() and idle < 3:
             before = self._callbacks_run
-            rclpy.spin_once(self, timeout_sec=0.0)
+            self._spin_once(0.0)
             idle = idle + 1 if self._callbacks_run == before else 0
-        return rclpy.ok()
+        return self.context.ok()
 
 
 def main(args: list[str] | None = None) -> None:

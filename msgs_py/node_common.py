@@ -1,8 +1,19 @@
-"""Shared pieces of the node shells: the Jazzy main() pattern, parameter helpers and
-publishers/subscriptions made from a topic-table row."""
+"""Shared pieces of the node shells: the Jazzy main() pattern for managed (lifecycle) nodes,
+the executor choice, parameter helpers and publishers/subscriptions made from a topic-table
+row.
+
+Managed nodes (formation-sim, formation-guidance, formation-recorder) are
+``rclpy.lifecycle.LifecycleNode``s: ``configure`` reads and validates the parameters and
+builds the core and the topics, ``activate``/``deactivate`` start and stop the work,
+``cleanup``/``shutdown`` release everything. Unless their ``managed`` parameter is true they
+configure and activate themselves at start-up (``bring_up``), as plain nodes did; with
+``managed`` true they wait unconfigured for a supervisor's ``change_state`` calls (the
+standard ``/<node>/change_state`` and ``/<node>/get_state`` services).
+"""
 
 from __future__ import annotations
 
+import inspect
 import signal
 import sys
 from collections.abc import Callable, Collection
@@ -11,12 +22,101 @@ from typing import Any
 from msgs_py import qos, topics
 from msgs_py.ros_env import ensure_localhost_discovery
 
+EXECUTORS = ("single", "multi", "events")  # values of the nodes' ``executor`` parameter
+
+
+def make_executor(kind: str, context: Any = None) -> Any:
+    """The rclpy executor named by an ``executor`` parameter (single-threaded, multi-threaded,
+    or the experimental events executor of the Jazzy wheels); ParameterError otherwise."""
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+
+    from formation_guidance.errors import ParameterError
+
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    if kind == "multi":
+        return MultiThreadedExecutor(num_threads=2, context=context)
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    raise ParameterError(
+        f"parameter executor: must be one of {', '.join(EXECUTORS)}, got {kind!r}"
+    )
+
+
+def transition(node: Any, what: str, work: Callable[[], None]) -> Any:
+    """Run one lifecycle transition's work: SUCCESS, or FAILURE on bad input (the exception is
+    kept in ``node.transition_error`` for ``bring_up`` and logged when the node is managed).
+    rclpy itself would turn any exception into a silent ERROR transition."""
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    from formation_guidance.errors import FormationError
+
+    node.transition_error = None
+    try:
+        work()
+    except (FormationError, ValueError) as exc:
+        node.transition_error = exc
+        if getattr(node, "managed", False):
+            node.get_logger().error(f"{what} failed: {exc}")
+        return TransitionCallbackReturn.FAILURE
+    return TransitionCallbackReturn.SUCCESS
+
+
+def bring_up(node: Any) -> None:
+    """configure + activate by the node itself (``managed`` false), the steps not yet done;
+    re-raises the error that failed a transition, so a bad parameter ends the process as
+    before (exit 2)."""
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    from formation_guidance.errors import FormationError
+
+    steps = {"unconfigured": (node.trigger_configure, node.trigger_activate)}
+    steps["inactive"] = steps["unconfigured"][1:]
+    for step in steps.get(node._state_machine.current_state[1], ()):
+        if step() != TransitionCallbackReturn.SUCCESS:
+            err = getattr(node, "transition_error", None)
+            raise err if err is not None else FormationError(f"{step.__name__} failed")
+
+
+def shut_down(node: Any) -> None:
+    """The lifecycle shutdown transition (releases everything) unless already finalized."""
+    try:
+        if node._state_machine.current_state[1] != "finalized":
+            node.trigger_shutdown()
+    except Exception as exc:  # the context may already be gone (SIGINT): log, still exit
+        node.get_logger().debug(f"shutdown transition: {exc}")
+
+
+def release(node: Any, entities: list[Any]) -> None:
+    """Destroy the publishers, subscriptions, services and timers a configure made."""
+    from rclpy.client import Client
+    from rclpy.publisher import Publisher
+    from rclpy.service import Service
+    from rclpy.subscription import Subscription
+    from rclpy.timer import Timer
+
+    destroy = (
+        (Publisher, node.destroy_publisher),
+        (Subscription, node.destroy_subscription),
+        (Service, node.destroy_service),
+        (Timer, node.destroy_timer),
+        (Client, node.destroy_client),
+    )
+    while entities:
+        e = entities.pop()
+        next(f for cls, f in destroy if isinstance(e, cls))(e)
+
 
 def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int:
     """rclpy.init, build the node, spin until shutdown, clean up (ros2/demos Jazzy pattern).
 
-    SIGTERM is turned into the same clean shutdown as SIGINT. A node raises SystemExit(code)
-    or sets ``node.exit_code`` to end with a status; bad parameters exit 2.
+    A lifecycle node is brought up by itself unless its ``managed`` parameter is true, spun
+    by the executor its ``executor`` parameter names, and shut down (its shutdown
+    transition) at the end. SIGTERM is turned into the same clean shutdown as SIGINT. A node
+    raises SystemExit(code) or sets ``node.exit_code`` to end with a status; bad parameters
+    exit 2.
     """
     ensure_localhost_discovery()
     import rclpy
@@ -30,11 +130,17 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
     code = 0
     try:
         node = make_node()
+        lifecycle = hasattr(node, "trigger_configure")
+        if lifecycle and not getattr(node, "managed", False):
+            bring_up(node)
+        executor = make_executor(getattr(node, "executor_kind", "single"))
         spin = getattr(node, "spin", None)
         if spin is not None:
-            spin()
+            # Own spin loops (sim, player) use this executor when they take one.
+            spin(executor) if inspect.signature(spin).parameters else spin()
         else:
-            rclpy.spin(node)
+            executor.add_node(node)
+            executor.spin()
         code = getattr(node, "exit_code", 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = getattr(node, "exit_code", 0) if node is not None else 0
@@ -43,6 +149,8 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
         code = 2
     finally:
         if node is not None:
+            if hasattr(node, "trigger_shutdown"):
+                shut_down(node)
             close = getattr(node, "close", None)
             if close is not None:
                 close()
@@ -59,6 +167,8 @@ def declare(node: Any, name: str, default: Any, description: str = "") -> Any:
 
     from formation_guidance.errors import ParameterError
 
+    if node.has_parameter(name):  # a configure after a cleanup reads it again
+        return node.get_parameter(name).value
     try:
         node.declare_parameter(name, default, ParameterDescriptor(description=description))
     except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
@@ -79,11 +189,26 @@ def refuse_read_only(params: list, read_only: Collection[str]) -> Any | None:
     return None
 
 
-def publisher(node: Any, spec: topics.TopicSpec) -> Any:
-    """A publisher for one topic-table row (its type and QoS)."""
-    return node.create_publisher(spec.msg_class, spec.name, qos.rclpy_qos(spec.qos))
+def publisher(node: Any, spec: topics.TopicSpec, owned: list | None = None) -> Any:
+    """A publisher for one topic-table row (its type and QoS); appended to ``owned``."""
+    pub = node.create_publisher(spec.msg_class, spec.name, qos.rclpy_qos(spec.qos))
+    if owned is not None:
+        owned.append(pub)
+    return pub
 
 
-def subscription(node: Any, spec: topics.TopicSpec, callback: Callable[[Any], None]) -> Any:
-    """A subscription to one topic-table row (its type and QoS)."""
-    return node.create_subscription(spec.msg_class, spec.name, callback, qos.rclpy_qos(spec.qos))
+def subscription(
+    node: Any,
+    spec: topics.TopicSpec,
+    callback: Callable[[Any], None],
+    owned: list | None = None,
+    **kwargs: Any,
+) -> Any:
+    """A subscription to one topic-table row (its type and QoS); appended to ``owned``;
+    ``kwargs`` go to ``create_subscription`` (event_callbacks, callback_group, raw)."""
+    sub = node.create_subscription(
+        spec.msg_class, spec.name, callback, qos.rclpy_qos(spec.qos), **kwargs
+    )
+    if owned is not None:
+        owned.append(sub)
+    return sub

@@ -48,9 +48,12 @@ def node_command(
     module: str,
     params: Mapping[str, object] | None = None,
     params_file: str | Path | None = None,
+    node_name: str | None = None,
 ) -> list[str]:
-    """``python -m module --ros-args [--params-file F] -p k:=v ...``."""
+    """``python -m module --ros-args [-r __node:=NAME] [--params-file F] -p k:=v ...``."""
     args = [sys.executable, "-m", module, "--ros-args"]
+    if node_name is not None:
+        args += ["-r", f"__node:={node_name}"]
     if params_file is not None:
         args += ["--params-file", str(params_file)]
     for key, value in (params or {}).items():
@@ -136,12 +139,14 @@ def start_node(
     params_file: str | Path | None = None,
     domain_id: int | None = None,
     env: Mapping[str, str] | None = None,
+    node_name: str | None = None,
 ) -> NodeProcess:
-    """Start ``module`` as a node process (see ``node_command``, ``ros_env``)."""
+    """Start ``module`` as a node process (see ``node_command``, ``ros_env``); ``node_name``
+    renames its node (two guidance nodes in one graph)."""
     log_path = Path(log_path)
     with log_path.open("w") as log:  # the child keeps its own descriptor
         popen = subprocess.Popen(
-            node_command(module, params, params_file),
+            node_command(module, params, params_file, node_name),
             env=ros_env(domain_id, env),
             stdout=log,
             stderr=subprocess.STDOUT,

@@ -1,6 +1,10 @@
 """``formation-recorder``: record the topic table to a rosbag2 (Jazzy) MCAP bag.
 
-Parameters (read once at start-up):
+A managed (lifecycle) node: configure opens the bag, activate records, deactivate pauses,
+cleanup/shutdown finish the bag; unless ``managed`` is true it configures and activates
+itself at start-up (msgs_py/node_common.py).
+
+Parameters (read at configure):
   ``bag`` (string): output bag folder; default ``bags/flight_<YYYYmmdd_HHMMSS>``.
   ``scenario`` (string, ""): built-in name or path; when set, chief and deputies come from it.
   ``chief`` (string, "chief") and ``deputies`` (string array, ["deputy1"]): build the table.
@@ -41,14 +45,15 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from formation_guidance.errors import BagError
+from formation_guidance.errors import BagError, FormationError
 from msgs_py.bag import BagSummary, BagWriter
 from msgs_py.msg_definitions import message_definition_text
+from msgs_py.node_common import bring_up, release, shut_down, transition
 from msgs_py.qos import adapted_qos, offered_qos_from_graph, qos_profile_dict
 from msgs_py.ros_env import ensure_localhost_discovery
 from msgs_py.topics import QosSpec, TopicSpec, topic_table
@@ -137,8 +142,12 @@ def make_config(
     return config
 
 
-class RecorderNode(Node):
-    """Raw subscriptions to the selected topics, each message appended to one BagWriter."""
+class RecorderNode(LifecycleNode):
+    """Raw subscriptions to the selected topics, each message appended to one BagWriter.
+
+    Managed: configure checks the parameters, opens the bag and subscribes; activate
+    records; deactivate pauses (messages received meanwhile are not written); cleanup and
+    shutdown finish the bag (a new bag path may be set while unconfigured)."""
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
@@ -156,6 +165,40 @@ class RecorderNode(Node):
         param("all_topics", False, "also record every topic discovered on the graph")
         param("discovery_period_s", 1.0, "wall s between graph discoveries (all_topics)")
         param("exclude", list(DEFAULT_EXCLUDE), "topics never recorded by discovery")
+        param("managed", False, "wait unconfigured for lifecycle transitions")
+        self.managed = bool(self._param("managed"))
+        self.add_on_set_parameters_callback(self._reject_changes)
+        self.transition_error: Exception | None = None
+        self._writer: BagWriter | None = None
+        self._owned: list = []
+        self._active = False
+        self.received = 0
+        self.paused_drops = 0  # messages received while inactive, not written
+
+    # -- lifecycle ----------------------------------------------------------------------------
+
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        return transition(self, "configure", self._configure)
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self._active = True
+        self.get_logger().info(f"recording to {self.config.bag}")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self._active = False
+        self.get_logger().info("paused")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self.close()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        self.close()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _configure(self) -> None:
         chief, deputies = self._param("chief"), list(self._param("deputies") or [])
         if self._param("scenario"):
             chief, deputies = scenario_spacecraft(self._param("scenario"))
@@ -169,11 +212,8 @@ class RecorderNode(Node):
             discovery_period_s=float(self._param("discovery_period_s")),
             exclude=tuple(self._param("exclude") or ()),
         )
-        self.add_on_set_parameters_callback(self._reject_changes)
-
         self._writer = BagWriter(self.config.bag, compression=self.config.compression)
         self._last_log_ns = 0
-        self.received = 0
         self._table: dict[str, TopicSpec] = {}
         self._subscribed: set[str] = set()
         for spec in self.config.selected_topics():
@@ -181,14 +221,14 @@ class RecorderNode(Node):
             self._table[spec.name] = spec
         if self.config.all_topics:
             self._discover()
-            self.create_timer(self.config.discovery_period_s, self._discover)
+            self._owned.append(self.create_timer(self.config.discovery_period_s, self._discover))
         self.get_logger().info(
-            f"recording {len(self._subscribed)} topics to {self.config.bag}"
+            f"bag {self.config.bag}: {len(self._subscribed)} topics"
             + (" (and every topic discovered)" if self.config.all_topics else "")
         )
 
     def _subscribe(self, spec: TopicSpec, qos: Any) -> None:
-        self.create_subscription(
+        sub = self.create_subscription(
             spec.msg_class,
             spec.name,
             # partial leaves a two-argument callable, so rclpy passes MessageInfo too.
@@ -196,6 +236,7 @@ class RecorderNode(Node):
             qos,
             raw=True,
         )
+        self._owned.append(sub)
         self._subscribed.add(spec.name)
 
     def _discover(self) -> None:
@@ -224,12 +265,20 @@ class RecorderNode(Node):
             return None  # declared by type only and not given: the caller's default applies
 
     def _reject_changes(self, params: list[Parameter]) -> SetParametersResult:
-        # The bag and its topics are fixed when the node starts.
+        # The bag and its topics are fixed once configured (and the first declarations
+        # pass through here too: only refuse once a bag is open).
+        if self._writer is None:
+            return SetParametersResult(successful=True)
         names = ", ".join(p.name for p in params)
-        return SetParametersResult(successful=False, reason=f"read at start-up only: {names}")
+        return SetParametersResult(
+            successful=False, reason=f"read at configure only (cleanup first): {names}"
+        )
 
     def _on_message(self, spec: TopicSpec, data: bytes, info: dict[str, Any]) -> None:
         # No default on ``info``: rclpy passes MessageInfo only if a one-argument call fails.
+        if not self._active or self._writer is None:
+            self.paused_drops += 1
+            return
         received = info.get("received_timestamp") or time.time_ns()
         # Keep log times non-decreasing even if the wall clock steps back, so file order
         # equals log-time order for readers that assume it.
@@ -243,12 +292,18 @@ class RecorderNode(Node):
         self._writer.write(spec.name, data, log_ns, int(publish_ns))
         self.received += 1
 
-    def close(self) -> BagSummary:
-        """Finish the bag and log what it holds, one line per topic. Idempotent."""
-        if not self._writer.closed:
+    def close(self) -> BagSummary | None:
+        """Finish the bag and log what it holds, one line per topic, and drop the
+        subscriptions. Idempotent; None when no bag is open."""
+        self._active = False
+        release(self, self._owned)
+        writer, self._writer = self._writer, None
+        if writer is None:
+            return None
+        if not writer.closed:
             for spec in self._table.values():
-                self._writer.add_topic(spec)  # no-op for topics that got messages
-        summary = self._writer.close()
+                writer.add_topic(spec)  # no-op for topics that got messages
+        summary = writer.close()
         width = max((len(t.name) for t in summary.topics), default=0)
         lines = [
             f"  {t.name:<{width}}  {t.message_count:>8}  {t.type_name}" for t in summary.topics
@@ -260,15 +315,18 @@ class RecorderNode(Node):
 
 
 def _spin_until_stopped(node: RecorderNode, stop: threading.Event) -> None:
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     while rclpy.ok() and not stop.is_set():
-        rclpy.spin_once(node, timeout_sec=SPIN_PERIOD_S)
+        executor.spin_once(timeout_sec=SPIN_PERIOD_S)
     # Take what the middleware already received before the signal, then stop.
     deadline = time.monotonic() + DRAIN_TIMEOUT_S
     while rclpy.ok() and time.monotonic() < deadline:
         before = node.received
-        rclpy.spin_once(node, timeout_sec=0.02)
+        executor.spin_once(timeout_sec=0.02)
         if node.received == before:
             break
+    executor.remove_node(node)
 
 
 def main(args: list[str] | None = None) -> int:
@@ -286,15 +344,18 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = RecorderNode()
+        if not node.managed:
+            bring_up(node)
         _spin_until_stopped(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except BagError as exc:
+    except FormationError as exc:  # BagError, ParameterError: a bad parameter
         print(f"formation-recorder: {exc}", file=sys.stderr)
         code = 2
     finally:
         if node is not None:
             try:
+                shut_down(node)  # finishes the bag
                 node.close()
             finally:
                 node.destroy_node()

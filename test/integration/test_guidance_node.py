@@ -5,6 +5,7 @@ parameter path; replanning refused; a non-finite state cancels the schedule."""
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -247,3 +248,63 @@ def test_parameters_alone_make_the_scenario_spec_but_its_fixed_window() -> None:
     spec = spec_from_parameters(p, None)
     assert spec.duration_s is None and spec.periods == 1.0  # the window from the chief state
     assert spec == dataclasses.replace(base, duration_s=None, periods=1.0, name="", initial=None)
+
+
+def test_deactivate_mid_burn_cancels_and_reactivate_replans_from_fresh_states(ros) -> None:
+    """Lifecycle deactivate while burning: an empty schedule (the sim's thrust is zero from
+    its next step), the reason on /diagnostics, starts refused; activate again and a start
+    plans from the states received since."""
+    from rclpy.lifecycle import TransitionCallbackReturn as R
+
+    ros.release.set()
+    x = ros.scenario.initial_states()
+    ros.send(0.0, x)
+    _until_idle_with_states(ros)
+    assert _set_start(ros.node, True).successful
+    ros.until(lambda: ros.got["schedule"], what="no schedule")
+    _, _, burns = convert.burns_from_schedule(ros.got["schedule"][0])
+    t_mid = burns[0].t_start_s + 0.5 * burns[0].duration_s
+    for t in np.arange(30.0, t_mid, 30.0):  # states keep fresh (stale_after_s 60)
+        ros.send(float(t), x)
+    ros.send(t_mid, x)
+    ros.until(lambda: "burning" in _stages(ros.got), what="no burning status")
+    assert ros.node.trigger_deactivate() == R.SUCCESS
+    ros.until(lambda: len(ros.got["schedule"]) >= 2, what="no cancel")
+    assert convert.burns_from_schedule(ros.got["schedule"][-1])[2] == []
+    ros.until(
+        lambda: any(s["message"] == "holding zero thrust: deactivated" for s in ros.got["status"]),
+        what="no deactivated status",
+    )
+    refused = _set_start(ros.node, True)
+    assert not refused.successful and refused.reason == "the node is not active"
+    t_fresh = t_mid + 30.0
+    ros.send(t_fresh, x)  # states keep coming while inactive
+    ros.until(
+        lambda: (ros.node.core.synchronized_states() or (None,))[0] == t_fresh,
+        what="no fresh states",
+    )
+    assert ros.node.trigger_activate() == R.SUCCESS
+    assert _set_start(ros.node, True).successful
+    ros.until(lambda: len(ros.got["schedule"]) >= 3, what="no new plan")
+    _, t0, burns = convert.burns_from_schedule(ros.got["schedule"][-1])
+    assert t0 == t_fresh and burns and len(ros.calls) == 2
+
+
+def test_deactivate_while_planning_discards_the_plan(ros) -> None:
+    from rclpy.lifecycle import TransitionCallbackReturn as R
+
+    x = ros.scenario.initial_states()
+    ros.send(0.0, x)
+    _until_idle_with_states(ros)
+    assert _set_start(ros.node, True).successful
+    ros.until(lambda: ros.calls, what="planner not called")
+    assert ros.node.trigger_deactivate() == R.SUCCESS
+    ros.release.set()  # the plan finishes after the hold: it must not be published
+    ros.until(lambda: "holding" in _stages(ros.got), what="no holding status")
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        ros.ex.spin_once(timeout_sec=0.05)
+    assert not ros.got["schedule"]
+    assert ros.node.trigger_cleanup() == R.SUCCESS  # releases everything; configure again
+    assert ros.node.trigger_configure() == R.SUCCESS
+    assert ros.node.trigger_shutdown() == R.SUCCESS

@@ -1,0 +1,84 @@
+"""A client of the standard lifecycle services of one managed node (``/<node>/change_state``,
+``/<node>/get_state``, lifecycle_msgs), for the demo's supervisor and the tests.
+
+Every call is bounded: it spins the given executor until the answer or ``timeout_s`` (wall)
+and raises LifecycleError naming the node and the transition otherwise.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+from formation_guidance.errors import FormationError
+
+# Transition labels of lifecycle_msgs/msg/Transition, as ``change_state`` takes them.
+TRANSITIONS = ("configure", "activate", "deactivate", "cleanup", "shutdown")
+
+
+class LifecycleError(FormationError):
+    """A lifecycle service did not answer in time or refused the transition; ``target``
+    names the node."""
+
+    def __init__(self, message: str, target: str = "") -> None:
+        super().__init__(message)
+        self.target = target
+
+
+class LifecycleClient:
+    """``change_state`` and ``get_state`` of the managed node ``target`` (its node name)."""
+
+    def __init__(
+        self, node: Any, executor: Any, target: str, alive: Callable[[], bool] | None = None
+    ) -> None:
+        """``alive`` (e.g. a process's ``running``) ends a wait early when it turns false."""
+        from lifecycle_msgs.srv import ChangeState, GetState
+
+        self.target = target
+        self._alive = alive
+        self._executor = executor
+        self._change = node.create_client(ChangeState, f"/{target}/change_state")
+        self._get = node.create_client(GetState, f"/{target}/get_state")
+
+    def _check_alive(self, what: str) -> None:
+        if self._alive is not None and not self._alive():
+            raise LifecycleError(f"{self.target}: exited before answering {what}", self.target)
+
+    def _call(self, client: Any, request: Any, what: str, timeout_s: float) -> Any:
+        deadline = time.monotonic() + timeout_s
+        while not client.service_is_ready():
+            self._check_alive(what)
+            if time.monotonic() > deadline:
+                raise LifecycleError(
+                    f"{self.target}: no {what} service within {timeout_s} s", self.target
+                )
+            self._executor.spin_once(timeout_sec=0.05)
+        future = client.call_async(request)
+        while not future.done():
+            self._check_alive(what)
+            if time.monotonic() > deadline:
+                raise LifecycleError(
+                    f"{self.target}: {what} did not answer within {timeout_s} s", self.target
+                )
+            self._executor.spin_once(timeout_sec=0.05)
+        return future.result()
+
+    def get_state(self, timeout_s: float = 30.0) -> str:
+        """The node's current state label (unconfigured, inactive, active, finalized)."""
+        from lifecycle_msgs.srv import GetState
+
+        return self._call(
+            self._get, GetState.Request(), "get_state", timeout_s
+        ).current_state.label
+
+    def change_state(self, transition: str, timeout_s: float = 30.0) -> None:
+        """Trigger a transition by label; LifecycleError when refused or failed."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        if transition not in TRANSITIONS:
+            raise LifecycleError(f"transition must be one of {', '.join(TRANSITIONS)}")
+        req = ChangeState.Request(transition=Transition(label=transition))
+        if not self._call(self._change, req, transition, timeout_s).success:
+            raise LifecycleError(f"{self.target}: {transition} failed", self.target)
