@@ -6,6 +6,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -277,3 +278,46 @@ def test_recorder_discovers_topics_and_records_offered_qos(
     assert sorted(p["reliability"] for p in offered) == ["best_effort", "reliable"]
     # DDS discovery does not carry history/depth, and this topic is not in the table.
     assert all(p["history"] == "unknown" for p in offered)
+
+
+def test_managed_recorder_records_only_while_active(ros_node, recorder_factory, tmp_path):
+    """Lifecycle: nothing is recorded before activate (the bag opens at configure), a
+    deactivate pauses, an activate resumes, shutdown (SIGINT) finishes the bag."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from msgs_py.lifecycle_client import LifecycleClient
+
+    bag = tmp_path / "bag"
+    rec = recorder_factory(bag, "managed:=true", "topics:=['/clock']")
+    ex = SingleThreadedExecutor(context=ros_node.context)
+    ex.add_node(ros_node)
+    life = LifecycleClient(ros_node, ex, "formation_recorder", alive=rec.alive)
+    spec = {s.name: s for s in topic_table("chief", ["deputy1"])}[CLOCK]
+    pub = ros_node.create_publisher(Clock, CLOCK, rclpy_qos(spec.qos))
+    stamp = iter(range(1, 1000))
+
+    def publish(n: int) -> list[int]:
+        sent = [next(stamp) for _ in range(n)]
+        for sec in sent:
+            pub.publish(Clock(clock=Time(sec=sec)))
+        end = time.monotonic() + 0.5  # reliable, keep-all: taken by then
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        return sent
+
+    assert life.get_state(START_TIMEOUT_S) == "unconfigured"
+    life.change_state("configure")
+    wait_for(lambda: pub.get_subscription_count() >= 1, START_TIMEOUT_S, message=rec.output)
+    publish(3)  # inactive: not recorded
+    life.change_state("activate")
+    kept = publish(4)
+    life.change_state("deactivate")
+    publish(3)
+    life.change_state("activate")
+    kept += publish(4)
+    assert rec.stop(signal.SIGINT) == 0, rec.output()
+    ex.remove_node(ros_node)
+    from msgs_py.bag import read_messages
+
+    secs = [m.message.clock.sec for m in read_messages(bag, topics=[CLOCK])]
+    assert secs == kept, rec.output()
