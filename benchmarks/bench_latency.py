@@ -6,7 +6,9 @@ the rmw receive time of each message):
   ``/<dep>/state`` stamped t_k (the sim published the states of step k, guidance answered);
 - lockstep step cost: wall time between consecutive ``/clock`` messages (one sim step of
   ``step_s`` including propagation, publishing, the guidance's work and the ack round trip).
-Also the whole flight's wall time, from the first to the last /clock.
+Also the whole flight's wall time, from the first to the last /clock, and the CPU time
+(user + system, from /proc) that the sim and the guidance processes spend per step, which
+other load on the machine disturbs far less than the wall times.
 
 ``--executor`` and ``--sim-executor`` pick the rclpy executor of guidance and sim (node
 parameter ``executor``: single | multi | events) where the code under test has it; run the
@@ -44,6 +46,15 @@ def percentiles(x_s: list[float]) -> str:
         f"p50 {np.percentile(a, 50):6.2f} ms  p99 {np.percentile(a, 99):6.2f} ms  "
         f"max {a.max():6.2f} ms  (n={a.size})"
     )
+
+
+def cpu_s(pid: int) -> float | None:
+    """User + system CPU seconds of a live process (Linux /proc), None once it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, object]:
@@ -107,10 +118,17 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     sim = start_node(
         "sim", "formation_sim.sim_node", s_params, log_path=log_dir / "sim.log", env=env
     )
+    samples: list[tuple[int, float, float]] = []  # (clocks so far, sim cpu s, guidance cpu s)
     try:
         deadline = time.monotonic() + args.timeout_s
+        next_sample = 0.0
         while sim.poll() is None and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
+            if time.monotonic() >= next_sample and len(clock_rx) > 2:
+                c = (cpu_s(sim.popen.pid), cpu_s(guidance.popen.pid))
+                if None not in c:
+                    samples.append((len(clock_rx), *c))
+                next_sample = time.monotonic() + 0.2
         end = time.monotonic() + 0.5
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
@@ -126,7 +144,11 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     clock = np.asarray(clock_rx, dtype=np.int64)
     # Skip the first interval: the hold at t0 (discovery, first command) is not a step.
     steps = list(np.diff(clock)[1:] * 1e-9)
+    (n0, s0, g0), (n1, s1, g1) = samples[0], samples[-1]
+    steps_cpu = max(n1 - n0, 1)
     return {
+        "cpu_sim": (s1 - s0) / steps_cpu,
+        "cpu_guidance": (g1 - g0) / steps_cpu,
         "latency": lat,
         "steps": steps,
         "n_states": len(state_rx),
@@ -155,6 +177,11 @@ def main() -> None:
     print(f"  state -> command latency   {percentiles(r['latency'])}")
     print(f"  lockstep step cost         {percentiles(r['steps'])}")
     print(f"  flight wall time           {r['flight_s']:.2f} s for {r['n_states']} states")
+    print(
+        f"  CPU per step               sim {1e3 * r['cpu_sim']:.2f} ms, "
+        f"guidance {1e3 * r['cpu_guidance']:.2f} ms"
+    )
+    print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
 
 
 if __name__ == "__main__":

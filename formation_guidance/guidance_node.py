@@ -517,7 +517,8 @@ class GuidanceNodeBase(LifecycleNode):
         self.diag_pub = publisher(self, table.get(Role.DIAGNOSTICS), own)
         for name in (chief, deputy):
             subscription(self, table.get(Role.STATE, name), self._on_state, own)
-        subscription(self, table.get(Role.CLOCK), self._on_clock, own)
+        if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
+            subscription(self, table.get(Role.CLOCK), self._on_clock, own)
         self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK), own)
         self._acked_t = -1e18
         srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]

@@ -161,7 +161,6 @@ class SimNode(LifecycleNode):
         self._deputies = [d.name for d in self.scenario.deputies]
         self._scheduled: set[str] = set()
         self._late_cmds = 0
-        self._callbacks_run = 0  # lets the lockstep drain see when nothing is left
         self._commanded: set[str] = set()
         table = topics.TopicIndex.of(self.scenario.chief_name, self._deputies)
         Role = topics.Role
@@ -172,23 +171,29 @@ class SimNode(LifecycleNode):
             if spec.role
             in (Role.CLOCK, Role.DIAGNOSTICS, Role.STATE, Role.STATE_TRUTH, Role.RELATIVE_STATE)
         }
+        self._inputs = []  # what the lockstep drain takes directly
         for dep in self._deputies:
-            subscription(
-                self, table.get(Role.ACCEL_CMD, dep), lambda m, d=dep: self._on_cmd(d, m), own
+            self._inputs.append(
+                subscription(
+                    self, table.get(Role.ACCEL_CMD, dep), lambda m, d=dep: self._on_cmd(d, m), own
+                )
             )
-            subscription(
-                self,
-                table.get(Role.BURN_SCHEDULE, dep),
-                lambda m, d=dep: self._on_schedule(d, m),
-                own,
+            self._inputs.append(
+                subscription(
+                    self,
+                    table.get(Role.BURN_SCHEDULE, dep),
+                    lambda m, d=dep: self._on_schedule(d, m),
+                    own,
+                )
             )
         if self.barrier is not None:
-            subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
+            self._inputs.append(
+                subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
+            )
         self._phase = "hold"
         self._last_hold_pub = 0.0
 
     def _on_ack(self, msg) -> None:
-        self._callbacks_run += 1
         t, node_id = convert.time_from_ack(msg)
         if not self.barrier.ack(node_id, t):
             self.get_logger().warn(
@@ -196,7 +201,6 @@ class SimNode(LifecycleNode):
             )
 
     def _on_cmd(self, deputy: str, msg) -> None:
-        self._callbacks_run += 1
         t, frame, a = convert.vector_from_accel_cmd(msg)
         if not np.all(np.isfinite(a)):
             self.get_logger().warn(f"{deputy}: non-finite acceleration command ignored")
@@ -209,7 +213,6 @@ class SimNode(LifecycleNode):
         self._commanded.add(deputy)
 
     def _on_schedule(self, deputy: str, msg) -> None:
-        self._callbacks_run += 1
         _, _, burns = convert.burns_from_schedule(msg)
         late = self.sim.set_schedule(deputy, burns)
         self._scheduled.add(deputy)
@@ -399,15 +402,24 @@ class SimNode(LifecycleNode):
                 )
                 return False
             self._spin_once(0.05)
-        # Take whatever else already arrived (commands published before the acks). A wait
-        # can report a subscription whose take then yields nothing, so stop only after a
-        # few idle spins in a row.
-        idle = 0
-        while self.context.ok() and idle < 3:
-            before = self._callbacks_run
-            self._spin_once(0.0)
-            idle = idle + 1 if self._callbacks_run == before else 0
+        # Take whatever else already arrived (commands published before the acks), then one
+        # spin for anything else (lifecycle or parameter services).
+        self._take_inputs()
+        self._spin_once(0.0)
         return self.context.ok()
+
+    def _take_inputs(self) -> None:
+        """Run the callback of every message already received on the command, schedule and
+        ack subscriptions, by taking from each until it is empty: exact (a take yields
+        nothing only when nothing is left) and far cheaper than executor spins, which
+        rebuild the wait set each time (formerly three idle spins per lockstep step)."""
+        for sub in self._inputs:
+            while True:
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    break
+                sub.callback(got[0])
 
 
 def main(args: list[str] | None = None) -> None:
