@@ -10,6 +10,7 @@ ROS = [
     "ros-jazzy-rclpy[fastrtps]",
     "ros-jazzy-common-interfaces",
     "ros-jazzy-std-srvs",
+    "ros-jazzy-lifecycle-msgs",  # managed nodes (rclpy.lifecycle) and their clients
 ]
 TEST = [
     "pytest>=8",
@@ -17,6 +18,10 @@ TEST = [
     "ruff>=0.6",
     "mcap-ros2-support>=0.5",
     "rosbags>=0.10",
+    # colcon build of the package in a workspace (test/test_colcon.py, docs/colcon.md)
+    "colcon-common-extensions>=0.3",
+    "colcon-ros>=0.5",
+    "ros-jazzy-ament-package>=0.16",
 ]
 
 setup(

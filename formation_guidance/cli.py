@@ -140,7 +140,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--lockstep",
         action="store_true",
-        help="the sim steps only when every guidance node answered (deterministic)",
+        default=None,
+        help="the sim steps only when every guidance node answered (deterministic; "
+        "the default for continuous methods)",
+    )
+    p.add_argument(
+        "--no-lockstep",
+        dest="lockstep",
+        action="store_false",
+        help="no lockstep: the sim runs paced (continuous methods) or as fast as possible",
     )
     p.add_argument(
         "--rtf", type=float, default=0.0, help="real-time factor, e.g. 1 ... 1000 (0: AFAP)"

@@ -289,13 +289,15 @@ def run_demo(
     bag: str | None,
     sim_step_s: float = SIM_STEP_S,
     plots: bool = True,
-    lockstep: bool = False,
+    lockstep: bool | None = None,
     real_time_factor: float = 0.0,
 ) -> int:
     """Fly a scenario over DDS; exit code 0 only when every manoeuvre met its constraints.
 
     ``lockstep``: the sim waits for every guidance node's ack each step (deterministic);
-    otherwise it runs as fast as possible or at ``real_time_factor``.
+    otherwise it runs as fast as possible or at ``real_time_factor``. None: lockstep for
+    continuous methods (a command every step, as fast as the loop closes) unless a
+    ``real_time_factor`` is given.
     """
     if not sim_step_s > 0:
         print(f"error: --sim-step must be > 0, got {sim_step_s}", file=sys.stderr)
@@ -306,6 +308,8 @@ def run_demo(
     ensure_localhost_discovery()
     scenario = load_scenario(scenario_name)
     guided = preflight(scenario)
+    if lockstep is None:
+        lockstep = real_time_factor == 0 and methods.is_continuous(scenario.maneuver.method)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     bag_path = Path(bag) if bag else Path("out") / f"{scenario.name}_{stamp}"
     if bag_path.exists():

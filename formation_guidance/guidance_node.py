@@ -90,6 +90,8 @@ class GuidanceNodeConfig:
     status_wall_period_s: float  # wall s between statuses when sim time stands still
     lockstep: bool  # ack each sim step on /lockstep/ack after acting on it
     min_schedule_subscribers: int  # burn_schedule readers to wait for (wall s, bounded)
+    state_deadline_s: float = 0.0  # wall s without a state before holding (0: off)
+    state_lease_s: float = 0.0  # liveliness lease of the state publishers (0: off)
 
 
 # -- parameters -> GuidanceSpec (no ROS here: the node reads the values, this checks them) --
@@ -407,9 +409,9 @@ class GuidanceNodeBase(LifecycleNode):
             self._param_callback = None
         release(self, self._owned)
 
-    def hold(self, why: str) -> None:
+    def hold(self, why: str, level: str = "warn") -> None:
         """Stop commanding: cancel the schedule or command zero thrust, and say why on
-        /diagnostics (a deactivation, a dead publisher)."""
+        /diagnostics (a deactivation; a dead publisher, ``level`` error)."""
         raise NotImplementedError
 
     # -- parameters -> spec and config ------------------------------------------------------
@@ -480,7 +482,22 @@ class GuidanceNodeBase(LifecycleNode):
                     self, "min_schedule_subscribers", 1, "burn_schedule readers before publishing"
                 )
             ),
+            state_deadline_s=float(
+                declare(self, "state_deadline_s", 0.0, "wall s without states: hold; 0: off")
+            ),
+            state_lease_s=float(
+                declare(self, "state_lease_s", 0.0, "state publishers' liveliness lease; 0: off")
+            ),
         )
+        for key, offered in (
+            ("state_deadline_s", topics.OFFERED_DEADLINE_S),
+            ("state_lease_s", topics.OFFERED_LEASE_S),
+        ):
+            v = getattr(cfg, key)
+            if v != 0 and not (math.isfinite(v) and v >= offered):
+                raise ParameterError(
+                    f"parameter {key}: 0 (off) or >= {offered} (what the sim offers), got {v}"
+                )
         for key in ("stale_after_s", "status_period_s", "status_wall_period_s"):
             if not getattr(cfg, key) > 0:
                 raise ParameterError(f"parameter {key}: must be > 0, got {getattr(cfg, key)}")
@@ -516,11 +533,20 @@ class GuidanceNodeBase(LifecycleNode):
         self.cmd_pub = publisher(self, table.get(Role.ACCEL_CMD, deputy), own)
         self.diag_pub = publisher(self, table.get(Role.DIAGNOSTICS), own)
         for name in (chief, deputy):
-            subscription(self, table.get(Role.STATE, name), self._on_state, own)
+            subscription(
+                self,
+                table.get(Role.STATE, name),
+                self._on_state,
+                own,
+                deadline_s=self.cfg.state_deadline_s,
+                lease_s=self.cfg.state_lease_s,
+                on_fault=self._on_fault,
+            )
         if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
             subscription(self, table.get(Role.CLOCK), self._on_clock, own)
         self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK), own)
         self._acked_t = -1e18
+        self._fault: str | None = None  # the fault held for, until states flow again
         srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
         own.append(self.create_service(srv.srv_class, srv.name, self._on_start_service))
         self.status_name = f"{NODE_NAME}/{deputy}"
@@ -535,6 +561,7 @@ class GuidanceNodeBase(LifecycleNode):
     # -- callbacks: message -> core -> messages ---------------------------------------------
 
     def _on_state(self, msg) -> None:
+        self._fault = None  # states flow again: a later silence is a new fault
         s = convert.state_from_odometry(msg)
         if self.cfg.lockstep:
             self._on_state_lockstep(s)
@@ -544,6 +571,20 @@ class GuidanceNodeBase(LifecycleNode):
     def _on_clock(self, msg) -> None:
         if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
             self._on_sim_time(convert.seconds_from_clock(msg))
+
+    def _on_fault(self, why: str) -> None:
+        """A state publisher went silent or died (DDS deadline or liveliness event): hold.
+        Silence is expected, not a fault, while inactive or, in lockstep, while the sim
+        waits for this node's own ack."""
+        if not self._active or why == self._fault:
+            return  # inactive, or the same silence reported again (deadlines repeat)
+        if self.cfg.lockstep and "deadline" in why:
+            t = self._synced_time()
+            if t is None or t > self._acked_t:
+                return  # the sim waits for us
+        self._fault = why
+        self.get_logger().error(why)
+        self.hold(why, "error")
 
     def _on_start_service(self, _req, resp):
         if not self._active:
@@ -624,7 +665,7 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
             # states), or wait for a start request.
             self.core.start_pending = self.cfg.autostart
 
-    def hold(self, why: str) -> None:
+    def hold(self, why: str, level: str = "warn") -> None:
         with self._lock:
             self._plan_gen += 1
             cancel = self.core.hold(why)
@@ -634,6 +675,8 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
             status = self.core.status()
         self._ack_plan()  # a lockstep sim waiting for the plan coasts on
         self.get_logger().warn(status.message)
+        if status.holding:
+            status = dataclasses.replace(status, level=level)  # "error" for a fault
         self._publish_status(now, status)
         self._last_report = (now, time.monotonic(), status.message)
 
@@ -805,9 +848,9 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
     def _activate(self) -> None:
         pass  # the next due step commands from the latest states
 
-    def hold(self, why: str) -> None:
+    def hold(self, why: str, level: str = "warn") -> None:
         now = self._now_s if math.isfinite(self._now_s) else 0.0
-        out = self.ccore.hold(now, why)
+        out = self.ccore.hold(now, why, level)
         self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
         self._last_cmd_t = max(self._last_cmd_t, now)
         self._publish_status(now, out.status)

@@ -50,6 +50,8 @@ class SimNodeConfig:
     lockstep: bool = False
     lockstep_nodes: tuple[str, ...] = ()
     lockstep_timeout_s: float = 30.0
+    cmd_deadline_s: float = 0.0  # wall s without a command while running: zero it (0: off)
+    cmd_lease_s: float = 0.0  # liveliness lease of the command publishers (0: off)
 
 
 def default_lockstep_nodes(scenario) -> tuple[str, ...]:
@@ -131,7 +133,22 @@ class SimNode(LifecycleNode):
             lockstep_timeout_s=float(
                 declare(self, "lockstep_timeout_s", 30.0, "wall s to wait for acks")
             ),
+            cmd_deadline_s=float(
+                declare(self, "cmd_deadline_s", 0.0, "wall s without accel_cmd: zero; 0: off")
+            ),
+            cmd_lease_s=float(
+                declare(self, "cmd_lease_s", 0.0, "accel_cmd publishers' liveliness lease; 0: off")
+            ),
         )
+        for key, offered in (
+            ("cmd_deadline_s", topics.OFFERED_DEADLINE_S),
+            ("cmd_lease_s", topics.OFFERED_LEASE_S),
+        ):
+            v = getattr(cfg, key)
+            if v != 0 and not (np.isfinite(v) and v >= offered):
+                raise ParameterError(
+                    f"parameter {key}: 0 (off) or >= {offered} (what guidance offers), got {v}"
+                )
         nodes = tuple(n for n in cfg.lockstep_nodes if n)
         cfg = dataclasses.replace(
             cfg, lockstep_nodes=nodes or default_lockstep_nodes(self.scenario)
@@ -175,7 +192,13 @@ class SimNode(LifecycleNode):
         for dep in self._deputies:
             self._inputs.append(
                 subscription(
-                    self, table.get(Role.ACCEL_CMD, dep), lambda m, d=dep: self._on_cmd(d, m), own
+                    self,
+                    table.get(Role.ACCEL_CMD, dep),
+                    lambda m, d=dep: self._on_cmd(d, m),
+                    own,
+                    deadline_s=cfg.cmd_deadline_s,
+                    lease_s=cfg.cmd_lease_s,
+                    on_fault=lambda why, d=dep: self._on_cmd_fault(d, why),
                 )
             )
             self._inputs.append(
@@ -211,6 +234,21 @@ class SimNode(LifecycleNode):
             self.get_logger().warn(f"{deputy}: command for t={t}s arrived late")
         self.sim.set_command(deputy, t, a, "eci" if frame == topics.ECI_FRAME else "lvlh")
         self._commanded.add(deputy)
+
+    def _on_cmd_fault(self, deputy: str, why: str) -> None:
+        """A deputy's command publisher went silent or died (DDS event): zero its command
+        now and say so. Silence is no fault before the run, while inactive, or in lockstep
+        (the sim waits for the guidance there and its timeout applies)."""
+        if not self._active or self._phase != "run":
+            return
+        if "deadline" in why and self.barrier is not None:
+            return
+        if deputy not in self._commanded:
+            return  # never commanded: nothing to zero (an impulsive deputy)
+        self.sim.set_command(deputy, self.sim.t_s, np.zeros(3), "eci")
+        msg = f"{deputy}: {why}; command zeroed at t={self.sim.t_s:.1f}s"
+        self.get_logger().error(msg)
+        self.status("error", msg)
 
     def _on_schedule(self, deputy: str, msg) -> None:
         _, _, burns = convert.burns_from_schedule(msg)

@@ -202,12 +202,36 @@ def subscription(
     spec: topics.TopicSpec,
     callback: Callable[[Any], None],
     owned: list | None = None,
-    **kwargs: Any,
+    *,
+    deadline_s: float = 0.0,
+    lease_s: float = 0.0,
+    on_fault: Callable[[str], None] | None = None,
 ) -> Any:
-    """A subscription to one topic-table row (its type and QoS); appended to ``owned``;
-    ``kwargs`` go to ``create_subscription`` (event_callbacks, callback_group, raw)."""
+    """A subscription to one topic-table row (its type, reliability, durability, history);
+    appended to ``owned``. With ``deadline_s``/``lease_s`` (wall s, 0: off) it requests that
+    deadline and liveliness lease (msgs_py.qos.requested_qos) and calls ``on_fault(why)``
+    when DDS reports a missed deadline or a publisher whose liveliness was lost."""
+    kwargs: dict[str, Any] = {}
+    if on_fault is not None and (deadline_s > 0 or lease_s > 0):
+        from rclpy.event_handler import SubscriptionEventCallbacks
+
+        def deadline(_status: Any) -> None:
+            on_fault(f"no message on {spec.name} within its deadline of {deadline_s} s")
+
+        def liveliness(status: Any) -> None:
+            if status.not_alive_count_change > 0 and status.alive_count == 0:
+                on_fault(f"the publisher of {spec.name} lost its liveliness (lease {lease_s} s)")
+
+        kwargs["event_callbacks"] = SubscriptionEventCallbacks(
+            deadline=deadline if deadline_s > 0 else None,
+            liveliness=liveliness if lease_s > 0 else None,
+        )
     sub = node.create_subscription(
-        spec.msg_class, spec.name, callback, qos.rclpy_qos(spec.qos), **kwargs
+        spec.msg_class,
+        spec.name,
+        callback,
+        qos.requested_qos(spec.qos, deadline_s, lease_s),
+        **kwargs,
     )
     if owned is not None:
         owned.append(sub)

@@ -1,7 +1,11 @@
 """The one QoS module: topic-table QoS (``topics.QosSpec``), rosbag2's ``offered_qos_profiles``
 dicts and rclpy ``QoSProfile`` objects, in every direction the package needs.
 
-- ``rclpy_qos``: QosSpec -> QoSProfile (every publisher and subscription of the nodes);
+- ``rclpy_qos``: QosSpec -> QoSProfile as the topic's publishers offer it (deadline and
+  liveliness lease included);
+- ``requested_qos``: QosSpec -> QoSProfile for a subscription: infinite deadline and lease
+  (compatible with every publisher) unless a deadline or lease is asked for (fault
+  detection by DDS events);
 - ``qos_profile_dict``: QosSpec -> one rosbag2 v9 profile dict (what the bag writer records);
 - ``profile_dict_from_rclpy`` / ``offered_qos_from_graph``: what publishers actually offer,
   read from the graph (``get_publishers_info_by_topic``), as profile dicts. DDS discovery
@@ -32,6 +36,14 @@ _INFINITE_NS = INFINITE_DURATION["sec"] * 1_000_000_000 + INFINITE_DURATION["nse
 DEFAULT_PLAYER_DEPTH = 100  # when a recording says depth 0 / history unknown
 
 
+def _seconds_dict(s: float) -> dict[str, int]:
+    """{sec, nsec} of a duration in s; 0 (or less) is infinite."""
+    if not s > 0:
+        return dict(INFINITE_DURATION)
+    ns = round(s * 1e9)
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
 def qos_profile_dict(qos: QosSpec) -> dict[str, Any]:
     """One offered QoS profile in rosbag2 v9 form (policy names, {sec, nsec} durations)."""
     return {
@@ -39,18 +51,38 @@ def qos_profile_dict(qos: QosSpec) -> dict[str, Any]:
         "depth": qos.depth,
         "reliability": qos.reliability,
         "durability": qos.durability,
-        "deadline": dict(INFINITE_DURATION),
+        "deadline": _seconds_dict(qos.deadline_s),
         "lifespan": dict(INFINITE_DURATION),
         "liveliness": "automatic",
-        "liveliness_lease_duration": dict(INFINITE_DURATION),
+        "liveliness_lease_duration": _seconds_dict(qos.liveliness_lease_s),
         "avoid_ros_namespace_conventions": False,
     }
 
 
 def rclpy_qos(spec: QosSpec) -> QoSProfile:
-    """The rclpy QoSProfile of a QosSpec."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    """The rclpy QoSProfile of a QosSpec, as its publishers offer it."""
+    return requested_qos(spec, spec.deadline_s, spec.liveliness_lease_s)
 
+
+def requested_qos(spec: QosSpec, deadline_s: float = 0.0, lease_s: float = 0.0) -> QoSProfile:
+    """A subscription's QoSProfile: the spec's history, reliability and durability, and the
+    deadline and AUTOMATIC liveliness lease asked for (wall s; 0: infinite, which matches
+    every publisher). A finite request must be >= what the publishers offer."""
+    from rclpy.duration import Duration
+    from rclpy.qos import (
+        DurabilityPolicy,
+        HistoryPolicy,
+        LivelinessPolicy,
+        QoSProfile,
+        ReliabilityPolicy,
+    )
+
+    extra: dict[str, Any] = {}
+    if deadline_s > 0:
+        extra["deadline"] = Duration(nanoseconds=round(deadline_s * 1e9))
+    if lease_s > 0:
+        extra["liveliness"] = LivelinessPolicy.AUTOMATIC
+        extra["liveliness_lease_duration"] = Duration(nanoseconds=round(lease_s * 1e9))
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST if spec.history == "keep_last" else HistoryPolicy.KEEP_ALL,
         depth=spec.depth,
@@ -60,6 +92,7 @@ def rclpy_qos(spec: QosSpec) -> QoSProfile:
         durability=DurabilityPolicy.TRANSIENT_LOCAL
         if spec.durability == "transient_local"
         else DurabilityPolicy.VOLATILE,
+        **extra,
     )
 
 

@@ -10,6 +10,9 @@ States, relative states and /clock are published once per sim step (``step_s`` s
   scenario's ``navigation`` sigmas it carries seeded Gaussian error, and then the diagonal
   of pose.covariance / twist.covariance holds the position / velocity variances (m^2,
   m^2/s^2; the rotation terms stay 0); without it equals the truth, covariances zero.
+  Offered with deadline 0.5 s and AUTOMATIC liveliness lease 1 s (wall): a guidance node
+  with ``state_deadline_s``/``state_lease_s`` set requests them and holds (zero thrust,
+  status ERROR naming the topic) when the sim goes silent or dies.
 - ``/<sc>/state_truth`` (nav_msgs/msg/Odometry, sim): the true state, same layout, always
   published (and recorded) beside ``/<sc>/state``.
 - ``/<dep>/relative_state`` (nav_msgs/msg/Odometry, sim): frame ``<chief>_lvlh`` (x radial,
@@ -17,7 +20,10 @@ States, relative states and /clock are published once per sim step (``step_s`` s
   Sengupta 2003 Eqs 3.3-3.4; computed from the navigation states (``/<sc>/state``).
 - ``/<dep>/accel_cmd`` (geometry_msgs/msg/Vector3Stamped, guidance): commanded thrust
   acceleration (m/s^2) in header.frame_id ``eci`` or ``<chief>_lvlh``; the sim holds it
-  (zero-order), saturates it at accel_max_mps2 and zeroes it after its timeout.
+  (zero-order), saturates it at accel_max_mps2 and zeroes it after its timeout. Offered
+  with deadline 0.5 s and liveliness lease 1 s (wall), requested by the sim with
+  ``cmd_deadline_s``/``cmd_lease_s`` set: a guidance gone silent or dead zeroes the command
+  at once (status ERROR naming the deputy).
 - ``/<dep>/burn_schedule`` (trajectory_msgs/msg/MultiDOFJointTrajectory, guidance, latched):
   the plan as piecewise-constant ECI thrust acceleration (``msgs_py.convert``), executed by
   the sim at exact sim times; an empty schedule cancels.
@@ -118,16 +124,38 @@ def lvlh_frame(chief: str) -> str:
 
 @dataclass(frozen=True)
 class QosSpec:
-    """A QoS profile in plain values (the subset rosbag2 records), convertible to rclpy."""
+    """A QoS profile in plain values (the subset rosbag2 records), convertible to rclpy.
+
+    ``deadline_s`` and ``liveliness_lease_s`` (wall s; 0: infinite, the DDS default) are what
+    the topic's publishers *offer*: a finite offer lets a subscriber that wants fault
+    detection request a deadline or lease at least as long (a request shorter than the offer,
+    or any finite request against an infinite offer, is incompatible: no data). Subscriptions
+    request infinite unless asked (``msgs_py.qos.requested_qos``), so they match every
+    publisher (player, ros2 CLI, Foxglove) as before."""
 
     history: Literal["keep_last", "keep_all"] = "keep_last"
     depth: int = 100
     reliability: Literal["reliable", "best_effort"] = "reliable"
     durability: Literal["volatile", "transient_local"] = "volatile"
+    deadline_s: float = 0.0
+    liveliness_lease_s: float = 0.0
 
+
+# Offered by the sim's navigation-state and the guidance's command publishers: the shortest
+# deadline and lease a subscriber may request (guidance ``state_deadline_s``/``state_lease_s``,
+# sim ``cmd_deadline_s``/``cmd_lease_s``). Liveliness is AUTOMATIC: the DDS participant
+# asserts it, so a killed process is detected one lease after it died, whatever it publishes.
+OFFERED_DEADLINE_S = 0.5
+OFFERED_LEASE_S = 1.0
 
 STREAM_QOS = QosSpec(depth=100)
+MONITORED_STREAM_QOS = QosSpec(
+    depth=100, deadline_s=OFFERED_DEADLINE_S, liveliness_lease_s=OFFERED_LEASE_S
+)
 COMMAND_QOS = QosSpec(depth=10)
+MONITORED_COMMAND_QOS = QosSpec(
+    depth=10, deadline_s=OFFERED_DEADLINE_S, liveliness_lease_s=OFFERED_LEASE_S
+)
 LATCHED_QOS = QosSpec(depth=10, durability="transient_local")
 VIZ_QOS = QosSpec(depth=1, durability="transient_local")  # a late viewer gets the latest view
 
@@ -179,18 +207,18 @@ def topic_table(chief: str, deputies: list[str] | tuple[str, ...]) -> list[Topic
             DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", STREAM_QOS, Role.DIAGNOSTICS
         ),
         TopicSpec(LOCKSTEP_ACK, "std_msgs/msg/Header", COMMAND_QOS, Role.LOCKSTEP_ACK),
-        TopicSpec(state_topic(chief), odom, STREAM_QOS, Role.STATE, chief),
+        TopicSpec(state_topic(chief), odom, MONITORED_STREAM_QOS, Role.STATE, chief),
         TopicSpec(state_truth_topic(chief), odom, STREAM_QOS, Role.STATE_TRUTH, chief),
     ]
     for dep in deputies:
         rows += [
-            TopicSpec(state_topic(dep), odom, STREAM_QOS, Role.STATE, dep),
+            TopicSpec(state_topic(dep), odom, MONITORED_STREAM_QOS, Role.STATE, dep),
             TopicSpec(state_truth_topic(dep), odom, STREAM_QOS, Role.STATE_TRUTH, dep),
             TopicSpec(relative_state_topic(dep), odom, STREAM_QOS, Role.RELATIVE_STATE, dep),
             TopicSpec(
                 accel_cmd_topic(dep),
                 "geometry_msgs/msg/Vector3Stamped",
-                COMMAND_QOS,
+                MONITORED_COMMAND_QOS,
                 Role.ACCEL_CMD,
                 dep,
             ),
