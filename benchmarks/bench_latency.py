@@ -16,13 +16,18 @@ script with PYTHONPATH pointing at another checkout to measure that checkout (``
 for one without the ``executor`` and ``autostart`` parameters).
 
     PYTHONPATH=$PWD .venv/bin/python benchmarks/bench_latency.py [--scenario S] [--orbits N]
-        [--executor single|multi|events] [--sim-executor single|multi|events]
+        [--executor single|multi|events] [--sim-executor single|multi|events] [--demo]
+
+``--demo`` instead times ``formation demo --scenario S --lockstep --no-plots`` (sim,
+guidance, recorder and viz processes, the bag read back) and prints the wall time the demo
+reports and the whole command's.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import sys
 import tempfile
 import time
@@ -156,6 +161,29 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     }
 
 
+def time_demo(args: argparse.Namespace) -> None:
+    import subprocess
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "formation_guidance.cli", "demo", "--scenario",
+               args.scenario, "--bag", f"{tmp}/bag", "--lockstep", "--no-plots"]  # fmt: skip
+        env = dict(os.environ, ROS_DOMAIN_ID=str(os.getpid() % 50 + 150))
+        t0 = time.monotonic()
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        total = time.monotonic() - t0
+    # Every process of the demo was waited for, so its CPU time is counted here.
+    cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
+    lines = [ln.strip() for ln in out.stdout.splitlines()]
+    pick = [ln for ln in lines if ln.startswith(("wall time", "sim time", "result"))]
+    print(f"bench_latency --demo: {args.scenario}, code from {os.environ.get('PYTHONPATH')}")
+    for ln in pick:
+        print(f"  {ln}")
+    print(f"  command wall time {total:.1f} s (exit {out.returncode}), CPU {cpu:.1f} s")
+    print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=SCENARIO)
@@ -165,8 +193,11 @@ def main() -> None:
     ap.add_argument("--sim-executor", default="single", choices=("single", "multi", "events"))
     ap.add_argument("--legacy", action="store_true", help="code without executor parameters")
     ap.add_argument("--timeout-s", type=float, default=600.0)
+    ap.add_argument("--demo", action="store_true", help="time formation demo --lockstep")
     args = ap.parse_args()
     ensure_localhost_discovery()
+    if args.demo:
+        return time_demo(args)
     domain = os.getpid() % 50 + 150
     with tempfile.TemporaryDirectory() as tmp:
         r = one_run(args, domain, Path(tmp))

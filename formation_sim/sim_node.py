@@ -17,6 +17,7 @@ activates itself at start-up.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -33,6 +34,7 @@ from msgs_py import convert, topics
 from msgs_py.node_common import declare, publisher, release, run_node, subscription, transition
 
 NODE_NAME = "formation_sim"
+SERVICE_PERIOD_S = 0.05  # wall s between executor spins while waiting for lockstep acks
 
 
 @dataclass(frozen=True)
@@ -215,6 +217,7 @@ class SimNode(LifecycleNode):
             )
         self._phase = "hold"
         self._last_hold_pub = 0.0
+        self._next_serve = 0.0
 
     def _on_ack(self, msg) -> None:
         t, node_id = convert.time_from_ack(msg)
@@ -388,7 +391,8 @@ class SimNode(LifecycleNode):
             self.get_logger().info(f"finished at t={self.sim.t_s:.1f}s")
             self._phase = "done"
             return
-        self._spin_once(0.0)
+        if self.barrier is None:
+            self._spin_once(0.0)  # lockstep took its inputs while waiting for the acks
         if not self._active:
             return  # deactivated by a callback just taken: do not step
         dt = min(self.cfg.step_s, self.t_end - self.sim.t_s)
@@ -414,24 +418,31 @@ class SimNode(LifecycleNode):
             self._spin_once(0.05)
 
     def _await_acks(self) -> bool | None:
-        """Spin until every lockstep id acked the current time: True; False after a timeout
-        (the sim stops); None when deactivated meanwhile (the sim holds)."""
+        """Wait until every lockstep id acked the current time: True; False after a timeout
+        (the sim stops); None when deactivated meanwhile (the sim holds).
+
+        The wait is on the command, schedule and ack subscriptions alone (``_wait_inputs``),
+        their messages taken directly; the executor, whose every spin rebuilds a wait set of
+        all the node's entities (parameter and lifecycle services, QoS events), runs only
+        every SERVICE_PERIOD_S for those (bench_latency.py measures the difference)."""
         t = self.sim.t_s
         now = time.monotonic()
         deadline = now + self.cfg.lockstep_timeout_s
         last_pub = now
         while self.context.ok():
+            self._take_inputs()
             missing = self.barrier.missing(t)
             if not missing:
                 break
             if not self._active:
                 return None
-            if t == self._t_start and time.monotonic() - last_pub > 0.5:
+            now = time.monotonic()
+            if t == self._t_start and now - last_pub > 0.5:
                 # At start a node's subscriptions may not all be matched yet (volatile
                 # QoS): offer the first states again until everyone has answered them.
                 self.publish_all()
-                last_pub = time.monotonic()
-            if time.monotonic() > deadline:
+                last_pub = now
+            if now > deadline:
                 names = ", ".join(missing)
                 self._fail(
                     5,
@@ -439,12 +450,33 @@ class SimNode(LifecycleNode):
                     f"{self.cfg.lockstep_timeout_s}s",
                 )
                 return False
-            self._spin_once(0.05)
-        # Take whatever else already arrived (commands published before the acks), then one
-        # spin for anything else (lifecycle or parameter services).
-        self._take_inputs()
-        self._spin_once(0.0)
-        return self.context.ok()
+            self._serve(now)
+            self._wait_inputs(SERVICE_PERIOD_S)
+        # Commands published before the acks are in by now (taken above); the services get
+        # their turn at least every SERVICE_PERIOD_S.
+        self._serve(time.monotonic())
+        return self.context.ok() and self._active
+
+    def _serve(self, now: float) -> None:
+        """One executor spin (services, QoS events) when SERVICE_PERIOD_S has passed."""
+        if now >= self._next_serve:
+            self._spin_once(0.0)
+            self._next_serve = now + SERVICE_PERIOD_S
+
+    def _wait_inputs(self, timeout_s: float) -> None:
+        """Block until a command, schedule or ack is in (or ``timeout_s``), on a wait set of
+        those subscriptions alone (the executor's own waits are rebuilt over every entity)."""
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        with contextlib.ExitStack() as stack:
+            for sub in self._inputs:
+                stack.enter_context(sub.handle)
+            stack.enter_context(self.context.handle)
+            ws = _rclpy.WaitSet(len(self._inputs), 0, 0, 0, 0, 0, self.context.handle)
+            ws.clear_entities()
+            for sub in self._inputs:
+                ws.add_subscription(sub.handle)
+            ws.wait(int(timeout_s * 1e9))
 
     def _take_inputs(self) -> None:
         """Run the callback of every message already received on the command, schedule and
