@@ -85,7 +85,9 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
         def cb(msg, info) -> None:
             into(msg, info["received_timestamp"] or time.time_ns())
 
-        node.create_subscription(spec.msg_class, spec.name, cb, qos.rclpy_qos(spec.qos))
+        # Keep all: this listener may fall behind on a loaded machine, and must not drop.
+        keep_all = topics.QosSpec(history="keep_all", reliability=spec.qos.reliability)
+        node.create_subscription(spec.msg_class, spec.name, cb, qos.requested_qos(keep_all))
 
     listen(
         table.get(topics.Role.STATE, deputy),

@@ -26,6 +26,7 @@ from formation_guidance.scenario import Scenario, load_scenario
 from formation_guidance.state_gate import same_time
 from msgs_py import qos, topics
 from msgs_py.lifecycle_client import LifecycleError
+from msgs_py.node_common import take_pending
 from msgs_py.processes import NodeProcess, start_node
 from msgs_py.ros_env import ensure_localhost_discovery
 
@@ -81,19 +82,18 @@ class _ClockWatcher:
         ctx = Context()
         rclpy.init(context=ctx)
         node = rclpy.create_node("formation_demo_monitor", context=ctx)
-        spec = next(s for s in topics.topic_table("c", []) if s.name == topics.CLOCK)
 
         def on_clock(msg: Clock) -> None:
             self.t = seconds_from_clock(msg)
 
-        node.create_subscription(Clock, topics.CLOCK, on_clock, qos.rclpy_qos(spec.qos))
-        from rclpy.executors import SingleThreadedExecutor
-
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
+        # Only the latest sim time matters: a depth-1 best-effort reader, taken 10 times a
+        # second (node_common.take_pending), costs next to nothing however fast the sim runs.
+        latest = topics.QosSpec(depth=1, reliability="best_effort")
+        sub = node.create_subscription(Clock, topics.CLOCK, on_clock, qos.requested_qos(latest))
         try:
             while not self._stop.is_set():
-                ex.spin_once(timeout_sec=0.1)
+                take_pending([sub])
+                self._stop.wait(0.1)
         finally:
             node.destroy_node()
             rclpy.try_shutdown(context=ctx)

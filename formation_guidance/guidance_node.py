@@ -68,11 +68,14 @@ from msgs_py.node_common import (
     release,
     run_node,
     subscription,
+    take_pending,
     transition,
+    wait_subscriptions,
 )
 
 NODE_NAME = "formation_guidance"
 SCHEDULE_WAIT_S = 10.0  # wall s a finished plan waits for min_schedule_subscribers
+SERVICE_PERIOD_S = 0.05  # wall s between executor spins in the lockstep loop (``spin``)
 # The parameters that may change while the node runs; every other one is read at start-up
 # only, and a later set is refused rather than silently ignored.
 SETTABLE_PARAMETERS = frozenset({"method", "start", "use_sim_time"})
@@ -382,6 +385,26 @@ class GuidanceNodeBase(LifecycleNode):
         # Last: the callback also sees every later declare_parameter, which it would refuse.
         self._param_callback = self.add_on_set_parameters_callback(self._on_set_parameters)
 
+    def spin(self, executor) -> None:
+        """rclpy.spin, except in lockstep: there the node waits on its two state
+        subscriptions alone and takes their messages directly (node_common), and the
+        executor (services, timers, /clock of use_sim_time, QoS events) gets a spin every
+        SERVICE_PERIOD_S: once per sim step the executor's wait, rebuilt over every entity
+        of the node, costs more than the control step itself (bench_latency.py)."""
+        executor.add_node(self)
+        next_serve = 0.0
+        while self.context.ok():
+            subs = self._state_subs if self._owned and self.cfg.lockstep else None
+            if not subs:
+                executor.spin_once(timeout_sec=SERVICE_PERIOD_S)
+                continue
+            wait_subscriptions(self.context, subs, SERVICE_PERIOD_S)
+            take_pending(subs)
+            now = time.monotonic()
+            if now >= next_serve:
+                executor.spin_once(timeout_sec=0.0)
+                next_serve = now + SERVICE_PERIOD_S
+
     def on_activate(self, state) -> TransitionCallbackReturn:
         self._active = True
         self._activate()
@@ -532,7 +555,7 @@ class GuidanceNodeBase(LifecycleNode):
         self.schedule_pub = publisher(self, table.get(Role.BURN_SCHEDULE, deputy), own)
         self.cmd_pub = publisher(self, table.get(Role.ACCEL_CMD, deputy), own)
         self.diag_pub = publisher(self, table.get(Role.DIAGNOSTICS), own)
-        for name in (chief, deputy):
+        self._state_subs = [
             subscription(
                 self,
                 table.get(Role.STATE, name),
@@ -542,6 +565,8 @@ class GuidanceNodeBase(LifecycleNode):
                 lease_s=self.cfg.state_lease_s,
                 on_fault=self._on_fault,
             )
+            for name in (chief, deputy)
+        ]
         if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
             subscription(self, table.get(Role.CLOCK), self._on_clock, own)
         self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK), own)

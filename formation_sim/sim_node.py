@@ -17,7 +17,6 @@ activates itself at start-up.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -31,7 +30,16 @@ from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
 from formation_sim.simulator import NavigationError, RealTimePacer, SimSettings, Simulator
 from msgs_py import convert, topics
-from msgs_py.node_common import declare, publisher, release, run_node, subscription, transition
+from msgs_py.node_common import (
+    declare,
+    publisher,
+    release,
+    run_node,
+    subscription,
+    take_pending,
+    transition,
+    wait_subscriptions,
+)
 
 NODE_NAME = "formation_sim"
 SERVICE_PERIOD_S = 0.05  # wall s between executor spins while waiting for lockstep acks
@@ -421,7 +429,7 @@ class SimNode(LifecycleNode):
         """Wait until every lockstep id acked the current time: True; False after a timeout
         (the sim stops); None when deactivated meanwhile (the sim holds).
 
-        The wait is on the command, schedule and ack subscriptions alone (``_wait_inputs``),
+        The wait is on the command, schedule and ack subscriptions alone (node_common),
         their messages taken directly; the executor, whose every spin rebuilds a wait set of
         all the node's entities (parameter and lifecycle services, QoS events), runs only
         every SERVICE_PERIOD_S for those (bench_latency.py measures the difference)."""
@@ -450,46 +458,27 @@ class SimNode(LifecycleNode):
                     f"{self.cfg.lockstep_timeout_s}s",
                 )
                 return False
-            self._serve(now)
-            self._wait_inputs(SERVICE_PERIOD_S)
+            if self._serve(now) and not self.barrier.missing(t):
+                continue  # the executor's spin took the last ack: do not wait for another
+            wait_subscriptions(self.context, self._inputs, SERVICE_PERIOD_S)
         # Commands published before the acks are in by now (taken above); the services get
         # their turn at least every SERVICE_PERIOD_S.
         self._serve(time.monotonic())
         return self.context.ok() and self._active
 
-    def _serve(self, now: float) -> None:
-        """One executor spin (services, QoS events) when SERVICE_PERIOD_S has passed."""
-        if now >= self._next_serve:
-            self._spin_once(0.0)
-            self._next_serve = now + SERVICE_PERIOD_S
-
-    def _wait_inputs(self, timeout_s: float) -> None:
-        """Block until a command, schedule or ack is in (or ``timeout_s``), on a wait set of
-        those subscriptions alone (the executor's own waits are rebuilt over every entity)."""
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-
-        with contextlib.ExitStack() as stack:
-            for sub in self._inputs:
-                stack.enter_context(sub.handle)
-            stack.enter_context(self.context.handle)
-            ws = _rclpy.WaitSet(len(self._inputs), 0, 0, 0, 0, 0, self.context.handle)
-            ws.clear_entities()
-            for sub in self._inputs:
-                ws.add_subscription(sub.handle)
-            ws.wait(int(timeout_s * 1e9))
+    def _serve(self, now: float) -> bool:
+        """One executor spin (services, QoS events) when SERVICE_PERIOD_S has passed; True
+        when it ran (it may have taken an input too)."""
+        if now < self._next_serve:
+            return False
+        self._spin_once(0.0)
+        self._next_serve = now + SERVICE_PERIOD_S
+        return True
 
     def _take_inputs(self) -> None:
-        """Run the callback of every message already received on the command, schedule and
-        ack subscriptions, by taking from each until it is empty: exact (a take yields
-        nothing only when nothing is left) and far cheaper than executor spins, which
-        rebuild the wait set each time (formerly three idle spins per lockstep step)."""
-        for sub in self._inputs:
-            while True:
-                with sub.handle:
-                    got = sub.handle.take_message(sub.msg_type, sub.raw)
-                if got is None:
-                    break
-                sub.callback(got[0])
+        """Every command, schedule and ack already received, taken directly (exact, and far
+        cheaper than executor spins; formerly three idle spins per lockstep step)."""
+        take_pending(self._inputs)
 
 
 def main(args: list[str] | None = None) -> None:

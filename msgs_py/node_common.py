@@ -13,6 +13,7 @@ standard ``/<node>/change_state`` and ``/<node>/get_state`` services).
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import signal
 import sys
@@ -187,6 +188,45 @@ def refuse_read_only(params: list, read_only: Collection[str]) -> Any | None:
                 successful=False, reason=f"{p.name} is read at start-up only"
             )
     return None
+
+
+def wait_subscriptions(context: Any, subs: list[Any], timeout_s: float) -> None:
+    """Block until one of ``subs`` has a message (or ``timeout_s``) on a wait set of those
+    subscriptions alone. An executor's wait is rebuilt, in Python, over every entity of its
+    nodes (parameter and lifecycle services, QoS events, timers): for a loop that only waits
+    for a few topics (lockstep acks, a recorder) this is the cheaper wait."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+    with contextlib.ExitStack() as stack:
+        for sub in subs:
+            stack.enter_context(sub.handle)
+        stack.enter_context(context.handle)
+        ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+        ws.clear_entities()
+        for sub in subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(int(timeout_s * 1e9))
+
+
+def take_pending(subs: list[Any]) -> int:
+    """Run the callback of every message already received on ``subs``, taking from each
+    until it is empty (exact: a take yields nothing only when nothing is left); returns how
+    many were taken. Callbacks get (msg) or (msg, info) as rclpy's executor would call them."""
+    from rclpy.subscription import Subscription
+
+    taken = 0
+    for sub in subs:
+        while True:
+            with sub.handle:
+                got = sub.handle.take_message(sub.msg_type, sub.raw)
+            if got is None:
+                break
+            if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                sub.callback(got[0])
+            else:
+                sub.callback(*got)
+            taken += 1
+    return taken
 
 
 def publisher(node: Any, spec: topics.TopicSpec, owned: list | None = None) -> Any:

@@ -49,18 +49,26 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 
 from formation_guidance.errors import BagError, FormationError
 from msgs_py.bag import BagSummary, BagWriter
 from msgs_py.msg_definitions import message_definition_text
-from msgs_py.node_common import bring_up, release, shut_down, transition
+from msgs_py.node_common import (
+    bring_up,
+    release,
+    shut_down,
+    take_pending,
+    transition,
+    wait_subscriptions,
+)
 from msgs_py.qos import adapted_qos, offered_qos_from_graph, qos_profile_dict
 from msgs_py.ros_env import ensure_localhost_discovery
 from msgs_py.topics import QosSpec, TopicSpec, topic_table
 
 NODE_NAME = "formation_recorder"
 COMPRESSIONS = ("zstd", "none")
-SPIN_PERIOD_S = 0.1  # how often the spin loop looks at the stop flag
+SERVICE_PERIOD_S = 0.05  # wall s between executor spins (services, timers) and flag checks
 DRAIN_TIMEOUT_S = 1.0  # upper bound on taking already-received messages after a stop
 DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")  # every node's own chatter
 
@@ -227,6 +235,10 @@ class RecorderNode(LifecycleNode):
             + (" (and every topic discovered)" if self.config.all_topics else "")
         )
 
+    def recording_subscriptions(self) -> list:
+        """The subscriptions whose messages go to the bag (none before configure)."""
+        return [e for e in self._owned if isinstance(e, Subscription)]
+
     def _subscribe(self, spec: TopicSpec, qos: Any) -> None:
         sub = self.create_subscription(
             spec.msg_class,
@@ -315,16 +327,29 @@ class RecorderNode(LifecycleNode):
 
 
 def _spin_until_stopped(node: RecorderNode, stop: threading.Event) -> None:
+    """Record until the stop flag: wait on the recorded subscriptions alone and take every
+    message in (node_common.take_pending); the executor (lifecycle and parameter services,
+    the discovery timer) gets a spin every SERVICE_PERIOD_S. The recorder hears every
+    message of a flight, so the executor's per-wait cost (a wait set of all entities rebuilt
+    in Python) would be paid ~10 times per sim step."""
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    next_serve = 0.0
     while rclpy.ok() and not stop.is_set():
-        executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+        subs = node.recording_subscriptions()
+        if subs:
+            wait_subscriptions(node.context, subs, SERVICE_PERIOD_S)
+            take_pending(subs)
+        now = time.monotonic()
+        if now >= next_serve or not subs:
+            executor.spin_once(timeout_sec=0.0 if subs else SERVICE_PERIOD_S)
+            next_serve = now + SERVICE_PERIOD_S
     # Take what the middleware already received before the signal, then stop.
     deadline = time.monotonic() + DRAIN_TIMEOUT_S
-    while rclpy.ok() and time.monotonic() < deadline:
-        before = node.received
-        executor.spin_once(timeout_sec=0.02)
-        if node.received == before:
+    subs = node.recording_subscriptions()
+    while subs and rclpy.ok() and time.monotonic() < deadline:
+        wait_subscriptions(node.context, subs, 0.02)
+        if not take_pending(subs):
             break
     executor.remove_node(node)
 
