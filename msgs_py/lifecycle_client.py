@@ -13,8 +13,20 @@ from typing import Any
 
 from formation_guidance.errors import FormationError
 
-# Transition labels of lifecycle_msgs/msg/Transition, as ``change_state`` takes them.
-TRANSITIONS = ("configure", "activate", "deactivate", "cleanup", "shutdown")
+# Transition labels of lifecycle_msgs/msg/Transition, as ``change_state`` takes them, and
+# the state each one ends in when it succeeds.
+GOAL_STATE = {
+    "configure": "inactive",
+    "activate": "active",
+    "deactivate": "inactive",
+    "cleanup": "unconfigured",
+    "shutdown": "finalized",
+}
+TRANSITIONS = tuple(GOAL_STATE)
+# A service can look ready before its response writer has matched this client's reader
+# (DDS discovers each topic on its own): the answer to a request sent then never comes.
+# Such a request is given up after this long and the node's state asked instead.
+ATTEMPT_S = 5.0
 
 
 class LifecycleError(FormationError):
@@ -45,7 +57,11 @@ class LifecycleClient:
         if self._alive is not None and not self._alive():
             raise LifecycleError(f"{self.target}: exited before answering {what}", self.target)
 
-    def _call(self, client: Any, request: Any, what: str, timeout_s: float) -> Any:
+    def _call(
+        self, client: Any, request: Any, what: str, timeout_s: float, attempt_s: float = 1e9
+    ) -> Any:
+        """The answer, or None when ``attempt_s`` passed without one (the request is then
+        abandoned); LifecycleError after ``timeout_s`` or when the node exited."""
         deadline = time.monotonic() + timeout_s
         while not client.service_is_ready():
             self._check_alive(what)
@@ -55,9 +71,13 @@ class LifecycleClient:
                 )
             self._executor.spin_once(timeout_sec=0.05)
         future = client.call_async(request)
+        give_up = min(deadline, time.monotonic() + attempt_s)
         while not future.done():
             self._check_alive(what)
-            if time.monotonic() > deadline:
+            if time.monotonic() > give_up:
+                client.remove_pending_request(future)
+                if give_up < deadline:
+                    return None
                 raise LifecycleError(
                     f"{self.target}: {what} did not answer within {timeout_s} s", self.target
                 )
@@ -80,5 +100,14 @@ class LifecycleClient:
         if transition not in TRANSITIONS:
             raise LifecycleError(f"transition must be one of {', '.join(TRANSITIONS)}")
         req = ChangeState.Request(transition=Transition(label=transition))
-        if not self._call(self._change, req, transition, timeout_s).success:
-            raise LifecycleError(f"{self.target}: {transition} failed", self.target)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = max(deadline - time.monotonic(), 0.1)
+            resp = self._call(self._change, req, transition, left, ATTEMPT_S)
+            if resp is not None:
+                if not resp.success:
+                    raise LifecycleError(f"{self.target}: {transition} failed", self.target)
+                return
+            # No answer: did the request arrive (the state tells), or must it go again?
+            if self.get_state(max(deadline - time.monotonic(), 0.1)) == GOAL_STATE[transition]:
+                return
