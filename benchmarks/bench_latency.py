@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from formation_guidance.scenario import load_scenario
-from msgs_py import qos, topics
+from msgs_py import topics
 from msgs_py.processes import start_node
 from msgs_py.ros_env import ensure_localhost_discovery
 
@@ -86,8 +86,13 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
             into(msg, info["received_timestamp"] or time.time_ns())
 
         # Keep all: this listener may fall behind on a loaded machine, and must not drop.
-        keep_all = topics.QosSpec(history="keep_all", reliability=spec.qos.reliability)
-        node.create_subscription(spec.msg_class, spec.name, cb, qos.requested_qos(keep_all))
+        # Built here (not msgs_py.qos) so the script also measures older checkouts.
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        keep_all = QoSProfile(
+            history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=ReliabilityPolicy.RELIABLE
+        )
+        node.create_subscription(spec.msg_class, spec.name, cb, keep_all)
 
     listen(
         table.get(topics.Role.STATE, deputy),
@@ -163,26 +168,52 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     }
 
 
+def _demo_processes(domain: int) -> dict[int, tuple[str, float]]:
+    """pid -> (module, CPU s) of the live processes of our ROS domain (the demo's)."""
+    out = {}
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            if f"ROS_DOMAIN_ID={domain}\0" not in (d / "environ").read_text():
+                continue
+            argv = (d / "cmdline").read_text().split("\0")
+        except OSError:
+            continue
+        module = next((a for a in argv if a.startswith(("formation", "msgs_py"))), "")
+        cpu = cpu_s(int(d.name))
+        if module and cpu is not None:
+            out[int(d.name)] = (module, cpu)
+    return out
+
+
 def time_demo(args: argparse.Namespace) -> None:
     import subprocess
 
+    domain = os.getpid() % 50 + 150
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "formation_guidance.cli", "demo", "--scenario",
                args.scenario, "--bag", f"{tmp}/bag", "--lockstep", "--no-plots"]  # fmt: skip
-        env = dict(os.environ, ROS_DOMAIN_ID=str(os.getpid() % 50 + 150))
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
         t0 = time.monotonic()
         ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)  # fmt: skip
+        seen: dict[int, tuple[str, float]] = {}
+        while proc.poll() is None:  # the last CPU reading of each process before it ends
+            seen.update(_demo_processes(domain))
+            time.sleep(0.25)
+        stdout, _ = proc.communicate()
         ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         total = time.monotonic() - t0
     # Every process of the demo was waited for, so its CPU time is counted here.
     cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
-    lines = [ln.strip() for ln in out.stdout.splitlines()]
+    lines = [ln.strip() for ln in stdout.splitlines()]
     pick = [ln for ln in lines if ln.startswith(("wall time", "sim time", "result"))]
     print(f"bench_latency --demo: {args.scenario}, code from {os.environ.get('PYTHONPATH')}")
     for ln in pick:
         print(f"  {ln}")
-    print(f"  command wall time {total:.1f} s (exit {out.returncode}), CPU {cpu:.1f} s")
+    print(f"  command wall time {total:.1f} s (exit {proc.returncode}), CPU {cpu:.1f} s, of it:")
+    for module, c in sorted(seen.values(), key=lambda mc: -mc[1]):
+        print(f"    {c:6.2f} s  {module}")
     print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
 
 
