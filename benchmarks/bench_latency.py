@@ -13,14 +13,16 @@ other load on the machine disturbs far less than the wall times.
 ``--executor`` and ``--sim-executor`` pick the rclpy executor of guidance and sim (node
 parameter ``executor``: single | multi | events) where the code under test has it; run the
 script with PYTHONPATH pointing at another checkout to measure that checkout (``--legacy``
-for one without the ``executor`` and ``autostart`` parameters).
+for one without the ``executor`` parameter).
 
     PYTHONPATH=$PWD .venv/bin/python benchmarks/bench_latency.py [--scenario S] [--orbits N]
-        [--executor single|multi|events] [--sim-executor single|multi|events] [--demo]
+        [--executor single|multi|events] [--sim-executor single|multi|events] [--parts|--demo]
 
-``--demo`` instead times ``formation demo --scenario S --lockstep --no-plots`` (sim,
-guidance, recorder and viz processes, the bag read back) and prints the wall time the demo
-reports and the whole command's.
+``--parts`` instead times, without DDS, the pieces of one lockstep step that are not ROS:
+the sim's propagation of a 10 s step with a held command, building its six messages, and
+the guidance executive's control step. ``--demo`` instead times ``formation demo
+--scenario S --lockstep --no-plots`` (sim, guidance, recorder and viz processes, the bag read
+back) and prints the wall time the demo reports, the whole command's and each process's CPU.
 """
 
 from __future__ import annotations
@@ -217,6 +219,59 @@ def time_demo(args: argparse.Namespace) -> None:
     print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
 
 
+def time_parts(args: argparse.Namespace, n: int = 300) -> None:
+    from formation_guidance.continuous_guidance import (
+        ContinuousConfig,
+        ContinuousGuidanceExecutive,
+    )
+    from formation_guidance.frames import relative_state
+    from formation_sim.simulator import NavigationError, SimSettings, Simulator
+    from msgs_py import convert
+
+    sc = load_scenario(args.scenario)
+    dep = sc.deputies[0].name
+    sim = Simulator(sc, SimSettings(step_s=args.step_s, cmd_timeout_s=2 * args.step_s))
+    nav = NavigationError.from_scenario(sc)
+    u = np.array([1e-4, 0.0, 0.0])
+
+    def per_call_ms(fn) -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        return (time.perf_counter() - t0) / n * 1e3
+
+    def sim_step() -> None:
+        sim.set_command(dep, sim.t_s, u, "eci")
+        sim.step(args.step_s)
+
+    def messages() -> None:
+        truth = sim.states
+        meas = nav.measure(sim.t_s, truth)
+        for k, name in enumerate(sim.names):
+            convert.odometry_from_state(sim.t_s, name, truth[k][:3], truth[k][3:])
+            convert.odometry_from_state(sim.t_s, name, meas[k][:3], meas[k][3:])
+        rel = relative_state(meas[0], meas[1], sc.gravity)
+        convert.odometry_from_state(sim.t_s, dep, rel[:3], rel[3:], "chief_lvlh")
+        convert.clock_from_seconds(sim.t_s)
+
+    spec = sc.guidance_spec(dep)
+    ex = ContinuousGuidanceExecutive(spec, ContinuousConfig.from_spec(spec))
+    x0 = sc.initial_states()
+    k = iter(range(10**9))
+
+    def control() -> None:
+        t = next(k) * args.step_s
+        ex.on_state(sc.chief_name, t, x0[0])
+        ex.on_state(dep, t, x0[1])
+        ex.step(t)
+
+    print(f"bench_latency --parts: {args.scenario}, step {args.step_s} s, {n} calls each")
+    print(f"  sim: propagate one step (held command)  {per_call_ms(sim_step):6.2f} ms")
+    print(f"  sim: build the step's 6 messages        {per_call_ms(messages):6.2f} ms")
+    print(f"  guidance: executive control step        {per_call_ms(control):6.2f} ms")
+    print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=SCENARIO)
@@ -227,8 +282,11 @@ def main() -> None:
     ap.add_argument("--legacy", action="store_true", help="code without executor parameters")
     ap.add_argument("--timeout-s", type=float, default=600.0)
     ap.add_argument("--demo", action="store_true", help="time formation demo --lockstep")
+    ap.add_argument("--parts", action="store_true", help="time the non-ROS parts of a step")
     args = ap.parse_args()
     ensure_localhost_discovery()
+    if args.parts:
+        return time_parts(args)
     if args.demo:
         return time_demo(args)
     domain = os.getpid() % 50 + 150
