@@ -60,3 +60,12 @@ def test_profile_dicts_carry_the_offered_deadline_and_lease() -> None:
     # every subscriber (requesting infinite by default) matches it.
     played = qos.adapted_qos([d])
     assert _compatible(played, qos.requested_qos(row.qos))
+
+
+def test_the_recorder_still_records_the_monitored_topics() -> None:
+    """formation-recorder subscribes with the adapted table QoS (keep all): it must match
+    the sim's and guidance's offers with their deadline and lease."""
+    for role in (topics.Role.STATE, topics.Role.ACCEL_CMD):
+        row = next(r for r in TABLE if r.role == role)
+        recorder = qos.adapted_qos([qos.qos_profile_dict(row.qos)], keep_all=True)
+        assert _compatible(qos.rclpy_qos(row.qos), recorder), row.name
