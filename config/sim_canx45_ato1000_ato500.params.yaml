@@ -22,4 +22,4 @@ formation_sim:
     cmd_deadline_s: 0.0              # wall s without accel_cmd while running: zero it; 0: off
     cmd_lease_s: 0.0                 # liveliness lease of accel_cmd publishers (>= 1.0); 0: off
     managed: false                   # true: wait unconfigured for lifecycle transitions
-    executor: single                 # single | multi | events
+    executor: single                 # single | events

@@ -392,6 +392,11 @@ class GuidanceNodeBase(LifecycleNode):
         SERVICE_PERIOD_S: once per sim step the executor's wait, rebuilt over every entity
         of the node, costs more than the control step itself (bench_latency.py)."""
         executor.add_node(self)
+        if self.executor_kind == "multi":
+            # Its threads run the node's callbacks one at a time (the node's default group is
+            # mutually exclusive); direct takes in this thread would run beside them.
+            executor.spin()
+            return
         next_serve = 0.0
         while self.context.ok():
             subs = self._state_subs if self._owned and self.cfg.lockstep else None

@@ -82,7 +82,11 @@ class SimNode(LifecycleNode):
         self.managed = bool(
             declare(self, "managed", False, "wait unconfigured for lifecycle transitions")
         )
-        self.executor_kind = str(declare(self, "executor", "single", "single | multi | events"))
+        self.executor_kind = str(declare(self, "executor", "single", "single | events"))
+        if self.executor_kind == "multi":
+            # The sim steps in this thread between spins; a thread pool would run command
+            # callbacks in the middle of a step.
+            raise ParameterError("parameter executor: the sim runs single or events, not multi")
         self.exit_code = 0
         self._owned: list = []  # what configure created, released by cleanup
         self._active = False
