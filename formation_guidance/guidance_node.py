@@ -33,6 +33,14 @@ first usable states when ``autostart``, so a reactivation replans from fresh sta
 ``deactivate`` holds: the schedule is cancelled (an empty one) or zero thrust commanded,
 and the status says "holding zero thrust: deactivated"; while inactive it still acks each
 lockstep step. Unless ``managed`` is true it configures and activates itself at start-up.
+
+Fault detection (off by default, so the state subscriptions match any publisher): with
+``state_deadline_s`` and/or ``state_lease_s`` (wall s, at least what the sim offers,
+msgs_py.topics) the state subscriptions request that deadline and liveliness lease, and a
+missed deadline or a lost publisher holds exactly as a deactivation does, with status
+ERROR naming the topic (in lockstep a silence while the sim waits for this node's ack is no
+fault). Continuous methods command again on the next usable states; two-impulse guidance
+replans on the next start request.
 """
 
 from __future__ import annotations
