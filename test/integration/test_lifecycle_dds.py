@@ -191,3 +191,128 @@ def test_lifecycle_deactivate_holds_and_reactivate_resumes(scenario_file, tmp_pa
     # inactive would add ~1e-2 relative.
     assert dv == pytest.approx(expected, rel=1e-8), (dv, expected)
     assert expected > 0
+
+
+def test_lifecycle_deactivate_mid_burn_and_replan(tmp_path) -> None:
+    """Two-impulse guidance over DDS: deactivated (change_state) in the middle of its first
+    burn, the schedule is cancelled at that sim step (the sim's dv ledger holds the first
+    plan's burns up to there, nothing after); reactivated, it plans again from the states of
+    that moment, and the ledger adds exactly the new plan's burns."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sample_scenarios import SCENARIO
+
+    from msgs_py.lifecycle_client import LifecycleClient
+
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(SCENARIO))
+    t_end = SCENARIO["maneuver"]["duration_s"]
+    common = {"scenario": str(path), "managed": True, "lockstep": True}
+    guidance = start_test_node(
+        "guidance", "formation_guidance.guidance_node", common, log_dir=tmp_path
+    )
+    sim = start_test_node(
+        "sim",
+        "formation_sim.sim_node",
+        {
+            **common,
+            "step_s": STEP_S,
+            "min_subscribers": 2,
+            "hold_until_schedule": True,
+            "lockstep_nodes": [GUIDANCE, ACK_ID],
+            "lockstep_timeout_s": 120.0,
+        },
+        log_dir=tmp_path,
+    )
+    context = init_test_context()
+    node = rclpy.create_node("lifecycle_burn_test", context=context)
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(node)
+    table = topics.TopicIndex.of("chief", ["deputy1"])
+    clock: list[float] = []
+    schedules: list[tuple[float, list]] = []
+    sim_status: list[dict] = []
+    ack_until = [0.0]
+    ack_spec = table.get(topics.Role.LOCKSTEP_ACK)
+    ack_pub = node.create_publisher(ack_spec.msg_class, ack_spec.name, qos.rclpy_qos(ack_spec.qos))
+
+    def on_clock(msg) -> None:
+        t = convert.seconds_from_clock(msg)
+        clock.append(t)
+        if t <= ack_until[0]:
+            ack_pub.publish(convert.ack_from_time(t, ACK_ID))
+
+    def on_schedule(msg) -> None:
+        _, t0, burns = convert.burns_from_schedule(msg)
+        schedules.append((t0, burns))
+
+    def on_diag(msg) -> None:
+        sim_status.extend(s for s in convert.status_from_diagnostics(msg)
+                          if s["name"] == "formation_sim")  # fmt: skip
+
+    for spec, cb in (
+        (table.get(topics.Role.CLOCK), on_clock),
+        (table.get(topics.Role.BURN_SCHEDULE, "deputy1"), on_schedule),
+        (table.get(topics.Role.DIAGNOSTICS), on_diag),
+        (table.get(topics.Role.STATE, "chief"), lambda m: None),
+    ):
+        node.create_subscription(spec.msg_class, spec.name, cb, qos.rclpy_qos(spec.qos))
+    g = LifecycleClient(node, ex, "formation_guidance", alive=guidance.running)
+    s = LifecycleClient(node, ex, "formation_sim", alive=sim.running)
+
+    def spin_until(cond, timeout, what):
+        def step():
+            ex.spin_once(timeout_sec=0.05)
+            return cond()
+
+        logs = lambda: "\n".join(p.log_tail() for p in (guidance, sim))  # noqa: E731
+        return wait_for(step, timeout, message=lambda: f"{what}\n{logs()}")
+
+    def go_to(t: float) -> None:
+        """Let the sim run to sim time t and wait there for this test's ack."""
+        ack_until[0] = t - 0.5 * STEP_S
+        if clock:
+            ack_pub.publish(convert.ack_from_time(clock[-1], ACK_ID))
+        spin_until(lambda: clock and clock[-1] >= t, 60, f"the sim did not reach {t}")
+
+    try:
+        for c in (g, s):
+            c.change_state("configure", 60)
+        g.change_state("activate")
+        s.change_state("activate")
+        spin_until(lambda: schedules, 60, "no plan")
+        first = schedules[0][1]
+        b0 = first[0]
+        steps_inside = [k * STEP_S for k in range(1, int(t_end / STEP_S))
+                        if b0.t_start_s < k * STEP_S < b0.t_end_s]  # fmt: skip
+        assert steps_inside, f"first burn {b0} spans no sim step: use a shorter step_s"
+        t_stop = steps_inside[len(steps_inside) // 2]
+        go_to(t_stop)
+        assert clock[-1] == t_stop
+        g.change_state("deactivate")  # mid-burn: cancel now
+        spin_until(lambda: len(schedules) >= 2, 10, "no cancel")
+        assert schedules[1][1] == []
+        t_fresh = t_stop + 10 * STEP_S
+        go_to(t_fresh)  # the inactive guidance acks each step: the sim coasts on
+        g.change_state("activate")  # plans again, on the next states
+        ack_until[0] = 1e9
+        ack_pub.publish(convert.ack_from_time(clock[-1], ACK_ID))
+        spin_until(lambda: sim.poll() is not None, 120, "sim did not finish")
+        assert sim.returncode == 0
+        spin_until(lambda: any(x["message"] == "finished" for x in sim_status), 10, "no end")
+    finally:
+        for p in (sim, guidance):
+            stop_process(p, timeout=10)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert len(schedules) == 3, schedules
+    t0_new, second = schedules[2]
+    assert t0_new >= t_fresh and second  # planned from the states of after the reactivation
+    expected = sum(p.dv_mps for b in first if (p := b.within(0.0, t_stop)) is not None)
+    expected += sum(p.dv_mps for b in second if (p := b.within(t0_new, t_end)) is not None)
+    final = next(x for x in sim_status if x["message"] == "finished")
+    dv = float(final["values"]["deputy1.dv_used_mps"])
+    assert dv == pytest.approx(expected, rel=1e-8), (dv, expected)  # 9 digits on /diagnostics
+    full_first = sum(b.dv_mps for b in first)
+    assert expected < full_first  # the cancel cut the first burn short
