@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_guidance.unit_sphere import relative_euler_parameters
+
 # The Table 5.4 gain names, the keyword arguments of LyapunovGains.from_table.
 GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
 
@@ -163,15 +165,9 @@ class ControlResult:
 
 
 def error_euler_parameters(beta, beta_des) -> tuple[float, float, float, float]:
-    """Eq. 5.3 (C(dbeta) = C_D C_Ddes^T), sign chosen so that dbeta0 >= 0."""
-    b0, b1, b2, b3 = beta
-    d0, d1, d2, d3 = beta_des
-    e = (
-        b0 * d0 + b1 * d1 + b2 * d2 + b3 * d3,
-        b1 * d0 - b0 * d1 - b3 * d2 + b2 * d3,
-        b2 * d0 + b3 * d1 - b0 * d2 - b1 * d3,
-        b3 * d0 - b2 * d1 + b1 * d2 - b0 * d3,
-    )
+    """Eq. 5.3 (C(dbeta) = C_D C_Ddes^T: the product of Eq. 3.37), sign chosen so that
+    dbeta0 >= 0."""
+    e = relative_euler_parameters(beta, beta_des)
     if e[0] < 0:
         return (-e[0], -e[1], -e[2], -e[3])
     return e
