@@ -1,37 +1,85 @@
 """Brouwer mean elements (first order in J2) and their secular rates.
 
-Conversion: Brouwer's (1959) first-order short- and long-period J2 corrections in the
+Mean -> osculating: Brouwer's (1959) first-order short- and long-period J2 corrections in the
 Lyddane form of Schaub & Junkins, *Analytical Mechanics of Space Systems*, Appendix F
-(Eqs F.1-F.22). The same map with the sign of J2 flipped takes osculating to mean elements
-(first order, as Sengupta 2003 Sec. 2.4.3 uses it). Rates: Sengupta 2003 Eqs 2.15 (Vadali
-1999 Eqs 1-2). Singular at the critical inclination (cos^2 i = 1/5) and for e -> 0 (long-period
-terms carry e / (1 - 5 cos^2 i) and the anomaly is recovered from e sin M, e cos M).
+(Eqs F.1-F.22). Osculating -> mean: the exact inverse of that map, found by fixed-point
+iteration in non-singular (equinoctial) elements, started from the one-shot inverse (the map
+with the sign of J2 flipped, Sengupta 2003 Sec. 2.4.3; up to ~40 m off in a in LEO).
+Rates: Sengupta 2003 Eqs 2.15 (Vadali 1999 Eqs 1-2).
+
+Where the theory is singular (stated here, tested in test_mean_elements.py):
+
+- e -> 0 and i -> 0: the iteration runs on (a, e sin(w+W), e cos(w+W), tan(i/2) sin W,
+  tan(i/2) cos W, M+w+W), so circular and equatorial orbits converge; the long-period
+  factor 1 - 11 c^2 - 40 c^4 / (1 - 5 c^2) is used in its factored form
+  s^2 (1 - 15 c^2) / (1 - 5 c^2), so F.10's e^2 / tan i term vanishes like sin i.
+- critical inclination (cos^2 i = 1/5, i = 63.43 or 116.57 deg): the long-period terms carry
+  1 / (1 - 5 cos^2 i) and 1 / (1 - 5 cos^2 i)^2. Within |1 - 5 cos^2 i| < CRITICAL_MARGIN
+  (about 0.7 deg of it) both directions raise MeanElementsError naming the inclination;
+  ``long_period=False`` (short-period terms only, regular there) is the documented fallback.
+- e >= 1, a <= 0, i near 180 deg (retrograde equatorial, where tan(i/2) is unbounded),
+  non-finite input, or no convergence within ``max_iter`` steps: MeanElementsError, never NaN.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements, eci_from_elements, elements_from_eci
+from formation_guidance.errors import FormationError
 from formation_guidance.kepler import true_from_mean
 
 J2_EARTH = J_ZONAL[2]
+CRITICAL_MARGIN = 0.05  # |1 - 5 cos^2 i| below this: long-period terms refused (~0.7 deg)
+MEAN_TOL = 1e-12  # relative: |a| to 1e-12 a (7 um at 7000 km), other elements to 1e-12
+MEAN_MAX_ITER = 30  # the iteration contracts by ~J2 per step: ~4 steps in LEO
+_RETROGRADE_LIMIT = math.radians(179.9)
 
 
-def _brouwer_map(el: OrbitalElements, j2: float, re_m: float, sign: float) -> OrbitalElements:
-    """Schaub & Junkins App. F: sign = +1 mean -> osculating, -1 osculating -> mean."""
+class MeanElementsError(FormationError, ValueError):
+    """Brouwer mean elements are undefined or did not converge for these elements."""
+
+
+def _check(el: OrbitalElements, long_period: bool) -> None:
+    v = el.as_array()
+    if not np.all(np.isfinite(v)):
+        raise MeanElementsError(f"non-finite elements {v.tolist()}")
+    if el.a_m <= 0 or not 0 <= el.e < 1:
+        raise MeanElementsError(f"need a > 0 and 0 <= e < 1, got a = {el.a_m} m, e = {el.e}")
+    if el.i_rad > _RETROGRADE_LIMIT:
+        raise MeanElementsError(
+            f"inclination {math.degrees(el.i_rad):.4f} deg: retrograde equatorial orbits "
+            "are outside the equinoctial iteration"
+        )
+    if long_period and abs(1 - 5 * math.cos(el.i_rad) ** 2) < CRITICAL_MARGIN:
+        raise MeanElementsError(
+            f"inclination {math.degrees(el.i_rad):.4f} deg is within "
+            f"|1 - 5 cos^2 i| < {CRITICAL_MARGIN} of the critical inclination "
+            "(63.43 / 116.57 deg), where Brouwer's long-period terms are singular; "
+            "pass long_period=False for the short-period map"
+        )
+
+
+def _brouwer_map(
+    el: OrbitalElements, j2: float, re_m: float, sign: float, long_period: bool = True
+) -> OrbitalElements:
+    """Schaub & Junkins App. F: sign = +1 mean -> osculating, -1 the one-shot inverse."""
     a, e, i, raan, argp, M = el.a_m, el.e, el.i_rad, el.raan_rad, el.argp_rad, el.M_rad
     f = float(true_from_mean(M, e))
     g2 = sign * j2 / 2.0 * (re_m / a) ** 2  # F.1-F.2
     eta = math.sqrt(1.0 - e * e)
     g2p = g2 / eta**4  # F.3
     ar = (1.0 + e * math.cos(f)) / eta**2  # a / r, F.6
-    ci = math.cos(i)
+    ci, si = math.cos(i), math.sin(i)
     c2, c4, c6 = ci**2, ci**4, ci**6
     crit = 1.0 - 5.0 * c2  # vanishes at the critical inclination
+    lp = 1.0 if long_period else 0.0
+    # 1 - 11 c^2 - 40 c^4 / crit, factored: it vanishes like sin^2 i (regular F.10 at i -> 0)
+    lp_factor = lp * si * si * (1 - 15 * c2) / crit
     cf = math.cos(f)
     w2f2, w2f1, w2f3 = 2 * argp + 2 * f, 2 * argp + f, 2 * argp + 3 * f
     f_minus_M = f - M + e * math.sin(f)  # equation of the centre plus e sin f
@@ -39,26 +87,28 @@ def _brouwer_map(el: OrbitalElements, j2: float, re_m: float, sign: float) -> Or
     a_p = a + a * g2 * (
         (3 * c2 - 1) * (ar**3 - 1 / eta**3) + 3 * (1 - c2) * ar**3 * math.cos(w2f2)
     )  # F.7
-    long_e = g2p / 8 * e * eta**2 * (1 - 11 * c2 - 40 * c4 / crit) * math.cos(2 * argp)  # F.8
+    long_e = g2p / 8 * e * eta**2 * lp_factor * math.cos(2 * argp)  # F.8
     poly = 3 * cf + 3 * e * cf**2 + e * e * cf**3
     de = long_e + eta**2 / 2 * (
         g2 * ((3 * c2 - 1) / eta**6 * (e * eta + e / (1 + eta) + poly))
         + g2 * (3 * (1 - c2) / eta**6 * (e + poly) * math.cos(w2f2))
         - g2p * (1 - c2) * (3 * math.cos(w2f1) + math.cos(w2f3))
     )  # F.9
-    di = -e * long_e / eta**2 / math.tan(i) + g2p / 2 * ci * math.sqrt(1 - c2) * (
-        3 * math.cos(w2f2) + 3 * e * math.cos(w2f1) + e * math.cos(w2f3)
-    )  # F.10
+    # F.10: -e long_e / (eta^2 tan i) with the sin^2 i of lp_factor cancelled against tan i
+    di = -g2p / 8 * e * e * lp * si * ci * (1 - 15 * c2) / crit * math.cos(
+        2 * argp
+    ) + g2p / 2 * ci * si * (3 * math.cos(w2f2) + 3 * e * math.cos(w2f1) + e * math.cos(w2f3))
     short_sin = 3 * math.sin(w2f2) + 3 * e * math.sin(w2f1) + e * math.sin(w2f3)
-    d_raan = -g2p / 8 * e * e * ci * (11 + 80 * c2 / crit + 200 * c4 / crit**2) * math.sin(
+    d_raan = -lp * g2p / 8 * e * e * ci * (11 + 80 * c2 / crit + 200 * c4 / crit**2) * math.sin(
         2 * argp
     ) - g2p / 2 * ci * (6 * f_minus_M - short_sin)  # F.13
     lam = (
         M
         + argp
         + raan
-        + g2p / 8 * eta**3 * (1 - 11 * c2 - 40 * c4 / crit) * math.sin(2 * argp)
-        - g2p
+        + g2p / 8 * eta**3 * lp_factor * math.sin(2 * argp)
+        - lp
+        * g2p
         / 16
         * (
             2
@@ -72,9 +122,7 @@ def _brouwer_map(el: OrbitalElements, j2: float, re_m: float, sign: float) -> Or
         + d_raan
     )  # F.11 (its last two terms are F.13)
     are = (ar * eta) ** 2
-    e_dM = g2p / 8 * e * eta**3 * (1 - 11 * c2 - 40 * c4 / crit) * math.sin(
-        2 * argp
-    ) - g2p / 4 * eta**3 * (
+    e_dM = g2p / 8 * e * eta**3 * lp_factor * math.sin(2 * argp) - g2p / 4 * eta**3 * (
         2 * (3 * c2 - 1) * (are + ar + 1) * math.sin(f)
         + 3 * (1 - c2) * ((-are - ar + 1) * math.sin(w2f1) + (are + ar + 1 / 3) * math.sin(w2f3))
     )  # F.12
@@ -92,18 +140,85 @@ def _brouwer_map(el: OrbitalElements, j2: float, re_m: float, sign: float) -> Or
     return OrbitalElements(a_p, e_p, i_p, raan_p % two_pi, argp_p % two_pi, M_p % two_pi)
 
 
+def _equinoctial(el: OrbitalElements) -> NDArray:
+    """[a, e sin(w+W), e cos(w+W), tan(i/2) sin W, tan(i/2) cos W, M+w+W]: non-singular
+    at e = 0 and i = 0, the variables the inverse iterates on."""
+    lon_peri = el.argp_rad + el.raan_rad
+    t = math.tan(el.i_rad / 2)
+    return np.array(
+        [
+            el.a_m,
+            el.e * math.sin(lon_peri),
+            el.e * math.cos(lon_peri),
+            t * math.sin(el.raan_rad),
+            t * math.cos(el.raan_rad),
+            el.M_rad + lon_peri,
+        ]
+    )
+
+
+def _classical(y: NDArray) -> OrbitalElements:
+    """Inverse of ``_equinoctial`` (w = -W at e = 0, W = 0 at i = 0), angles in [0, 2 pi)."""
+    two_pi = 2 * math.pi
+    lon_peri = math.atan2(y[1], y[2])
+    raan = math.atan2(y[3], y[4])
+    return OrbitalElements(
+        float(y[0]),
+        math.hypot(y[1], y[2]),
+        2 * math.atan(math.hypot(y[3], y[4])),
+        raan % two_pi,
+        (lon_peri - raan) % two_pi,
+        float((y[5] - lon_peri) % two_pi),
+    )
+
+
+def _wrap(x: float) -> float:
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
 def mean_from_osculating(
-    el: OrbitalElements, j2: float = J2_EARTH, re_m: float = R_EARTH
+    el: OrbitalElements,
+    j2: float = J2_EARTH,
+    re_m: float = R_EARTH,
+    *,
+    long_period: bool = True,
+    tol: float = MEAN_TOL,
+    max_iter: int = MEAN_MAX_ITER,
 ) -> OrbitalElements:
-    """Brouwer mean elements of osculating elements (first order in J2)."""
-    return _brouwer_map(el, j2, re_m, -1.0)
+    """Brouwer mean elements of osculating elements: the exact inverse of
+    ``osculating_from_mean`` (first order in J2, Schaub & Junkins App. F).
+
+    Fixed-point iteration y <- y + (y_osc - F(y)) on equinoctial elements, the mean longitude
+    residual wrapped to (-pi, pi], from the one-shot inverse; stops when the residual is below
+    ``tol`` (relative in a, absolute in the others), else MeanElementsError after ``max_iter``
+    steps. See the module docstring for e -> 0, small i and the critical inclination.
+    """
+    _check(el, long_period)
+    if j2 == 0.0:
+        return el
+    target = _equinoctial(el)
+    y = _equinoctial(_brouwer_map(el, j2, re_m, -1.0, long_period))
+    for _ in range(max_iter):
+        mean = _classical(y)
+        _check(mean, long_period)
+        r = target - _equinoctial(_brouwer_map(mean, j2, re_m, 1.0, long_period))
+        r[5] = _wrap(r[5])
+        y = y + r
+        if abs(r[0]) <= tol * el.a_m and np.max(np.abs(r[1:])) <= tol:
+            return _classical(y)
+    raise MeanElementsError(
+        f"Brouwer mean elements did not converge in {max_iter} steps (a = {el.a_m:.1f} m, "
+        f"e = {el.e:.6f}, i = {math.degrees(el.i_rad):.4f} deg; last residual in a "
+        f"{abs(r[0]):.3g} m)"
+    )
 
 
 def osculating_from_mean(
-    el: OrbitalElements, j2: float = J2_EARTH, re_m: float = R_EARTH
+    el: OrbitalElements, j2: float = J2_EARTH, re_m: float = R_EARTH, *, long_period: bool = True
 ) -> OrbitalElements:
-    """Osculating elements of Brouwer mean elements (first order in J2)."""
-    return _brouwer_map(el, j2, re_m, 1.0)
+    """Osculating elements of Brouwer mean elements (first order in J2, App. F)."""
+    _check(el, long_period)
+    return _brouwer_map(el, j2, re_m, 1.0, long_period)
 
 
 def mean_elements_from_eci(
@@ -112,16 +227,24 @@ def mean_elements_from_eci(
     mu: float = MU_EARTH,
     j2: float = J2_EARTH,
     re_m: float = R_EARTH,
+    *,
+    long_period: bool = True,
 ) -> OrbitalElements:
-    """Brouwer mean elements of an ECI state."""
-    return mean_from_osculating(elements_from_eci(r_eci_m, v_eci_mps, mu), j2, re_m)
+    """Brouwer mean elements of an ECI state (the exact inverse, ``mean_from_osculating``)."""
+    osc = elements_from_eci(r_eci_m, v_eci_mps, mu)
+    return mean_from_osculating(osc, j2, re_m, long_period=long_period)
 
 
 def eci_from_mean_elements(
-    el: OrbitalElements, mu: float = MU_EARTH, j2: float = J2_EARTH, re_m: float = R_EARTH
+    el: OrbitalElements,
+    mu: float = MU_EARTH,
+    j2: float = J2_EARTH,
+    re_m: float = R_EARTH,
+    *,
+    long_period: bool = True,
 ) -> tuple[NDArray, NDArray]:
     """ECI position (m) and velocity (m/s) of Brouwer mean elements."""
-    return eci_from_elements(osculating_from_mean(el, j2, re_m), mu)
+    return eci_from_elements(osculating_from_mean(el, j2, re_m, long_period=long_period), mu)
 
 
 def mean_rates(
