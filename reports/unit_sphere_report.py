@@ -20,15 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
-from formation_guidance.elements import OrbitalElements
+from formation_guidance.elements import OrbitalElements, elements_from_eci
 from formation_guidance.formation_design import add_differences, pco_element_differences
 from formation_guidance.frames import lvlh_from_eci
 from formation_guidance.gravity import GravityModel
+from formation_guidance.kepler import true_from_mean
 from formation_guidance.mean_elements import eci_from_mean_elements
 from formation_guidance.propagator import propagate
 from formation_guidance.unit_sphere import (
     chief_time_from_true_anomaly,
     geometric_motion,
+    osculating_angle_history,
     unit_sphere_motion,
     unit_sphere_motion_true_anomaly,
 )
@@ -156,6 +158,34 @@ def summarise(key: str, res: dict) -> list[str]:
     return lines
 
 
+def theory_residual(case: Case, orbits: int = 2) -> list[str]:
+    """Where the osculating model's remaining error comes from: each spacecraft's radius and
+    argument of latitude from the Brouwer map of its mean-rate elements against the J2
+    truth's osculating values, and the chief-deputy difference of the latter."""
+    deputy = deputy_of(case)
+    t = np.linspace(0.0, orbits * case.chief.period_s(), 100 * orbits + 1)
+    x0 = np.array([np.concatenate(eci_from_mean_elements(el)) for el in (case.chief, deputy)])
+    traj = propagate(x0, 0.0, float(t[-1]), TRUTHS["J2"], t_eval=t)
+    lines, dth = [], []
+    for k, (name, el) in enumerate((("chief", case.chief), ("deputy", deputy))):
+        h = osculating_angle_history(el, t)
+        osc = [elements_from_eci(s[:3], s[3:]) for s in traj.states[:, k]]
+        theta = np.array([o.argp_rad + float(true_from_mean(o.M_rad, o.e)) for o in osc])
+        d = theta - h.theta_rad
+        dth.append(d - 2 * np.pi * np.round(d / (2 * np.pi)))
+        r = np.linalg.norm(traj.states[:, k, :3], axis=1)
+        lines.append(
+            f"  {name:6s}: max |r - r_model| {np.abs(r - h.r_m).max():7.3f} m, "
+            f"max |theta - theta_model| a {np.abs(dth[-1]).max() * el.a_m:7.3f} m"
+        )
+    de_e = (deputy.e - case.chief.e) / case.chief.e
+    lines.append(
+        f"  deputy - chief: max a |d theta| {np.abs(dth[1] - dth[0]).max() * case.chief.a_m:.3f}"
+        f" m (de / e = {de_e:+.4f})"
+    )
+    return lines
+
+
 def plot(results: dict, out: Path) -> list[Path]:
     import matplotlib
 
@@ -273,6 +303,13 @@ def main() -> None:
                 f"{m}: " + " ".join(f"{v:.3g}" for v in np.abs(e[m]).max(axis=0)) for m in MODELS
             )
             print(f"    {key:24s} {cells}")
+    key = "lowe_1km_a90"
+    print(
+        f"\nFirst-order theory residual, {key}, 2 orbits of J2 truth (osculating model's "
+        "angle histories against the truth's osculating elements):"
+    )
+    for line in theory_residual(next(c for c in CASES if c.key == key)):
+        print(line)
     if not args.no_plots:
         for path in plot(results, Path(args.out)):
             print(f"wrote {path}")

@@ -188,6 +188,28 @@ def test_agrees_with_the_j2_propagator_to_the_models_order():
     assert err_osc[0] < err_mean[0] / 3 and err_osc[2] < err_mean[2] / 3, (err_osc, err_mean)
 
 
+def test_true_anomaly_form_agrees_with_the_j2_propagator_at_high_eccentricity():
+    """e = 0.8182, 20 km PCO at apogee (Sec. 4.5.1), 1 orbit of J2 truth on a grid of the
+    chief's true anomaly. The short-period terms scale with J2 (Re/r)^2, largest at perigee:
+    eps_p = J2 (Re / r_p)^2 and the same bounds as at low e, 3 eps_p rho (mean elements) and
+    eps_p rho (osculating), per axis."""
+    chief, deputy = HIGH_E, deputy_of(HIGH_E, 20e3, 90.0, J_ZONAL[2])
+    f = chief.nu_rad + np.linspace(0.0, 2 * math.pi, 241)
+    mean = unit_sphere_motion_true_anomaly(chief, deputy, f)
+    t = np.maximum(mean.t_s, 0.0)
+    x0 = np.array([np.concatenate(eci_from_mean_elements(el)) for el in (chief, deputy)])
+    traj = propagate(x0, 0.0, t[-1], GravityModel.with_degrees([2]), t_eval=t)
+    ref = np.array([lvlh_from_eci(s[0, :3], s[0, 3:], s[1, :3], s[1, 3:])[0] for s in traj.states])
+    rho = 20e3
+    eps_p = J_ZONAL[2] * (R_EARTH / (chief.a_m * (1 - chief.e))) ** 2
+    err_mean = np.abs(mean.r_lvlh_m - ref).max(axis=0)
+    osc = unit_sphere_motion_true_anomaly(chief, deputy, f, elements="osculating")
+    err_osc = np.abs(osc.r_lvlh_m - ref).max(axis=0)
+    assert np.all(err_mean <= 3 * eps_p * rho), err_mean
+    assert np.all(err_osc <= eps_p * rho), err_osc
+    assert err_osc.max() < err_mean.max() / 3, (err_osc, err_mean)
+
+
 def test_geometric_model_is_the_first_order_unit_sphere_model():
     """Eq. 3.17 linearises Eq. 3.31 in the angle differences: the two differ by O(rho^2 / a),
     so doubling rho quadruples the difference, and at 100 m it is below 10 rho^2 / a."""
