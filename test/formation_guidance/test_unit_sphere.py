@@ -19,6 +19,7 @@ from formation_guidance.frames import (
     dcm_lvlh_eci,
     euler_parameters_313,
     lvlh_from_eci,
+    relative_state,
 )
 from formation_guidance.gravity import GravityModel
 from formation_guidance.mean_elements import eci_from_mean_elements, mean_rates
@@ -170,22 +171,31 @@ def test_agrees_with_the_j2_propagator_to_the_models_order():
     difference between deputy and chief is (3/2) eps rho per harmonic, eps = J2 (Re/a)^2,
     for the once- and twice-per-orbit harmonics: |error| <= 3 eps rho (2.6 m here) per axis.
     Osculating elements: the short-period terms are kept to first order; what is left is the
-    first-order theory's along-track rate residual, below eps rho (0.87 m) over 2 orbits,
-    and the radial and normal errors are at least 3x below the mean model's (Sec. 3.6).
+    first-order theory's own differential error (periodic, mostly along-track; the report
+    prints it), below eps rho (0.87 m) over 2 orbits, and the radial and normal errors are
+    at least 3x below the mean model's (Sec. 3.6).
     """
     chief, deputy = LOW_E, deputy_of(LOW_E, 1e3, 0.0, J_ZONAL[2])
     t = np.linspace(0.0, 2 * chief.period_s(), 201)
     x0 = np.array([np.concatenate(eci_from_mean_elements(el)) for el in (chief, deputy)])
     traj = propagate(x0, 0.0, t[-1], GravityModel.with_degrees([2]), t_eval=t)
-    ref = np.array([lvlh_from_eci(s[0, :3], s[0, 3:], s[1, :3], s[1, 3:])[0] for s in traj.states])
-    rho = 1e3
-    err_mean = np.abs(unit_sphere_motion(chief, deputy, t).r_lvlh_m - ref).max(axis=0)
-    err_osc = np.abs(
-        unit_sphere_motion(chief, deputy, t, elements="osculating").r_lvlh_m - ref
-    ).max(axis=0)
+    model = GravityModel.with_degrees([2])
+    ref = np.array([relative_state(s[0], s[1], model) for s in traj.states])
+    rho, n = 1e3, chief.mean_motion()
+    mean = unit_sphere_motion(chief, deputy, t)
+    osc = unit_sphere_motion(chief, deputy, t, elements="osculating")
+    err_mean = np.abs(mean.r_lvlh_m - ref[:, :3]).max(axis=0)
+    err_osc = np.abs(osc.r_lvlh_m - ref[:, :3]).max(axis=0)
     assert np.all(err_mean <= 3 * EPS_J2 * rho), err_mean
     assert np.all(err_osc <= EPS_J2 * rho), err_osc
     assert err_osc[0] < err_mean[0] / 3 and err_osc[2] < err_mean[2] / 3, (err_osc, err_mean)
+    # Velocities (rotating frame, the LVLH rate including r a_h / h, frames.relative_state):
+    # the same orders times n; the osculating model's angular velocity is exact.
+    errv_mean = np.abs(mean.v_lvlh_mps - ref[:, 3:]).max(axis=0)
+    errv_osc = np.abs(osc.v_lvlh_mps - ref[:, 3:]).max(axis=0)
+    assert np.all(errv_mean <= 3 * EPS_J2 * rho * n), errv_mean
+    assert np.all(errv_osc <= EPS_J2 * rho * n), errv_osc
+    assert errv_osc.max() < errv_mean.max() / 10, (errv_osc, errv_mean)
 
 
 def test_true_anomaly_form_agrees_with_the_j2_propagator_at_high_eccentricity():
