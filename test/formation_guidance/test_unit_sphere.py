@@ -151,6 +151,30 @@ def test_keplerian_exactness_time_and_true_anomaly_forms(chief, rho, alpha0):
     np.testing.assert_allclose(mt.v_lvlh_mps, v_ref, atol=1e-13 * v_peri, rtol=0)
 
 
+@settings(max_examples=40, deadline=None)
+@given(
+    a=st.floats(6.8e6, 4.5e7),
+    e=st.floats(0.0, 0.9),
+    i=st.floats(0.0, math.pi),
+    angles=st.tuples(ANGLE, ANGLE, ANGLE),
+    d=st.tuples(*[st.floats(-1e-2, 1e-2)] * 6),
+)
+def test_keplerian_exactness_over_random_orbits(a, e, i, angles, d):
+    """Any elliptic chief (equatorial and retrograde included) and any deputy within 1% in
+    a and 0.01 in e and the angles: with J2 = 0 the model is the two-body motion."""
+    chief = OrbitalElements(a, e, i, *angles)
+    de = np.array(d) * [a, 1, 1, 1, 1, 1]
+    deputy = OrbitalElements(*(chief.as_array() + de))
+    if not 0 <= deputy.e < 0.91:
+        return
+    t = np.linspace(0.0, 1.5 * chief.period_s(), 7)
+    r_ref, v_ref = kepler_truth(chief, deputy, t)
+    m = unit_sphere_motion(chief, deputy, t, j2=0.0)
+    v_peri = math.sqrt(MU_EARTH / a * (1 + e) / (1 - e))
+    np.testing.assert_allclose(m.r_lvlh_m, r_ref, atol=2e-13 * a, rtol=0)
+    np.testing.assert_allclose(m.v_lvlh_mps, v_ref, atol=1e-12 * v_peri, rtol=0)
+
+
 def test_keplerian_model_matches_the_propagator_point_mass():
     """Independent of elements.py: the propagator's two-body solution (~1e-6 m accurate)."""
     chief, deputy = LOW_E, deputy_of(LOW_E, 1e3, 0.0, 0.0)
