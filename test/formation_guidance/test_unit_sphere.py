@@ -127,6 +127,20 @@ def test_eq_3_40_is_the_rate_of_the_relative_euler_parameters():
     np.testing.assert_allclose(rate, rate_fd, atol=1e-6 * scale)
 
 
+@pytest.mark.parametrize("chief,rho", [(LOW_E, 20e3), (HIGH_E, 20e3)])
+def test_mean_model_velocity_is_the_rate_of_its_positions(chief, rho):
+    """Under J2 (RAAN and argp moving): the returned rotating-frame velocity is the time
+    derivative of the returned positions (central differences), for both models."""
+    deputy = deputy_of(chief, rho, 45.0, J_ZONAL[2])
+    t = np.linspace(100.0, 2 * chief.period_s(), 23)
+    h = 0.5  # s: the truncation error h^2 |v_ddd| / 6 stays far below 1e-6 |v|
+    for fn in (unit_sphere_motion, geometric_motion):
+        m = fn(chief, deputy, t)
+        fd = (fn(chief, deputy, t + h).r_lvlh_m - fn(chief, deputy, t - h).r_lvlh_m) / (2 * h)
+        scale = np.abs(m.v_lvlh_mps).max()
+        np.testing.assert_allclose(m.v_lvlh_mps, fd, atol=1e-6 * scale, rtol=0)
+
+
 CASES = [(LOW_E, 1e3, 0.0), (LOW_E, 20e3, 90.0), (MID_E, 100e3, 90.0), (HIGH_E, 20e3, 0.0)]
 
 
