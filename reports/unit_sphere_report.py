@@ -142,7 +142,8 @@ def run_case(case: Case, points_per_orbit: int) -> dict:
 
 def summarise(key: str, res: dict) -> list[str]:
     """One line per truth and model: max |error| per axis over 10 orbits, the mean of z,
-    and the max |error| in the last orbit over that in the first (growth)."""
+    the max |error| in the last orbit over that in the first (growth) and the x error at the
+    start (the mean models' mean-to-osculating offset)."""
     t, T = res["t"], res["T"]
     first, last = t <= T, t >= t[-1] - T
     lines = []
@@ -154,6 +155,7 @@ def summarise(key: str, res: dict) -> list[str]:
             lines.append(
                 f"  {key:24s} {tname:6s} {m:19s} "
                 f"{mx[0]:10.3f} {mx[1]:10.3f} {mx[2]:10.3f} {e[:, 2].mean():+10.3f} {growth:8.2f}"
+                f" {e[0, 0]:+9.3f}"
             )
     return lines
 
@@ -285,11 +287,11 @@ def main() -> None:
     results = {c.key: run_case(c, args.points_per_orbit) for c in CASES}
     print(
         f"Max |error| (m) per LVLH axis over {ORBITS} orbits against the propagator "
-        "(mean z error; growth = max |error| in the last orbit / in the first)"
+        "(mean z error; growth = max |error| in the last orbit / in the first; x error at t = 0)"
     )
     print(
         f"  {'case':24s} {'truth':6s} {'model':19s} {'x':>10s} {'y':>10s} {'z':>10s} "
-        f"{'mean z':>10s} {'growth':>8s}"
+        f"{'mean z':>10s} {'growth':>8s} {'x(t=0)':>9s}"
     )
     for c in CASES:
         for line in summarise(c.key, results[c.key]):
