@@ -88,9 +88,12 @@ class LifecycleClient:
         """The node's current state label (unconfigured, inactive, active, finalized)."""
         from lifecycle_msgs.srv import GetState
 
-        return self._call(
-            self._get, GetState.Request(), "get_state", timeout_s
-        ).current_state.label
+        deadline = time.monotonic() + timeout_s
+        while True:  # a lost answer is asked again (get_state changes nothing)
+            left = max(deadline - time.monotonic(), 0.1)
+            resp = self._call(self._get, GetState.Request(), "get_state", left, ATTEMPT_S)
+            if resp is not None:
+                return resp.current_state.label
 
     def change_state(self, transition: str, timeout_s: float = 30.0) -> None:
         """Trigger a transition by label; LifecycleError when refused or failed."""
