@@ -256,3 +256,46 @@ class DesiredTrajectory:
             return propagate_mean(self.mean0, t_s - self.t0_s, m.mu, self._j2, m.re_m)
         x = self.state(t_s)
         return mean_elements_from_eci(x[:3], x[3:], m.mu, self._j2, m.re_m)
+
+
+@dataclass(frozen=True)
+class FormationDrift:
+    """Secular drift of a coasted formation, m per chief orbit (LVLH of the chief)."""
+
+    along_track_m: float  # slope of y(t) (signed)
+    cross_track_m: float  # growth of the z(t) oscillation (its t sin, t cos terms), >= 0
+
+
+def coast_drift(
+    chief_x0: NDArray,
+    deputy_x0: NDArray,
+    model: GravityModel,
+    orbits: float = 5.0,
+    t0_s: float = 0.0,
+    samples_per_orbit: int = 120,
+) -> FormationDrift:
+    """Drift per orbit of a deputy coasted with the chief in ``model`` (the one propagator).
+
+    y(t) and z(t) are fitted by least squares to 1, t, and (1, t) times the first two
+    harmonics of the chief's mean argument-of-latitude rate (Eqs 2.15: M_dot + w_dot), so
+    the periodic relative motion and its slow rotation are removed from the slope; the
+    drift is the fitted secular rate times the period 2 pi / (M_dot + w_dot).
+    """
+    j2 = model.zonals.get(2, 0.0)
+    chief = mean_elements_from_eci(chief_x0[:3], chief_x0[3:], model.mu, j2, model.re_m)
+    _, argp_dot, M_dot = mean_rates(chief, model.mu, j2, model.re_m)
+    n = M_dot + argp_dot
+    period = 2 * math.pi / n
+    t = t0_s + np.linspace(0.0, orbits * period, int(samples_per_orbit * orbits) + 1)
+    traj = propagate(np.array([chief_x0, deputy_x0]), t0_s, t[-1], model, t_eval=t)
+    X = traj.states  # (K, 2, 6)
+    rel = np.array([lvlh_from_eci(x[0, :3], x[0, 3:], x[1:, :3], x[1:, 3:])[0][0] for x in X])
+    tt = t - t0_s
+    cols = [np.ones_like(tt), tt]
+    for k in (1, 2):
+        s, c = np.sin(k * n * tt), np.cos(k * n * tt)
+        cols += [s, c, tt * s, tt * c]
+    coef = np.linalg.lstsq(np.column_stack(cols), rel[:, 1:3], rcond=None)[0]
+    along = coef[1, 0] * period
+    cross = math.hypot(coef[4, 1], coef[5, 1]) * period
+    return FormationDrift(float(along), float(cross))
