@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from formation_guidance.constants import MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements, elements_from_eci
 from formation_guidance.errors import ScenarioError
-from formation_guidance.frames import dcm_lvlh_eci, eci_from_lvlh, lvlh_from_eci
+from formation_guidance.frames import dcm_lvlh_eci, eci_from_lvlh, lvlh_from_eci, relative_state
 from formation_guidance.gravity import GravityModel, gravity_accel
 from formation_guidance.mean_elements import (
     J2_EARTH,
@@ -262,40 +262,208 @@ class DesiredTrajectory:
 class FormationDrift:
     """Secular drift of a coasted formation, m per chief orbit (LVLH of the chief)."""
 
-    along_track_m: float  # slope of y(t) (signed)
-    cross_track_m: float  # growth of the z(t) oscillation (its t sin, t cos terms), >= 0
+    along_track_m: float  # slope of the orbit-averaged y (signed)
+    cross_track_m: float  # slope of the per-orbit peak |z| (signed: + grows)
+    along_track_strobe_m: float  # slope of y at t0 + k T (stroboscopic, signed)
 
 
 def coast_drift(
     chief_x0: NDArray,
     deputy_x0: NDArray,
     model: GravityModel,
-    orbits: float = 5.0,
+    orbits: int = 5,
     t0_s: float = 0.0,
     samples_per_orbit: int = 120,
+    period_s: float | None = None,
 ) -> FormationDrift:
     """Drift per orbit of a deputy coasted with the chief in ``model`` (the one propagator).
 
-    y(t) and z(t) are fitted by least squares to 1, t, and (1, t) times the first two
-    harmonics of the chief's mean argument-of-latitude rate (Eqs 2.15: M_dot + w_dot), so
-    the periodic relative motion and its slow rotation are removed from the slope; the
-    drift is the fitted secular rate times the period 2 pi / (M_dot + w_dot).
+    The chief's orbit is the nodal period 2 pi / (M_dot + w_dot) of its mean elements
+    (Eqs 2.15). Along-track: least-squares slope over k of y averaged over orbit k (and,
+    as ``along_track_strobe_m``, of y(t0 + k T), which needs T to be the motion's own
+    period); cross-track: slope of the per-orbit peak |z|. ``period_s`` replaces the nodal
+    period (a window off by dT makes a spurious slope of about the y amplitude times
+    dT / T: give the motion's own period, e.g. Vadali method 2's t_f, for relative orbits
+    of tens of km).
     """
     j2 = model.zonals.get(2, 0.0)
     chief = mean_elements_from_eci(chief_x0[:3], chief_x0[3:], model.mu, j2, model.re_m)
     _, argp_dot, M_dot = mean_rates(chief, model.mu, j2, model.re_m)
-    n = M_dot + argp_dot
-    period = 2 * math.pi / n
-    t = t0_s + np.linspace(0.0, orbits * period, int(samples_per_orbit * orbits) + 1)
+    period = 2 * math.pi / (M_dot + argp_dot) if period_s is None else period_s
+    k = int(orbits)
+    if k < 2:
+        raise ValueError("coast_drift needs at least 2 orbits")
+    t = t0_s + np.linspace(0.0, k * period, k * samples_per_orbit + 1)
     traj = propagate(np.array([chief_x0, deputy_x0]), t0_s, t[-1], model, t_eval=t)
-    X = traj.states  # (K, 2, 6)
-    rel = np.array([lvlh_from_eci(x[0, :3], x[0, 3:], x[1:, :3], x[1:, 3:])[0][0] for x in X])
-    tt = t - t0_s
-    cols = [np.ones_like(tt), tt]
-    for k in (1, 2):
-        s, c = np.sin(k * n * tt), np.cos(k * n * tt)
-        cols += [s, c, tt * s, tt * c]
-    coef = np.linalg.lstsq(np.column_stack(cols), rel[:, 1:3], rcond=None)[0]
-    along = coef[1, 0] * period
-    cross = math.hypot(coef[4, 1], coef[5, 1]) * period
-    return FormationDrift(float(along), float(cross))
+    rel = np.array(
+        [lvlh_from_eci(x[0, :3], x[0, 3:], x[1:, :3], x[1:, 3:])[0][0] for x in traj.states]
+    )
+    ys, zs, strobe = [], [], rel[::samples_per_orbit, 1]
+    for j in range(k):
+        w = rel[j * samples_per_orbit : (j + 1) * samples_per_orbit + 1]
+        ys.append(np.trapezoid(w[:, 1]) / samples_per_orbit)
+        zs.append(np.max(np.abs(w[:, 2])))
+    orbit = np.arange(k)
+    return FormationDrift(
+        float(np.polyfit(orbit, ys, 1)[0]),
+        float(np.polyfit(orbit, zs, 1)[0]),
+        float(np.polyfit(np.arange(k + 1), strobe, 1)[0]),
+    )
+
+
+# --- `formation design`: a deputy's initial state by one of four methods ---------------------
+
+DESIGN_METHODS = ("hcw", "table32", "vadali1", "vadali2")
+DESIGN_FORMATIONS = ("ato", "pco", "delta")  # delta: {di, draan, dargp, dM} (rad, mean)
+
+
+@dataclass(frozen=True)
+class FormationDesign:
+    """A designed deputy initial state (SI, ECI) with the mean elements it came from."""
+
+    method: str
+    chief_x: NDArray
+    deputy_x: NDArray
+    relative_lvlh: NDArray  # (6,) [r_m, v_mps], rotating-frame velocity
+    chief_mean: OrbitalElements
+    deputy_mean: OrbitalElements
+    predicted_drift: tuple[float, float]  # (along, cross) m per orbit, mean rates (Eqs 2.15)
+    info: dict
+
+    def to_json(self) -> dict:
+        """The `formation design --json` object (docs/cli.md)."""
+
+        def el(m: OrbitalElements) -> dict:
+            keys = ("a_m", "e", "i_deg", "raan_deg", "argp_deg", "M_deg")
+            vals = m.as_array()
+            return {
+                k: float(math.degrees(v) if k.endswith("_deg") else v)
+                for k, v in zip(keys, vals, strict=True)
+            }
+
+        return {
+            "method": self.method,
+            "chief": {
+                "r_eci_m": self.chief_x[:3].tolist(),
+                "v_eci_mps": self.chief_x[3:].tolist(),
+            },
+            "deputy": {
+                "r_eci_m": self.deputy_x[:3].tolist(),
+                "v_eci_mps": self.deputy_x[3:].tolist(),
+            },
+            "relative_lvlh": {
+                "r_m": self.relative_lvlh[:3].tolist(),
+                "v_mps": self.relative_lvlh[3:].tolist(),
+            },
+            "mean_elements": {"chief": el(self.chief_mean), "deputy": el(self.deputy_mean)},
+            "predicted_drift_m_per_orbit": {
+                "along_track": self.predicted_drift[0],
+                "cross_track": self.predicted_drift[1],
+            },
+        }
+
+
+def predicted_drift(
+    chief: OrbitalElements, deputy: OrbitalElements, mu: float, j2: float, re_m: float
+) -> tuple[float, float]:
+    """(along-track, cross-track) drift in m per chief orbit from the mean rates (Eqs 2.15):
+    a d(w + M + W cos i)/dt T and a sin i dW/dt T, T the nodal period."""
+    d_raan, d_lat = relative_mean_drift(chief, deputy, mu, j2)
+    _, argp_dot, M_dot = mean_rates(chief, mu, j2, re_m)
+    T = 2 * math.pi / (argp_dot + M_dot)
+    return chief.a_m * d_lat * T, chief.a_m * math.sin(chief.i_rad) * abs(d_raan) * T
+
+
+def _ato_dM(chief: OrbitalElements, separation_m: float) -> float:
+    """Mean-anomaly offset putting the deputy ``separation_m`` along-track (r d(nu), with
+    d nu / dM = (1 + e cos nu)^2 / eta^3)."""
+    eta = math.sqrt(1 - chief.e**2)
+    return separation_m * eta / (chief.a_m * (1 + chief.e * math.cos(chief.nu_rad)))
+
+
+def _geometric(chief: OrbitalElements, formation: FormationSpec, j2: float, re_m: float):
+    """(di, draan, dargp, dM) of a formation: Table 3.2's rows for a PCO (its de and da are
+    what method 1 solves for), dM for an ATO, the given ones for delta."""
+    from formation_guidance.vadali_design import GeometricDifferences
+
+    p = formation.params
+    if formation.type == "pco":
+        d = pco_element_differences(chief, p["radius_m"], p["phase_rad"], j2, re_m)
+        return GeometricDifferences(d[2], d[3], d[4], d[5])
+    if formation.type == "ato":
+        return GeometricDifferences(dM=_ato_dM(chief, p["separation_m"]))
+    return GeometricDifferences(p["di"], p["draan"], p["dargp"], p["dM"])
+
+
+def design_deputy(
+    chief_x: NDArray, formation: FormationSpec, method: str, model: GravityModel
+) -> FormationDesign:
+    """A deputy's initial ECI state for ``formation`` about the chief's state ``chief_x``.
+
+    hcw: the HCW LVLH state (ato at rest; pco Eq. 3.12 at phase alpha0), no J2 matching; for
+    delta the chief's mean elements plus the differences with da = de = 0. table32: mean
+    elements, Sengupta 2003 Table 3.2 (pco), dM only (ato), or the given differences with
+    Table 3.2's da row (Eq. 3.28a, de = 0) (delta). vadali1: Vadali 1999 method 1 (Eqs
+    20-21) on the formation's (di, dOmega, domega, dM). vadali2: method 2 (Eqs 22-25, J2
+    only) from vadali1 for delta, from table32 for ato / pco (at small e method 1 with the
+    PCO's di is no PCO: vadali_design). Mean elements: the model's J2, exact inverse.
+    """
+    from formation_guidance import vadali_design as vd
+
+    if method not in DESIGN_METHODS:
+        raise ScenarioError(f"design method: one of {', '.join(DESIGN_METHODS)}, got {method!r}")
+    if formation.type not in DESIGN_FORMATIONS:
+        raise ScenarioError(f"design formation: one of ato, pco, delta, got {formation.type!r}")
+    mu, re_m = model.mu, model.re_m
+    j2 = model.zonals.get(2, 0.0)
+    chief_x = np.asarray(chief_x, dtype=float)
+    chief = mean_elements_from_eci(chief_x[:3], chief_x[3:], mu, j2, re_m)
+    info: dict = {}
+    p = formation.params
+
+    def from_mean(el: OrbitalElements) -> NDArray:
+        return np.concatenate(eci_from_mean_elements(el, mu, j2, re_m))
+
+    if method == "hcw":
+        if formation.type == "delta":
+            g = _geometric(chief, formation, j2, re_m)
+            x_dep = from_mean(
+                add_differences(chief, np.array([0, 0, g.di, g.draan, g.dargp, g.dM]))
+            )
+        else:
+            n = elements_from_eci(chief_x[:3], chief_x[3:], mu).mean_motion(mu)
+            x = formation.lvlh_state(n, 0.0)
+            r_d, v_d = eci_from_lvlh(
+                chief_x[:3], chief_x[3:], x[:3], x[3:], gravity_accel(chief_x[:3], model)
+            )
+            x_dep = np.concatenate([r_d, v_d])
+    elif method == "table32" or (method == "vadali2" and formation.type != "delta"):
+        if formation.type == "pco":
+            x_dep = from_mean(
+                desired_deputy_mean_elements(
+                    chief, p["radius_m"], p["phase_rad"], 0.0, mu, j2, re_m
+                )
+            )
+        else:
+            g = _geometric(chief, formation, j2, re_m)
+            da = pco_like_da(chief, g.di, j2, re_m)
+            x_dep = from_mean(
+                add_differences(chief, np.array([da, 0, g.di, g.draan, g.dargp, g.dM]))
+            )
+    if method in ("vadali1",) or (method == "vadali2" and formation.type == "delta"):
+        x_dep, _, _ = vd.method1_state(chief_x, _geometric(chief, formation, j2, re_m), model)
+    if method == "vadali2":
+        sol = vd.method2_state(chief_x, x_dep, model)
+        x_dep = sol.deputy_x0
+        info = {"t_f_s": sol.t_f_s, "iterations": sol.iterations, "residual": sol.residual}
+    deputy = mean_elements_from_eci(x_dep[:3], x_dep[3:], mu, j2, re_m)
+    rel = relative_state(chief_x, x_dep, model)
+    drift = predicted_drift(chief, deputy, mu, j2, re_m)
+    return FormationDesign(method, chief_x, x_dep, rel, chief, deputy, drift, info)
+
+
+def pco_like_da(chief: OrbitalElements, di: float, j2: float, re_m: float) -> float:
+    """Table 3.2's da row (Sengupta 2003 Eq. 3.28a) for de = 0 and the given di."""
+    a, e, i = chief.a_m, chief.e, chief.i_rad
+    eta = math.sqrt(1 - e * e)
+    return -0.5 * j2 * (re_m**2 / a) * (3 * eta + 4) / eta**4 * math.sin(2 * i) * di
