@@ -108,6 +108,90 @@ def _cmd_elements(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_formation(text: str):
+    """--formation ato:SEP_M | pco:RADIUS_M:PHASE_DEG | delta:DI,DRAAN,DARGP,DM (rad)."""
+    import math
+
+    from formation_guidance.relative_orbits import FormationSpec
+
+    kind, _, rest = text.partition(":")
+    try:
+        if kind == "ato":
+            return FormationSpec("ato", {"separation_m": float(rest)})
+        if kind == "pco":
+            r, phase = rest.split(":")
+            if not float(r) > 0:
+                raise ValueError
+            return FormationSpec(
+                "pco", {"radius_m": float(r), "phase_rad": math.radians(float(phase))}
+            )
+        if kind == "delta":
+            v = [float(x) for x in rest.split(",")]
+            if len(v) != 4:
+                raise ValueError
+            return FormationSpec(
+                "delta", dict(zip(("di", "draan", "dargp", "dM"), v, strict=True))
+            )
+    except ValueError:
+        pass
+    raise FormationError(
+        f"--formation: {text!r} is not ato:SEP_M, pco:RADIUS_M:PHASE_DEG (radius > 0) or "
+        "delta:DI,DRAAN,DARGP,DM (rad)"
+    )
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    import math
+
+    import numpy as np
+
+    from formation_guidance.elements import OrbitalElements
+    from formation_guidance.formation_design import DESIGN_METHODS, design_deputy
+    from formation_guidance.gravity import GravityModel
+    from formation_guidance.mean_elements import eci_from_mean_elements
+
+    if (args.chief_elements is None) == (args.chief_eci is None):
+        raise FormationError("--chief-elements / --chief-eci: give exactly one of them")
+    if args.method not in DESIGN_METHODS:
+        raise FormationError(f"--method: one of {' | '.join(DESIGN_METHODS)}, got {args.method!r}")
+    formation = _parse_formation(args.formation)
+    model = GravityModel.with_degrees([2, 3, 4, 5, 6])
+    j2 = model.zonals[2]
+    if args.chief_elements is not None:
+        a, e, i, raan, argp, M = args.chief_elements
+        if not (np.all(np.isfinite(args.chief_elements)) and a > 0 and 0 <= e < 1):
+            raise FormationError("--chief-elements: need finite values, A_M > 0, 0 <= E < 1")
+        mean = OrbitalElements(a, e, *(math.radians(x) for x in (i, raan, argp, M)))
+        chief = np.concatenate(eci_from_mean_elements(mean, model.mu, j2, model.re_m))
+    else:
+        chief = np.array(args.chief_eci, dtype=float)
+        if not np.all(np.isfinite(chief)) or np.linalg.norm(chief[:3]) == 0:
+            raise FormationError("--chief-eci: need a finite state with r != 0")
+    d = design_deputy(chief, formation, args.method, model)
+    out = d.to_json()
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"formation design: {args.formation} by {args.method} (J2-J6 gravity, Brouwer mean)")
+    for who in ("chief", "deputy"):
+        r, v = out[who]["r_eci_m"], out[who]["v_eci_mps"]
+        print(f"  {who:8s} r_eci_m   " + " ".join(f"{x:+16.3f}" for x in r))
+        print(f"  {'':8s} v_eci_mps " + " ".join(f"{x:+16.6f}" for x in v))
+    rel = out["relative_lvlh"]
+    print("  relative r_m      " + " ".join(f"{x:+16.3f}" for x in rel["r_m"]))
+    print("  (LVLH)   v_mps    " + " ".join(f"{x:+16.6f}" for x in rel["v_mps"]))
+    keys = ("a_m", "e", "i_deg", "raan_deg", "argp_deg", "M_deg")
+    print(f"  {'mean':8s}" + "".join(f"{k:>16s}" for k in keys))
+    for who, row in out["mean_elements"].items():
+        print(f"  {who:8s}" + "".join(f"{row[k]:16.9g}" for k in keys))
+    drift = out["predicted_drift_m_per_orbit"]
+    print(
+        f"  predicted drift   along-track {drift['along_track']:+.4g} m/orbit, "
+        f"cross-track {drift['cross_track']:.4g} m/orbit (mean rates, Eqs 2.15)"
+    )
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from formation_guidance.demo import run_demo
 
@@ -179,6 +263,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_elements)
+    p = sub.add_parser("design", help="a deputy's initial state for a formation (no ROS)")
+    p.add_argument(
+        "--chief-elements",
+        nargs=6,
+        type=float,
+        default=None,
+        metavar=("A_M", "E", "I_DEG", "RAAN_DEG", "ARGP_DEG", "M_DEG"),
+        help="the chief's Brouwer mean elements",
+    )
+    p.add_argument(
+        "--chief-eci",
+        nargs=6,
+        type=float,
+        default=None,
+        metavar=("RX", "RY", "RZ", "VX", "VY", "VZ"),
+        help="the chief's ECI state, m and m/s",
+    )
+    p.add_argument(
+        "--formation",
+        required=True,
+        help="ato:SEP_M | pco:RADIUS_M:PHASE_DEG | delta:DI,DRAAN,DARGP,DM (rad, mean)",
+    )
+    p.add_argument("--method", required=True, help="hcw | table32 | vadali1 | vadali2")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_design)
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)
     p = sub.add_parser("bag", help="inspect, check, plot, export or diff a recorded bag")

@@ -177,7 +177,8 @@ def desired_initial(
     ``pco_mean_elements``). elements_delta: the given differences added to the chief's mean
     elements (N orbits on likewise; the user's da is kept), placed about the chief's true
     state by the difference of the two mean-to-osculating maps, so the map's own metre-level
-    error cancels. ato / pco / lvlh: the target's LVLH state at t0_s (pco: Eq. 3.12 at phase
+    error cancels. ato / pco with a ``design`` key: ``design_deputy`` at t0_s.
+    ato / pco / lvlh otherwise: the target's LVLH state at t0_s (pco: Eq. 3.12 at phase
     n t0 + alpha0) mapped to ECI about the chief (``eci_from_lvlh``, rotating-frame velocity)
     and rate matched in the truth model (``truth_rate_matched``), so J2 does not make it
     drift and the controller does not fight J2 to hold an HCW state.
@@ -198,6 +199,11 @@ def desired_initial(
         return mean0, chief_x0 + (x_dep - x_chief)
     if target.type not in LVLH_TARGETS:
         raise ScenarioError(f"a '{target.type}' target maps to no desired relative motion")
+    if target.params.get("design"):
+        # A designed target (scenario key `design`): the designed deputy state about the
+        # chief's state at t0_s, coasting from there (N orbits on does not apply).
+        x0 = design_deputy(chief_x0, target, target.params["design"], model).deputy_x
+        return mean_elements_from_eci(x0[:3], x0[3:], mu, j2, re_m), x0
     n = elements_from_eci(r_c, v_c, mu).mean_motion(mu)
     x = target.lvlh_state(n, t0_s)
     r_d, v_d = eci_from_lvlh(r_c, v_c, x[:3], x[3:], gravity_accel(r_c, model))

@@ -178,6 +178,11 @@ class Scenario:
                 self.gravity.mu,
             )
             return np.concatenate([r, v])
+        if spec.params.get("design"):
+            from formation_guidance.formation_design import design_deputy
+
+            chief = np.concatenate([self.chief_r_eci_m, self.chief_v_eci_mps])
+            return design_deputy(chief, spec, spec.params["design"], self.gravity).deputy_x
         x = spec.lvlh_state(self.mean_motion, 0.0)
         r, v = eci_from_lvlh(self.chief_r_eci_m, self.chief_v_eci_mps, x[:3], x[3:], a_c)
         return np.concatenate([r, v])
@@ -450,13 +455,23 @@ SECTIONS: dict[str, Section] = {
 
 # A relative orbit (deputies[k].initial, deputies[k].target) by its `type`. Keys ending _deg
 # are stored in FormationSpec.params as radians under _rad.
+DESIGNS = ("hcw", "table32", "vadali1", "vadali2")  # formation_design.DESIGN_METHODS
+DESIGN_KEY = Key(
+    "design",
+    "choice",
+    "initial conditions by formation_design.design_deputy (docs/formation_design.md); a "
+    "target's design is for the continuous methods (their desired motion)",
+    None,
+    choices=DESIGNS,
+    shown="none: initial HCW state; target as before (continuous: truth rate matched)",
+)
 FORMATIONS: dict[str, Section] = {
     s.path: s
     for s in (
         Section(
             "ato",
             "along-track orbit: ahead of the chief, at rest",
-            (Key("separation_m", "number", "along-track separation (y)", REQUIRED),),
+            (Key("separation_m", "number", "along-track separation (y)", REQUIRED), DESIGN_KEY),
         ),
         Section(
             "pco",
@@ -464,6 +479,7 @@ FORMATIONS: dict[str, Section] = {
             (
                 Key("radius_m", "number", "projected circle radius", REQUIRED, **_POS),
                 Key("phase_deg", "number", "phase a0 of Eq. 3.12", 0.0),
+                DESIGN_KEY,
             ),
         ),
         Section(
@@ -824,6 +840,12 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
             if d.target is None:
                 raise ScenarioError(
                     f"deputies[{k}].target: missing (method '{maneuver.method}' needs one)"
+                )
+            design = d.target.params.get("design")
+            if design not in (None, "hcw") and not methods.is_continuous(maneuver.method):
+                raise ScenarioError(
+                    f"deputies[{k}].target.design: '{design}' shapes the desired motion of "
+                    f"the continuous methods; method '{maneuver.method}' targets the HCW state"
                 )
     scenario = Scenario(
         name=vals.get("name", "unnamed"),

@@ -128,3 +128,46 @@ def test_bad_method_and_formation_are_named():
         design_deputy(THESIS, f, "magic", J2J6)
     with pytest.raises(ScenarioError, match="design formation"):
         design_deputy(THESIS, FormationSpec("lvlh", {}), "hcw", J2J6)
+
+
+def _scenario(initial: dict, target: dict, method: str = "lyapunov"):
+    from formation_guidance.scenario import load_scenario
+
+    return load_scenario(
+        {
+            "name": "design",
+            "chief": {"a_m": 7100000, "e": 0.005, "i_deg": 70},
+            "deputies": [
+                {"initial": initial, "target": target, "thruster": {"accel_max_mps2": 1e-3}}
+            ],
+            "maneuver": {"method": method, "periods": 1},
+        }
+    )
+
+
+def test_scenario_design_key_places_the_deputy_and_the_default_is_unchanged():
+    pco = {"type": "pco", "radius_m": 1000, "phase_deg": 90}
+    plain = _scenario(pco, {"type": "pco", "radius_m": 2000})
+    designed = _scenario({**pco, "design": "table32"}, {"type": "pco", "radius_m": 2000})
+    x_plain, x_design = plain.initial_states(), designed.initial_states()
+    chief = x_plain[0]
+    f = FormationSpec("pco", {"radius_m": 1000.0, "phase_rad": math.radians(90)})
+    np.testing.assert_array_equal(x_design[1], design_deputy(chief, f, "table32", J2J6).deputy_x)
+    np.testing.assert_allclose(
+        x_plain[1], design_deputy(chief, f, "hcw", J2J6).deputy_x, atol=1e-9
+    )
+
+
+def test_scenario_target_design_is_for_continuous_methods_and_validated():
+    ato = {"type": "ato", "separation_m": 100}
+    sc = _scenario(ato, {"type": "pco", "radius_m": 1000, "design": "table32"})
+    from formation_guidance.formation_design import desired_initial
+
+    spec = sc.guidance_spec("deputy1")
+    _, x0 = desired_initial(sc.initial_states()[0], spec.target, 0.0, sc.gravity)
+    want = design_deputy(sc.initial_states()[0], spec.target, "table32", sc.gravity)
+    np.testing.assert_array_equal(x0, want.deputy_x)
+    with pytest.raises(ScenarioError, match=r"deputies\[0\]\.target\.design"):
+        _scenario(ato, {"type": "pco", "radius_m": 1000, "design": "vadali1"}, "stm")
+    with pytest.raises(ScenarioError, match=r"deputies\[0\]\.initial\.design"):
+        _scenario({**ato, "design": "magic"}, {"type": "pco", "radius_m": 1000})
