@@ -99,8 +99,64 @@ def main() -> None:
         designs(args.orbits, args.cases)
 
 
+# Thesis cases (Sengupta 2003 Ch. 3-4): chief mean elements (a_m, e, i_deg, M_deg), rho, alpha0.
+LOW_E = [((7100e3, 0.005, 70.0, 0.0), rho, a0) for rho in (1000.0, 2000.0) for a0 in (0.0, 90.0)]
+HIGH_E = [
+    ((12000e3, 0.4, 70.0, 180.0), 100e3, 0.0),  # apogee
+    ((12000e3, 0.4, 70.0, 0.0), 100e3, 0.0),  # perigee
+    ((42095.7e3, 0.8182, 50.0, 180.0), 20e3, 0.0),  # apogee
+]
+
+
 def designs(orbits: float, cases: str) -> None:
-    print("designs: not yet")
+    from formation_guidance.elements import OrbitalElements
+    from formation_guidance.errors import FormationError
+    from formation_guidance.formation_design import DESIGN_METHODS, design_deputy
+    from formation_guidance.mean_elements import eci_from_mean_elements
+    from formation_guidance.relative_orbits import FormationSpec
+
+    j2 = GravityModel.with_degrees([2])
+    print(
+        f"\ndesigns: drift in m per orbit (orbit-averaged along-track y, per-orbit peak |z|; "
+        f"strobe: y at k T), J2-J6 over {orbits:g} orbits, J2 alone over 10 orbits"
+    )
+    for (a, e, i_deg, M_deg), rho, a0 in LOW_E + (HIGH_E if cases == "all" else []):
+        chief_mean = OrbitalElements(a, e, np.radians(i_deg), 0.0, 0.0, np.radians(M_deg))
+        xc = np.concatenate(eci_from_mean_elements(chief_mean, J2J6.mu, J2J6.zonals[2]))
+        f = FormationSpec("pco", {"radius_m": rho, "phase_rad": np.radians(a0)})
+        print(
+            f"\n  a = {a / 1e3:g} km, e = {e:g}, i = {i_deg:g} deg, M0 = {M_deg:g} deg, "
+            f"PCO rho = {rho:g} m, alpha0 = {a0:g} deg"
+        )
+        print(
+            f"  {'method':8s} {'J2-J6 along':>12s} {'cross':>9s} {'strobe':>9s} | "
+            f"{'J2 along':>10s} {'cross':>9s} {'strobe':>9s} {'strobe@t_f':>11s}  "
+            f"{'|r0| m':>9s}"
+        )
+        t_f = None
+        rows = {}
+        for method in DESIGN_METHODS:
+            try:
+                d = design_deputy(xc, f, method, J2J6)
+            except FormationError as exc:
+                print(f"  {method:8s} failed: {exc}")
+                continue
+            t_f = d.info.get("t_f_s", t_f)
+            rows[method] = d
+        for method, d in rows.items():
+            k6 = coast_drift(xc, d.deputy_x, J2J6, int(orbits))
+            k2 = coast_drift(xc, d.deputy_x, j2, 10)
+            st = (
+                coast_drift(xc, d.deputy_x, j2, 10, period_s=t_f).along_track_strobe_m
+                if t_f
+                else np.nan
+            )
+            print(
+                f"  {method:8s} {k6.along_track_m:+12.4f} {k6.cross_track_m:+9.4f} "
+                f"{k6.along_track_strobe_m:+9.4f} | {k2.along_track_m:+10.4f} "
+                f"{k2.cross_track_m:+9.4f} {k2.along_track_strobe_m:+9.4f} {st:+11.5f}  "
+                f"{np.linalg.norm(d.relative_lvlh[:3]):9.1f}"
+            )
 
 
 if __name__ == "__main__":
