@@ -186,7 +186,8 @@ def method2_state(
     j2 = m2.zonals[2]
     chief = mean_elements_from_eci(chief_x0[:3], chief_x0[3:], m2.mu, j2, m2.re_m)
     _, argp_dot, M_dot = mean_rates(chief, m2.mu, j2, m2.re_m)
-    t_f = 2 * math.pi / (argp_dot + M_dot)  # nodal (draconitic) period of the chief
+    t_nodal = 2 * math.pi / (argp_dot + M_dot)  # nodal (draconitic) period of the chief
+    t_f = t_nodal
     rho0 = relative_state(chief_x0, deputy_start, m2)
     a_c = gravity_accel(chief_x0[:3], m2)
     h_v, h_t = 1e-4, 1.0  # finite-difference steps: m/s of dy_dot(0), s of t_f
@@ -213,6 +214,10 @@ def method2_state(
         step = np.linalg.solve(J, -r)
         rho0[4] += step[0]
         t_f += step[1]
+        if not 0.5 * t_nodal < t_f < 1.5 * t_nodal:
+            raise PlanningError(
+                f"vadali2: the shooting diverged (t_f {t_f:.1f} s, nodal period {t_nodal:.1f} s)"
+            )
     raise PlanningError(
         f"vadali2: Eqs 22-23 not met in {max_iter} steps (dy {r[0]:.3g} m, dx_dot {r[1]:.3g} m/s)"
     )

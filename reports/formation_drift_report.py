@@ -2,6 +2,8 @@
 
 Sections (each prints its figures):
 
+- ``vadali``: Vadali 1999 Examples 1 and 2 (method 1 in both forms, method 2).
+
 - ``golden``: the golden Lyapunov bag's scenario (bags/sengupta_lyapunov): drift of its
   pco_elements initial (1 km) and desired (2 km, truth) motions, and of the bag's final
   chief/deputy states once control stops, coasted 5 orbits under J2-J6. Run it once with
@@ -12,7 +14,7 @@ Sections (each prints its figures):
   under J2-J6 and J2 only.
 
 Usage:
-    python reports/formation_drift_report.py [--section golden|designs|all] [--bag DIR]
+    python reports/formation_drift_report.py [--section golden|vadali|designs|all] [--bag DIR]
                                               [--orbits N] [--cases low|all]
 """
 
@@ -73,9 +75,58 @@ def golden(bag: Path, orbits: float) -> None:
     print(f"  bag final state ({bag.name}): {_fmt(d)}")
 
 
+def vadali_examples() -> None:
+    """Vadali 1999 Examples 1 and 2: method 1 (both forms) and method 2."""
+    from formation_guidance.vadali_design import (
+        GeometricDifferences,
+        energy_hz,
+        eq17_18_differences,
+        method1_state,
+        method2_state,
+    )
+
+    j2 = GravityModel.with_degrees([2])
+    ex1 = np.array([5883739.7, 2274250.9, 2524067.2, -3927.3, 4546.9, 5053.3])
+    d1 = GeometricDifferences(*np.radians([0.002, 0.005, 0.01, -0.01]))  # degrees, see docs
+    print("\nVadali 1999 Example 1 (differences read as degrees), km and km/s:")
+    print("  paper     dr [-1.320 -0.1061 -0.511]  dv [-1.08e-3 0.377e-3 1.15e-3]")
+    for form in (False, True):
+        x, chief, _ = method1_state(ex1, d1, j2, energy_form=form)
+        dr, dv = (x - ex1)[:3] / 1e3, (x - ex1)[3:] / 1e3
+        name = "Eqs 17-18" if form else "Eqs 20-21"
+        dr_s = np.array2string(dr, precision=5)
+        dv_s = np.array2string(dv, formatter={"float": lambda v: f"{v:.4e}"})
+        print(f"  {name} dr {dr_s}  dv {dv_s}")
+        E0, H0 = energy_hz(ex1, j2)
+        E1, H1 = energy_hz(x, j2)
+        dE, dHz = eq17_18_differences(chief, d1.di, j2)
+        print(
+            f"            true dE {E1 - E0:.5f} (Eq. 17: {dE:.5f}) m^2/s^2, "
+            f"dH_z {H1 - H0:.1f} (Eq. 18: {dHz:.1f}) m^2/s"
+        )
+    print(
+        f"  chief mean a {chief.a_m:.1f} m (paper 7152991.7), e {chief.e:.5f} (.0499), "
+        f"i {chief.i_rad:.5f} (0.8377)"
+    )
+    ex2 = np.array([7300e3, 0.0, 0.0, 0.0, 600.0, 8000.0])
+    x1, chief, _ = method1_state(ex2, GeometricDifferences(di=np.arctan(1 / 8876.786)), j2)
+    sol = method2_state(ex2, x1, j2)
+    print("\nVadali 1999 Example 2: 10 orbits of J2, y at k t_f and orbit-averaged, m per orbit")
+    print(
+        f"  method 2: t_f {sol.t_f_s:.2f} s, {sol.iterations} Newton steps, residual at t_f "
+        f"{np.array2string(sol.residual, precision=4)}"
+    )
+    for name, x in (("method 1", x1), ("method 2", sol.deputy_x0)):
+        d = coast_drift(ex2, x, j2, 10, period_s=sol.t_f_s)
+        print(
+            f"  {name}: strobe@t_f {d.along_track_strobe_m:+.6f}  orbit-averaged "
+            f"{d.along_track_m:+.4f}  cross {d.cross_track_m:+.4f}"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--section", choices=["golden", "designs", "all"], default="all")
+    ap.add_argument("--section", choices=["golden", "vadali", "designs", "all"], default="all")
     ap.add_argument("--bag", type=Path, default=ROOT / "bags" / "sengupta_lyapunov")
     ap.add_argument("--orbits", type=float, default=5.0)
     ap.add_argument("--cases", choices=["low", "all"], default="low")
@@ -95,6 +146,8 @@ def main() -> None:
         mean_elements.mean_from_osculating = _one_shot
     if args.section in ("golden", "all"):
         golden(args.bag, args.orbits)
+    if args.section in ("vadali", "all"):
+        vadali_examples()
     if args.section in ("designs", "all"):
         designs(args.orbits, args.cases)
 
@@ -143,6 +196,9 @@ def designs(orbits: float, cases: str) -> None:
                 continue
             t_f = d.info.get("t_f_s", t_f)
             rows[method] = d
+            if "residual" in d.info:
+                res = np.array2string(d.info["residual"], precision=4)
+                print(f"  vadali2: t_f {t_f:.2f} s, LVLH state at t_f minus at 0: {res}")
         for method, d in rows.items():
             k6 = coast_drift(xc, d.deputy_x, J2J6, int(orbits))
             k2 = coast_drift(xc, d.deputy_x, j2, 10)
