@@ -13,10 +13,10 @@ rates matched to first order):
     dH_z = -5/4 H_z tan i di                                          (Eq. 18)
 
 Method 2 (Eqs 22-25): shooting on the nonlinear J2 model (THE propagator) for relative
-motion periodic in the chief's LVLH frame after an unknown t_f near the nodal period: Eqs
-22-23 (dy and dx_dot at t_f equal to their values at 0) solved for dy_dot(0) and t_f, the
-rest of the start state (method 1, or Table 3.2 for a PCO) kept; see ``method2_state`` for
-why not all seven unknowns.
+motion periodic in the chief's LVLH frame after an unknown t_f near the nodal period: the
+in-plane conditions of Eqs 22-23 solved (least squares) for dy_dot(0) and t_f, the rest of
+the start state (method 1, or Table 3.2 for a PCO) kept; see ``method2_state`` for why not
+all seven unknowns.
 
 At small e, matching both rates needs de = eta^2 tan i di / (4 e) (Schaub & Alfriend):
 method 1 with di != 0 about a near-circular chief is no small formation (0.08 for a PCO
@@ -169,24 +169,28 @@ def method2_state(
     deputy_start: NDArray,
     model: GravityModel,
     max_iter: int = 20,
-    tol_m: float = 1e-6,
 ) -> PeriodicSolution:
     """Vadali 1999 method 2 on THE propagator with J2 only, from ``deputy_start`` (method 1,
-    or Table 3.2 for a PCO): Eqs 22-23, dy(t_f) = dy(0) and dx_dot(t_f) = dx_dot(0), solved
-    by Newton for the along-track velocity dy_dot(0) and t_f (started at the chief's nodal
-    period); the rest of the start state is kept, which holds the out-of-plane state where
-    the start design put it (Eqs 24-25 are that condition for dOmega = 0).
+    or Table 3.2 for a PCO): the in-plane periodicity conditions of Eqs 22-23 (dx, dy,
+    dx_dot, dy_dot at t_f equal to their values at 0) in least squares (velocities over n)
+    for the along-track velocity dy_dot(0) and t_f (started at the chief's nodal period);
+    the rest of the start state is kept, which holds the out-of-plane state where the start
+    design put it (Eqs 24-25 are that condition for dOmega = 0).
 
     Why two unknowns, not the paper's seven: the HCW periodic orbits form a family (any
     dx, dy, dx_dot with dy_dot = -2 n dx), so with every periodicity condition the system is
     near-singular under J2 and a Newton step wanders along the family (measured: steps of
-    km); the remaining periodicity errors are in ``residual``.
+    km). Why least squares over the four: dx and dx_dot are in quadrature, so t_f is fixed
+    at any phase (dx_dot alone, the printed pair, is flat in t_f at alpha0 = 0). The
+    out-of-plane periodicity error (differential nodal precession, Vadali's Fig. 6) is out
+    of these unknowns' reach; all errors are in ``residual``.
     """
     m2 = j2_only(model)
     j2 = m2.zonals[2]
     chief = mean_elements_from_eci(chief_x0[:3], chief_x0[3:], m2.mu, j2, m2.re_m)
     _, argp_dot, M_dot = mean_rates(chief, m2.mu, j2, m2.re_m)
-    t_nodal = 2 * math.pi / (argp_dot + M_dot)  # nodal (draconitic) period of the chief
+    n = argp_dot + M_dot
+    t_nodal = 2 * math.pi / n  # nodal (draconitic) period of the chief
     t_f = t_nodal
     rho0 = relative_state(chief_x0, deputy_start, m2)
     a_c = gravity_accel(chief_x0[:3], m2)
@@ -207,17 +211,21 @@ def method2_state(
             relative_state(c1, x1, m2),
         )
         res = rel - rho0
-        r = res[[1, 3]]  # Eqs 22-23
-        J = np.column_stack([(rel_k - rel)[[1, 3]] / h_v, (rel_t - rel)[[1, 3]] / h_t])
-        if abs(r[0]) < tol_m and abs(r[1]) < tol_m * 1e-3:
-            return PeriodicSolution(eci(rho0), t_f, res, it)
-        step = np.linalg.solve(J, -r)
+        # In-plane periodicity (dx, dy, dx_dot, dy_dot; velocities over n, in metres), in
+        # least squares: dx and dx_dot are in quadrature, so t_f is fixed at every phase.
+        w = np.array([1.0, 1.0, 1 / n, 1 / n])
+        r = res[[0, 1, 3, 4]] * w
+        J = np.column_stack([(rel_k - rel)[[0, 1, 3, 4]] / h_v, (rel_t - rel)[[0, 1, 3, 4]] / h_t])
+        step = np.linalg.lstsq(J * w[:, None], -r, rcond=None)[0]
         rho0[4] += step[0]
         t_f += step[1]
+        if abs(step[0]) < 1e-9 and abs(step[1]) < 1e-6:
+            return PeriodicSolution(eci(rho0), t_f, res, it)
         if not 0.5 * t_nodal < t_f < 1.5 * t_nodal:
             raise PlanningError(
                 f"vadali2: the shooting diverged (t_f {t_f:.1f} s, nodal period {t_nodal:.1f} s)"
             )
     raise PlanningError(
-        f"vadali2: Eqs 22-23 not met in {max_iter} steps (dy {r[0]:.3g} m, dx_dot {r[1]:.3g} m/s)"
+        f"vadali2: no converged step in {max_iter} iterations (in-plane residual "
+        f"{np.max(np.abs(r)):.3g} m)"
     )
