@@ -753,6 +753,8 @@ def _parse_formation(data: Any, path: str) -> FormationSpec:
     params = {}
     for key in sec.keys:
         v = _get(vals, sec, key.name)
+        if v is None:  # an absent optional key without a default (design) is not stored
+            continue
         if key.name.endswith("_deg"):
             params[key.name.removesuffix("_deg") + "_rad"] = math.radians(v)
         else:
