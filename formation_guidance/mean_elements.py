@@ -5,7 +5,9 @@ Lyddane form of Schaub & Junkins, *Analytical Mechanics of Space Systems*, Appen
 (Eqs F.1-F.22). Osculating -> mean: the exact inverse of that map, found by fixed-point
 iteration in non-singular (equinoctial) elements, started from the one-shot inverse (the map
 with the sign of J2 flipped, Sengupta 2003 Sec. 2.4.3; up to ~40 m off in a in LEO).
-Rates: Sengupta 2003 Eqs 2.15 (Vadali 1999 Eqs 1-2).
+Rates: Sengupta 2003 Eqs 2.15 (Vadali 1999 Eqs 1-2). Option ``j3``: the first-order J3
+long-period terms (``_j3_long_period``, derived in docs/formation_design.md); J2 only by
+default; J4, J5 long-period terms are not implemented.
 
 Where the theory is singular (stated here, tested in test_mean_elements.py):
 
@@ -65,9 +67,15 @@ def _check(el: OrbitalElements, long_period: bool) -> None:
 
 
 def _brouwer_map(
-    el: OrbitalElements, j2: float, re_m: float, sign: float, long_period: bool = True
+    el: OrbitalElements,
+    j2: float,
+    re_m: float,
+    sign: float,
+    long_period: bool = True,
+    j3: float = 0.0,
 ) -> OrbitalElements:
-    """Schaub & Junkins App. F: sign = +1 mean -> osculating, -1 the one-shot inverse."""
+    """Schaub & Junkins App. F: sign = +1 mean -> osculating, -1 the one-shot inverse;
+    ``j3`` adds the first-order J3 long-period terms (``_j3_long_period``)."""
     a, e, i, raan, argp, M = el.a_m, el.e, el.i_rad, el.raan_rad, el.argp_rad, el.M_rad
     f = float(true_from_mean(M, e))
     g2 = sign * j2 / 2.0 * (re_m / a) ** 2  # F.1-F.2
@@ -126,18 +134,53 @@ def _brouwer_map(
         2 * (3 * c2 - 1) * (are + ar + 1) * math.sin(f)
         + 3 * (1 - c2) * ((-are - ar + 1) * math.sin(w2f1) + (are + ar + 1 / 3) * math.sin(w2f3))
     )  # F.12
+    si2, ci2 = math.sin(i / 2), math.cos(i / 2)
+    si2_d_raan = si2 * d_raan
+    if j3 and long_period and j2:
+        d = _j3_long_period(e, eta, si, ci, argp, sign * 0.5 * (j3 / j2) * (re_m / a))
+        de, di, lam, e_dM = de + d[0], di + d[1], lam + d[2], e_dM + d[3]
+        si2_d_raan += d[4] / (2 * ci2)  # sin(i/2) dW = (sin i dW) / (2 cos(i/2))
     d1 = (e + de) * math.sin(M) + e_dM * math.cos(M)  # F.14
     d2 = (e + de) * math.cos(M) - e_dM * math.sin(M)  # F.15
     M_p = math.atan2(d1, d2)  # F.16
     e_p = math.hypot(d1, d2)  # F.17
-    si2, ci2 = math.sin(i / 2), math.cos(i / 2)
-    d3 = (si2 + ci2 * di / 2) * math.sin(raan) + si2 * d_raan * math.cos(raan)  # F.18
-    d4 = (si2 + ci2 * di / 2) * math.cos(raan) - si2 * d_raan * math.sin(raan)  # F.19
+    d3 = (si2 + ci2 * di / 2) * math.sin(raan) + si2_d_raan * math.cos(raan)  # F.18
+    d4 = (si2 + ci2 * di / 2) * math.cos(raan) - si2_d_raan * math.sin(raan)  # F.19
     raan_p = math.atan2(d3, d4)  # F.20
     i_p = 2 * math.asin(min(1.0, math.hypot(d3, d4)))  # F.21
     argp_p = lam - M_p - raan_p  # F.22
     two_pi = 2 * math.pi
     return OrbitalElements(a_p, e_p, i_p, raan_p % two_pi, argp_p % two_pi, M_p % two_pi)
+
+
+def _j3_long_period(
+    e: float, eta: float, si: float, ci: float, argp: float, k: float
+) -> tuple[float, float, float, float, float]:
+    """First-order J3 long-period terms (de, di, d lambda, e dM, sin i dW), k = J3 Re / (2 J2 a).
+
+    Lagrange's equations on the orbit-averaged J3 potential R = 3/2 mu J3 Re^3 / (a^4 eta^5)
+    e sin i (1 - 5/4 sin^2 i) sin w, integrated over the J2 perigee rate (Brouwer 1959,
+    Kozai 1959; derived in docs/formation_design.md): de = -k s sin w, di = k e c sin w /
+    eta^2, and dM, dw, dW proportional to cos w, combined here into d lambda and e dM,
+    which are regular at e = 0 (the 1/e terms cancel) and at i = 0."""
+    q = 1 - 1.25 * si * si  # (4 - 5 s^2) / 4: vanishes at the critical inclination
+    f15 = 1 - 3.75 * si * si
+    cw, sw = math.cos(argp), math.sin(argp)
+    t_half = si / (1 + ci)  # tan(i/2) = (1 - cos i) / sin i, regular at i = 0
+    de = -k * si * sw
+    di = k * e * ci / eta**2 * sw
+    d_lam = (
+        k
+        * cw
+        * (
+            -si * (1 + 4 * e * e) * e / ((1 + eta) * eta**2)
+            - 8 * e * si / eta
+            - e * ci * t_half * f15 / (eta**2 * q)
+        )
+    )
+    e_dM = k * si / eta * (1 - 4 * e * e) * cw
+    si_d_raan = -k * e / eta**2 * ci * f15 / q * cw
+    return de, di, d_lam, e_dM, si_d_raan
 
 
 def _equinoctial(el: OrbitalElements) -> NDArray:
@@ -182,6 +225,7 @@ def mean_from_osculating(
     re_m: float = R_EARTH,
     *,
     long_period: bool = True,
+    j3: float = 0.0,
     tol: float = MEAN_TOL,
     max_iter: int = MEAN_MAX_ITER,
 ) -> OrbitalElements:
@@ -197,11 +241,11 @@ def mean_from_osculating(
     if j2 == 0.0:
         return el
     target = _equinoctial(el)
-    y = _equinoctial(_brouwer_map(el, j2, re_m, -1.0, long_period))
+    y = _equinoctial(_brouwer_map(el, j2, re_m, -1.0, long_period, j3))
     for _ in range(max_iter):
         mean = _classical(y)
         _check(mean, long_period)
-        r = target - _equinoctial(_brouwer_map(mean, j2, re_m, 1.0, long_period))
+        r = target - _equinoctial(_brouwer_map(mean, j2, re_m, 1.0, long_period, j3))
         r[5] = _wrap(r[5])
         y = y + r
         if abs(r[0]) <= tol * el.a_m and np.max(np.abs(r[1:])) <= tol:
@@ -214,11 +258,17 @@ def mean_from_osculating(
 
 
 def osculating_from_mean(
-    el: OrbitalElements, j2: float = J2_EARTH, re_m: float = R_EARTH, *, long_period: bool = True
+    el: OrbitalElements,
+    j2: float = J2_EARTH,
+    re_m: float = R_EARTH,
+    *,
+    long_period: bool = True,
+    j3: float = 0.0,
 ) -> OrbitalElements:
-    """Osculating elements of Brouwer mean elements (first order in J2, App. F)."""
+    """Osculating elements of Brouwer mean elements (first order in J2, App. F; with
+    ``j3``, plus the J3 long-period terms)."""
     _check(el, long_period)
-    return _brouwer_map(el, j2, re_m, 1.0, long_period)
+    return _brouwer_map(el, j2, re_m, 1.0, long_period, j3)
 
 
 def mean_elements_from_eci(
@@ -229,10 +279,11 @@ def mean_elements_from_eci(
     re_m: float = R_EARTH,
     *,
     long_period: bool = True,
+    j3: float = 0.0,
 ) -> OrbitalElements:
     """Brouwer mean elements of an ECI state (the exact inverse, ``mean_from_osculating``)."""
     osc = elements_from_eci(r_eci_m, v_eci_mps, mu)
-    return mean_from_osculating(osc, j2, re_m, long_period=long_period)
+    return mean_from_osculating(osc, j2, re_m, long_period=long_period, j3=j3)
 
 
 def eci_from_mean_elements(
@@ -242,9 +293,11 @@ def eci_from_mean_elements(
     re_m: float = R_EARTH,
     *,
     long_period: bool = True,
+    j3: float = 0.0,
 ) -> tuple[NDArray, NDArray]:
     """ECI position (m) and velocity (m/s) of Brouwer mean elements."""
-    return eci_from_elements(osculating_from_mean(el, j2, re_m, long_period=long_period), mu)
+    osc = osculating_from_mean(el, j2, re_m, long_period=long_period, j3=j3)
+    return eci_from_elements(osc, mu)
 
 
 def mean_rates(

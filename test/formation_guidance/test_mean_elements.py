@@ -159,3 +159,43 @@ def test_bounded_iterations_raise_when_not_converged():
 def test_no_j2_is_the_identity():
     osc = OrbitalElements(7e6, 0.01, 1.0, 0.1, 0.2, 0.3)
     assert mean_from_osculating(osc, j2=0.0) == osc
+
+
+def test_j3_long_period_terms_keep_the_mean_eccentricity_vector_on_the_j2_motion():
+    """Under J2 + J3 the mean e-vector has a J3 long-period drift (~5e-5 per day here); the
+    J3 terms take it out. Reference: the same mean elements flown under J2 alone, so the
+    J2-squared secular errors of both cancel."""
+    from formation_guidance.constants import J_ZONAL
+    from formation_guidance.gravity import GravityModel
+    from formation_guidance.propagator import propagate
+
+    j3 = J_ZONAL[3]
+    m0 = OrbitalElements(7000e3, 0.01, math.radians(50), 0.3, 0.0, 0.0)
+    t = np.linspace(0.0, 15 * m0.period_s(), 61)
+
+    def evec(x: np.ndarray, j3_map: float) -> np.ndarray:
+        m = mean_elements_from_eci(x[:3], x[3:], j3=j3_map)
+        return m.e * np.array([math.cos(m.argp_rad), math.sin(m.argp_rad)])
+
+    def track(zonals: dict, j3_map: float) -> np.ndarray:
+        x0 = np.concatenate(eci_from_mean_elements(m0, j3=j3_map))
+        tr = propagate(x0, 0.0, t[-1], GravityModel(zonals=zonals), t_eval=t)
+        return np.array([evec(s[0], j3_map) for s in tr.states])
+
+    ref = track({2: J2_EARTH}, 0.0)
+    err_j2 = np.abs(track({2: J2_EARTH, 3: j3}, 0.0) - ref).max()
+    err_j3 = np.abs(track({2: J2_EARTH, 3: j3}, j3) - ref).max()
+    assert err_j2 > 2e-5
+    assert err_j3 < err_j2 / 10
+
+
+@pytest.mark.parametrize("e, i", [(0.0, 1.0), (0.01, 0.0), (0.2, 2.5)])
+def test_j3_map_round_trips_and_is_regular_at_e_and_i_zero(e, i):
+    from formation_guidance.constants import J_ZONAL
+
+    m = OrbitalElements(7200e3, e, i, 0.4, 1.1, 2.2)
+    osc = osculating_from_mean(m, j3=J_ZONAL[3])
+    assert np.all(np.isfinite(osc.as_array()))
+    back = mean_from_osculating(osc, j3=J_ZONAL[3])
+    assert abs(back.a_m - m.a_m) < 1e-3
+    np.testing.assert_allclose(nonsingular(back), nonsingular(m), atol=1e-10)
