@@ -2,7 +2,7 @@
 one-shot inverse it replaced (the map with J2's sign flipped), per call (median of runs over
 random LEO states), how far apart they are in a, the forward map, and the Lyapunov closed
 loop (fly_continuous, the golden bag's scenario: one orbit, 30 s control period, one
-conversion per step) with either inverse.
+conversion per step) with either inverse, and the J3 long-period terms' check.
 Usage: python benchmarks/bench_mean_elements.py
 """
 
@@ -51,6 +51,32 @@ def _one_shot(el: OrbitalElements, j2: float = me.J2_EARTH, re_m: float = me.R_E
     return me._brouwer_map(el, j2, re_m, -1.0)
 
 
+def j3_check() -> None:
+    """The mean e-vector of one orbit flown 15 orbits under J2 + J3, against the same mean
+    elements flown under J2 alone (J2-squared secular errors cancel): J2 map vs J3 terms."""
+    from formation_guidance.constants import J_ZONAL
+    from formation_guidance.gravity import GravityModel
+    from formation_guidance.propagator import propagate
+
+    j3 = J_ZONAL[3]
+    m0 = OrbitalElements(7000e3, 0.01, math.radians(50), 0.3, 0.0, 0.0)
+    t = np.linspace(0.0, 15 * m0.period_s(), 15 * 12 + 1)
+
+    def track(zonals: dict, j3_map: float) -> np.ndarray:
+        x0 = np.concatenate(me.eci_from_mean_elements(m0, j3=j3_map))
+        tr = propagate(x0, 0.0, t[-1], GravityModel(zonals=zonals), t_eval=t)
+        out = []
+        for s in tr.states:
+            m = me.mean_elements_from_eci(s[0, :3], s[0, 3:], j3=j3_map)
+            out.append(m.e * np.array([math.cos(m.argp_rad), math.sin(m.argp_rad)]))
+        return np.array(out)
+
+    ref = track({2: me.J2_EARTH}, 0.0)
+    for name, j3_map in (("J2 map", 0.0), ("J3 long-period terms", j3)):
+        err = np.abs(track({2: me.J2_EARTH, 3: j3}, j3_map) - ref).max()
+        print(f"  J2+J3 flight vs J2 flight, 15 orbits, max mean e-vector diff, {name}: {err:.3g}")
+
+
 def main() -> None:
     states = _states(300)
     osc = [elements_from_eci(r, v) for r, v in states]
@@ -84,6 +110,7 @@ def main() -> None:
         )
     me.mean_from_osculating = exact_fn
     print(f"  loop ratio exact / one-shot:    {walls['exact'] / walls['one-shot']:8.2f}")
+    j3_check()
 
 
 if __name__ == "__main__":
