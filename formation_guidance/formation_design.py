@@ -47,13 +47,22 @@ def pco_element_differences(
     """
     a, e, i, w, M0 = chief.a_m, chief.e, chief.i_rad, chief.argp_rad, chief.M_rad
     rho, a0 = radius_m, phase_rad
-    eta = math.sqrt(1 - e * e)
     de = -rho / (2 * a) * (math.sin(w + a0) + 2 * e * math.sin(M0 + w + a0))
     di = rho / a * math.cos(a0)
     draan = -rho / a * math.sin(a0) / math.sin(i)
     dM = rho / (2 * a * e) * math.cos(w + a0)
     dargp = -dM + rho / a * math.cos(i) * math.sin(a0) / math.sin(i)
-    da = (
+    return np.array([rate_matching_da(chief, de, di, j2, re_m), de, di, draan, dargp, dM])
+
+
+def rate_matching_da(
+    chief: OrbitalElements, de: float, di: float, j2: float = J2_EARTH, re_m: float = R_EARTH
+) -> float:
+    """The da that zeroes the mean along-track drift (w + M + W cos i) for given de, di:
+    Sengupta 2003 Eq. 3.28a, the da row of Table 3.2."""
+    a, e, i = chief.a_m, chief.e, chief.i_rad
+    eta = math.sqrt(1 - e * e)
+    return (
         0.5
         * j2
         * (re_m**2 / a)
@@ -61,7 +70,6 @@ def pco_element_differences(
         / eta**4
         * (-(1 - 3 * math.cos(i) ** 2) * e / eta**2 * de - math.sin(2 * i) * di)
     )
-    return np.array([da, de, di, draan, dargp, dM])
 
 
 def add_differences(el: OrbitalElements, d: NDArray) -> OrbitalElements:
@@ -430,34 +438,24 @@ def design_deputy(
     def from_mean(el: OrbitalElements) -> NDArray:
         return np.concatenate(eci_from_mean_elements(el, mu, j2, re_m))
 
-    if method == "hcw":
-        if formation.type == "delta":
-            g = _geometric(chief, formation, j2, re_m)
-            x_dep = from_mean(
-                add_differences(chief, np.array([0, 0, g.di, g.draan, g.dargp, g.dM]))
-            )
-        else:
-            n = elements_from_eci(chief_x[:3], chief_x[3:], mu).mean_motion(mu)
-            x = formation.lvlh_state(n, 0.0)
-            r_d, v_d = eci_from_lvlh(
-                chief_x[:3], chief_x[3:], x[:3], x[3:], gravity_accel(chief_x[:3], model)
-            )
-            x_dep = np.concatenate([r_d, v_d])
-    elif method == "table32" or (method == "vadali2" and formation.type != "delta"):
-        if formation.type == "pco":
-            x_dep = from_mean(
-                desired_deputy_mean_elements(
-                    chief, p["radius_m"], p["phase_rad"], 0.0, mu, j2, re_m
-                )
-            )
-        else:
-            g = _geometric(chief, formation, j2, re_m)
-            da = pco_like_da(chief, g.di, j2, re_m)
-            x_dep = from_mean(
-                add_differences(chief, np.array([da, 0, g.di, g.draan, g.dargp, g.dM]))
-            )
-    if method in ("vadali1",) or (method == "vadali2" and formation.type == "delta"):
-        x_dep, _, _ = vd.method1_state(chief_x, _geometric(chief, formation, j2, re_m), model)
+    # vadali2 shoots from the analytic design: method 1 for delta, Table 3.2 otherwise.
+    start = (
+        method if method != "vadali2" else ("vadali1" if formation.type == "delta" else "table32")
+    )
+    g = _geometric(chief, formation, j2, re_m)
+    if start == "hcw" and formation.type != "delta":
+        n = elements_from_eci(chief_x[:3], chief_x[3:], mu).mean_motion(mu)
+        x = formation.lvlh_state(n, 0.0)
+        a_c = gravity_accel(chief_x[:3], model)
+        x_dep = np.concatenate(eci_from_lvlh(chief_x[:3], chief_x[3:], x[:3], x[3:], a_c))
+    elif start == "table32" and formation.type == "pco":
+        el = desired_deputy_mean_elements(chief, p["radius_m"], p["phase_rad"], 0.0, mu, j2, re_m)
+        x_dep = from_mean(el)
+    elif start in ("hcw", "table32"):  # delta (hcw: no matching) or ato / delta (table32)
+        da = 0.0 if start == "hcw" else rate_matching_da(chief, 0.0, g.di, j2, re_m)
+        x_dep = from_mean(add_differences(chief, np.array([da, 0, g.di, g.draan, g.dargp, g.dM])))
+    else:
+        x_dep, _, _ = vd.method1_state(chief_x, g, model)
     if method == "vadali2":
         sol = vd.method2_state(chief_x, x_dep, model)
         x_dep = sol.deputy_x0
@@ -466,10 +464,3 @@ def design_deputy(
     rel = relative_state(chief_x, x_dep, model)
     drift = predicted_drift(chief, deputy, mu, j2, re_m)
     return FormationDesign(method, chief_x, x_dep, rel, chief, deputy, drift, info)
-
-
-def pco_like_da(chief: OrbitalElements, di: float, j2: float, re_m: float) -> float:
-    """Table 3.2's da row (Sengupta 2003 Eq. 3.28a) for de = 0 and the given di."""
-    a, e, i = chief.a_m, chief.e, chief.i_rad
-    eta = math.sqrt(1 - e * e)
-    return -0.5 * j2 * (re_m**2 / a) * (3 * eta + 4) / eta**4 * math.sin(2 * i) * di
