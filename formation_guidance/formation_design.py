@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from formation_guidance.constants import MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements, elements_from_eci
-from formation_guidance.errors import ScenarioError
+from formation_guidance.errors import PlanningError, ScenarioError
 from formation_guidance.frames import dcm_lvlh_eci, eci_from_lvlh, lvlh_from_eci, relative_state
 from formation_guidance.gravity import GravityModel, gravity_accel
 from formation_guidance.mean_elements import (
@@ -402,11 +402,21 @@ def _geometric(chief: OrbitalElements, formation: FormationSpec, j2: float, re_m
 
     p = formation.params
     if formation.type == "pco":
+        _check_table32(chief)
         d = pco_element_differences(chief, p["radius_m"], p["phase_rad"], j2, re_m)
         return GeometricDifferences(d[2], d[3], d[4], d[5])
     if formation.type == "ato":
         return GeometricDifferences(dM=_ato_dM(chief, p["separation_m"]))
     return GeometricDifferences(p["di"], p["draan"], p["dargp"], p["dM"])
+
+
+def _check_table32(chief: OrbitalElements) -> None:
+    """Table 3.2's dM carries 1 / e and its dW 1 / sin i: refuse where they are undefined."""
+    if chief.e < 1e-7 or math.sin(chief.i_rad) < 1e-7:
+        raise PlanningError(
+            f"a PCO by Table 3.2 needs a chief with e > 0 and 0 < i < 180 deg (mean e = "
+            f"{chief.e:.3g}, i = {math.degrees(chief.i_rad):.4g} deg); use hcw or delta"
+        )
 
 
 def design_deputy(
@@ -442,20 +452,21 @@ def design_deputy(
     start = (
         method if method != "vadali2" else ("vadali1" if formation.type == "delta" else "table32")
     )
-    g = _geometric(chief, formation, j2, re_m)
     if start == "hcw" and formation.type != "delta":
         n = elements_from_eci(chief_x[:3], chief_x[3:], mu).mean_motion(mu)
         x = formation.lvlh_state(n, 0.0)
         a_c = gravity_accel(chief_x[:3], model)
         x_dep = np.concatenate(eci_from_lvlh(chief_x[:3], chief_x[3:], x[:3], x[3:], a_c))
     elif start == "table32" and formation.type == "pco":
+        _check_table32(chief)
         el = desired_deputy_mean_elements(chief, p["radius_m"], p["phase_rad"], 0.0, mu, j2, re_m)
         x_dep = from_mean(el)
     elif start in ("hcw", "table32"):  # delta (hcw: no matching) or ato / delta (table32)
+        g = _geometric(chief, formation, j2, re_m)
         da = 0.0 if start == "hcw" else rate_matching_da(chief, 0.0, g.di, j2, re_m)
         x_dep = from_mean(add_differences(chief, np.array([da, 0, g.di, g.draan, g.dargp, g.dM])))
     else:
-        x_dep, _, _ = vd.method1_state(chief_x, g, model)
+        x_dep, _, _ = vd.method1_state(chief_x, _geometric(chief, formation, j2, re_m), model)
     if method == "vadali2":
         sol = vd.method2_state(chief_x, x_dep, model)
         x_dep = sol.deputy_x0

@@ -94,7 +94,17 @@ def method1_mean_elements(
     # First-order start (Schaub & Alfriend): d eta = -eta tan i di / 4, da ~ 0.
     e_start = chief.e + (eta2 * math.tan(chief.i_rad) * d.di / (4 * chief.e) if chief.e else 0)
 
+    if chief.e < 1e-7 and d.di != 0.0:
+        raise PlanningError(
+            "vadali1: matching both rates with di != 0 needs de = eta^2 tan i di / (4 e), "
+            f"undefined for a circular chief (mean e = {chief.e:.3g})"
+        )
+
     def res(x: NDArray) -> NDArray:
+        if not (x[0] > 0 and 0 <= x[1] < 1):
+            raise PlanningError(
+                f"vadali1: rate matching left the elliptic orbits (e = {x[1]:.4g})"
+            )
         return (_rates(_deputy_mean(chief, d, x[0], x[1]), model) - target) / (n * 1e-3)
 
     a, e = _newton2(res, np.array([chief.a_m, e_start]), np.array([1.0, 1e-7]), "vadali1")

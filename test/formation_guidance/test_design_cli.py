@@ -59,3 +59,18 @@ def test_bad_input_exits_2_with_one_line_naming_the_option(capsys, argv, option)
     assert main(["design", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and option in err[0], err
+
+
+@pytest.mark.parametrize(
+    "formation, method, words",
+    [
+        ("pco:1000:0", "table32", "Table 3.2"),
+        ("pco:1000:0", "vadali2", "Table 3.2"),
+        ("delta:0.0001,0,0,0", "vadali1", "vadali1"),
+    ],
+)
+def test_geometry_a_method_cannot_handle_is_one_line_exit_2(capsys, formation, method, words):
+    circular = ["--chief-elements", "7100000", "0", "45", "0", "0", "0"]
+    assert main(["design", *circular, "--formation", formation, "--method", method]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err
