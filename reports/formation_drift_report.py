@@ -108,11 +108,20 @@ def vadali_examples() -> None:
         f"  chief mean a {chief.a_m:.1f} m (paper 7152991.7), e {chief.e:.5f} (.0499), "
         f"i {chief.i_rad:.5f} (0.8377)"
     )
+    from formation_guidance.elements import elements_from_eci
     from formation_guidance.mean_elements import mean_elements_from_eci
 
     plus = mean_elements_from_eci(ex1[:3], np.array([3927.3, 4546.9, 5053.3]))
     print(f"  with v_x printed as +3.9273 km/s instead: mean e {plus.e:.4f}, a {plus.a_m:.0f} m")
     ex2 = np.array([7300e3, 0.0, 0.0, 0.0, 600.0, 8000.0])
+    m2 = mean_elements_from_eci(ex2[:3], ex2[3:])
+    one_shot = mean_elements._brouwer_map(
+        elements_from_eci(ex2[:3], ex2[3:]), mean_elements.J2_EARTH, mean_elements.R_EARTH, -1.0
+    )
+    print(
+        f"\nVadali 1999 Example 2 mean elements: a {m2.a_m:.2f} m (paper 8876786), e {m2.e:.6f} "
+        f"(0.1781), i {m2.i_rad:.7f} (1.49589); one-shot inverse a {one_shot.a_m:.2f} m"
+    )
     x1, chief, _ = method1_state(ex2, GeometricDifferences(di=np.arctan(1 / 8876.786)), j2)
     sol = method2_state(ex2, x1, j2)
     print("\nVadali 1999 Example 2: 10 orbits of J2, y at k t_f and orbit-averaged, m per orbit")
