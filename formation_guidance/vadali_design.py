@@ -225,7 +225,9 @@ def method2_state(
         # least squares: dx and dx_dot are in quadrature, so t_f is fixed at every phase.
         w = np.array([1.0, 1.0, 1 / n, 1 / n])
         r = res[[0, 1, 3, 4]] * w
-        J = np.column_stack([(rel_k - rel)[[0, 1, 3, 4]] / h_v, (rel_t - rel)[[0, 1, 3, 4]] / h_t])
+        d_kick = (rel_k - rel) / h_v
+        d_kick[4] -= 1.0  # the residual's dy_dot(0) moves with the unknown itself
+        J = np.column_stack([d_kick[[0, 1, 3, 4]], (rel_t - rel)[[0, 1, 3, 4]] / h_t])
         step = np.linalg.lstsq(J * w[:, None], -r, rcond=None)[0]
         rho0[4] += step[0]
         t_f += step[1]
