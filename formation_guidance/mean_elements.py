@@ -4,7 +4,8 @@ Mean -> osculating: Brouwer's (1959) first-order short- and long-period J2 corre
 Lyddane form of Schaub & Junkins, *Analytical Mechanics of Space Systems*, Appendix F
 (Eqs F.1-F.22). Osculating -> mean: the exact inverse of that map, found by fixed-point
 iteration in non-singular (equinoctial) elements, started from the one-shot inverse (the map
-with the sign of J2 flipped, Sengupta 2003 Sec. 2.4.3; up to ~40 m off in a in LEO).
+with the sign of J2 flipped, Sengupta 2003 Sec. 2.4.3; up to ~60 m off in a in LEO,
+benchmarks/bench_mean_elements.py).
 Rates: Sengupta 2003 Eqs 2.15 (Vadali 1999 Eqs 1-2). Option ``j3``: the first-order J3
 long-period terms (``_j3_long_period``, derived in docs/formation_design.md); J2 only by
 default; J4, J5 long-period terms are not implemented.
@@ -233,7 +234,7 @@ def mean_from_osculating(
     ``osculating_from_mean`` (first order in J2, Schaub & Junkins App. F).
 
     Fixed-point iteration y <- y + (y_osc - F(y)) on equinoctial elements, the mean longitude
-    residual wrapped to (-pi, pi], from the one-shot inverse; stops when the residual is below
+    residual wrapped to [-pi, pi), from the one-shot inverse; stops when the residual is below
     ``tol`` (relative in a, absolute in the others), else MeanElementsError after ``max_iter``
     steps. See the module docstring for e -> 0, small i and the critical inclination.
     """
