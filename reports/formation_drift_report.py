@@ -2,6 +2,8 @@
 
 Sections (each prints its figures):
 
+- ``flight``: that scenario flown 3 orbits offline (the thesis's runs converge in ~3): the
+  drift of its final states once control stops (before/after with ``--one-shot``).
 - ``vadali``: Vadali 1999 Examples 1 and 2 (method 1 in both forms, method 2).
 
 - ``golden``: the golden Lyapunov bag's scenario (bags/sengupta_lyapunov): drift of its
@@ -14,8 +16,8 @@ Sections (each prints its figures):
   under J2-J6 and J2 only.
 
 Usage:
-    python reports/formation_drift_report.py [--section golden|vadali|designs|all] [--bag DIR]
-                                              [--orbits N] [--cases low|all]
+    python reports/formation_drift_report.py [--section golden|flight|vadali|designs|all]
+        [--bag DIR] [--orbits N] [--cases low|all] [--one-shot]
 """
 
 from __future__ import annotations
@@ -73,6 +75,25 @@ def golden(bag: Path, orbits: float) -> None:
     xc, xd = _bag_final_states(bag)
     d = coast_drift(xc, xd, model, orbits)
     print(f"  bag final state ({bag.name}): {_fmt(d)}")
+
+
+def flight(orbits: float) -> None:
+    """The golden bag's scenario flown for 3 orbits (Table 5.4 case 1, offline closed loop):
+    drift of the final chief/deputy states once control stops."""
+    import dataclasses
+
+    from formation_sim.closed_loop import fly_continuous
+
+    sc = load_scenario(ROOT / "bags" / "sengupta_lyapunov.scenario.yaml")
+    sc = dataclasses.replace(sc, maneuver=dataclasses.replace(sc.maneuver, periods=3.0))
+    run = fly_continuous(sc)
+    xf = run.states_eci[-1]
+    err = np.linalg.norm(run.rel_deputy_lvlh[-1, :3] - run.rel_desired_lvlh[-1, :3])
+    d = coast_drift(xf[0], xf[1], sc.gravity, int(orbits), t0_s=float(run.t_s[-1]))
+    print(
+        f"\nLyapunov flight, 3 orbits (dv {run.dv_used_mps:.5f} m/s, final position error "
+        f"{err:.3f} m), final state coasted {orbits:g} orbits in J2-J6: {_fmt(d)} m per orbit"
+    )
 
 
 def vadali_examples() -> None:
@@ -139,7 +160,9 @@ def vadali_examples() -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--section", choices=["golden", "vadali", "designs", "all"], default="all")
+    ap.add_argument(
+        "--section", choices=["golden", "flight", "vadali", "designs", "all"], default="all"
+    )
     ap.add_argument("--bag", type=Path, default=ROOT / "bags" / "sengupta_lyapunov")
     ap.add_argument("--orbits", type=float, default=5.0)
     ap.add_argument("--cases", choices=["low", "all"], default="low")
@@ -159,6 +182,8 @@ def main() -> None:
         mean_elements.mean_from_osculating = _one_shot
     if args.section in ("golden", "all"):
         golden(args.bag, args.orbits)
+    if args.section in ("flight", "all"):
+        flight(args.orbits)
     if args.section in ("vadali", "all"):
         vadali_examples()
     if args.section in ("designs", "all"):
