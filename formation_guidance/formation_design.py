@@ -429,8 +429,8 @@ def design_deputy(
     elements, Sengupta 2003 Table 3.2 (pco), dM only (ato), or the given differences with
     Table 3.2's da row (Eq. 3.28a, de = 0) (delta). vadali1: Vadali 1999 method 1 (Eqs
     20-21) on the formation's (di, dOmega, domega, dM). vadali2: method 2 (Eqs 22-25, J2
-    only) from vadali1 for delta, from table32 for ato / pco (at small e method 1 with the
-    PCO's di is no PCO: vadali_design). Mean elements: the model's J2, exact inverse.
+    only) from vadali1 for delta, from table32 for ato / pco (at small e method 1 of a PCO
+    is no PCO: vadali_design). Mean elements: the model's J2, exact inverse.
     """
     from formation_guidance import vadali_design as vd
 

@@ -20,8 +20,9 @@ all seven unknowns.
 
 At small e, matching both rates needs de = eta^2 tan i di / (4 e) (Schaub & Alfriend):
 method 1 with di != 0 about a near-circular chief is no small formation (0.08 for a PCO
-of 1 km at e = 0.005, i = 70 deg); PCOs there use Sengupta's Table 3.2 (along-track rate
-only, ``formation_design.pco_element_differences``).
+of 1 km at e = 0.005, i = 70 deg), and with di = 0 its de ~ 0 drops the PCO's in-plane
+ellipse (a pure cross-track oscillation is left). PCOs there use Sengupta's Table 3.2
+(along-track rate only, ``formation_design.pco_element_differences``).
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ Sections (each prints its figures):
 
 Usage:
     python reports/formation_drift_report.py [--section golden|flight|vadali|designs|all]
-        [--bag DIR] [--orbits N] [--cases low|all] [--one-shot]
+        [--bag DIR] [--orbits N] [--cases low|all] [--one-shot] [--plots DIR]
 """
 
 from __future__ import annotations
@@ -167,6 +167,9 @@ def main() -> None:
     ap.add_argument("--orbits", type=float, default=5.0)
     ap.add_argument("--cases", choices=["low", "all"], default="low")
     ap.add_argument(
+        "--plots", type=Path, default=None, help="write relative-orbit PNGs here (reports/out)"
+    )
+    ap.add_argument(
         "--one-shot",
         action="store_true",
         help="use the one-shot inverse (J2 sign flipped, the conversion before issue 11)",
@@ -187,7 +190,7 @@ def main() -> None:
     if args.section in ("vadali", "all"):
         vadali_examples()
     if args.section in ("designs", "all"):
-        designs(args.orbits, args.cases)
+        designs(args.orbits, args.cases, args.plots)
 
 
 # Thesis cases (Sengupta 2003 Ch. 3-4): chief mean elements (a_m, e, i_deg, M_deg), rho, alpha0.
@@ -199,7 +202,35 @@ HIGH_E = [
 ]
 
 
-def designs(orbits: float, cases: str) -> None:
+def _plot(name: str, xc: np.ndarray, rows: dict, orbits: int, out: Path) -> None:
+    """Relative orbits of each design coasted in J2-J6 (like Sengupta Figs 3.4-3.9): y-x
+    and z-y in the chief's LVLH frame."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from formation_guidance.frames import relative_state
+    from formation_guidance.propagator import propagate
+
+    T = 2 * np.pi / np.sqrt(J2J6.mu / np.linalg.norm(xc[:3]) ** 3)
+    t = np.linspace(0.0, orbits * T, orbits * 120 + 1)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 5))
+    for method, d in rows.items():
+        tr = propagate(np.array([xc, d.deputy_x]), 0.0, t[-1], J2J6, t_eval=t)
+        rel = np.array([relative_state(x[0], x[1], J2J6) for x in tr.states])
+        ax[0].plot(rel[:, 1], rel[:, 0], lw=0.8, label=method)
+        ax[1].plot(rel[:, 1], rel[:, 2], lw=0.8, label=method)
+    ax[0].set(xlabel="y along-track (m)", ylabel="x radial (m)", title=name)
+    ax[1].set(xlabel="y along-track (m)", ylabel="z cross-track (m)")
+    ax[0].legend()
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out / f"{name}.png", dpi=110)
+    plt.close(fig)
+    print(f"  wrote {out / (name + '.png')}")
+
+
+def designs(orbits: float, cases: str, plots: Path | None = None) -> None:
     from formation_guidance.elements import OrbitalElements
     from formation_guidance.errors import FormationError
     from formation_guidance.formation_design import DESIGN_METHODS, design_deputy
@@ -237,6 +268,11 @@ def designs(orbits: float, cases: str) -> None:
             if "residual" in d.info:
                 res = np.array2string(d.info["residual"], precision=4)
                 print(f"  vadali2: t_f {t_f:.2f} s, LVLH state at t_f minus at 0: {res}")
+        if plots is not None:
+            keep = {m: d for m, d in rows.items() if np.linalg.norm(d.relative_lvlh[:3]) < 3 * rho}
+            _plot(
+                f"design_a{a / 1e3:g}_e{e:g}_rho{rho:g}_alpha{a0:g}", xc, keep, int(orbits), plots
+            )
         for method, d in rows.items():
             k6 = coast_drift(xc, d.deputy_x, J2J6, int(orbits))
             k2 = coast_drift(xc, d.deputy_x, j2, 10)
