@@ -116,6 +116,8 @@ def _parse_formation(text: str):
 
     kind, _, rest = text.partition(":")
     try:
+        if "nan" in rest.lower() or "inf" in rest.lower():
+            raise ValueError
         if kind == "ato":
             return FormationSpec("ato", {"separation_m": float(rest)})
         if kind == "pco":
@@ -162,11 +164,21 @@ def _cmd_design(args: argparse.Namespace) -> int:
         if not (np.all(np.isfinite(args.chief_elements)) and a > 0 and 0 <= e < 1):
             raise FormationError("--chief-elements: need finite values, A_M > 0, 0 <= E < 1")
         mean = OrbitalElements(a, e, *(math.radians(x) for x in (i, raan, argp, M)))
-        chief = np.concatenate(eci_from_mean_elements(mean, model.mu, j2, model.re_m))
+        try:
+            chief = np.concatenate(eci_from_mean_elements(mean, model.mu, j2, model.re_m))
+        except FormationError as exc:
+            raise FormationError(f"--chief-elements: {exc}") from None
     else:
         chief = np.array(args.chief_eci, dtype=float)
         if not np.all(np.isfinite(chief)) or np.linalg.norm(chief[:3]) == 0:
             raise FormationError("--chief-eci: need a finite state with r != 0")
+    from formation_guidance.mean_elements import MeanElementsError, mean_elements_from_eci
+
+    option = "--chief-elements" if args.chief_elements is not None else "--chief-eci"
+    try:  # the chief's own mean elements: a bad chief is named by its option
+        mean_elements_from_eci(chief[:3], chief[3:], model.mu, j2, model.re_m)
+    except MeanElementsError as exc:
+        raise FormationError(f"{option}: {exc}") from None
     d = design_deputy(chief, formation, args.method, model)
     out = d.to_json()
     if args.json:

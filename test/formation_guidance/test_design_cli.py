@@ -11,6 +11,8 @@ from formation_guidance.cli import main
 
 CHIEF = ["--chief-elements", "7100000", "0.005", "70", "0", "0", "0"]
 HYPERBOLIC = ["--chief-elements", "7e6", "1.5", "70", "0", "0", "0"]
+CRITICAL = ["--chief-elements", "7100000", "0.01", "63.4", "0", "0", "0"]
+ESCAPING = ["--chief-eci", "7000000", "0", "0", "0", "20000", "0"]
 
 
 def test_table_names_the_method_and_prints_the_drift(capsys):
@@ -53,6 +55,9 @@ def test_chief_eci_and_delta_formation(capsys):
         ([*CHIEF, "--formation", "ato:100", "--method", "magic"], "--method"),
         (["--formation", "ato:100", "--method", "hcw"], "--chief-elements"),
         ([*HYPERBOLIC, "--formation", "ato:1", "--method", "hcw"], "--chief-elements"),
+        ([*CHIEF, "--formation", "ato:nan", "--method", "hcw"], "--formation"),
+        ([*CRITICAL, "--formation", "ato:1", "--method", "hcw"], "--chief-elements"),
+        ([*ESCAPING, "--formation", "ato:1", "--method", "hcw"], "--chief-eci"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_naming_the_option(capsys, argv, option):
