@@ -172,6 +172,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
         chief = np.array(args.chief_eci, dtype=float)
         if not np.all(np.isfinite(chief)) or np.linalg.norm(chief[:3]) == 0:
             raise FormationError("--chief-eci: need a finite state with r != 0")
+        if chief[3:] @ chief[3:] / 2 - model.mu / np.linalg.norm(chief[:3]) >= 0:
+            raise FormationError("--chief-eci: not an elliptic orbit (energy >= 0)")
     from formation_guidance.mean_elements import MeanElementsError, mean_elements_from_eci
 
     option = "--chief-elements" if args.chief_elements is not None else "--chief-eci"
