@@ -282,14 +282,17 @@ class SimNode(LifecycleNode):
         for k, name in enumerate(self.sim.names):
             x, xt = states[k], truth[k]
             sig = self.nav.sigmas[k]
-            self._pubs[(topics.Role.STATE_TRUTH, name)].publish(
-                convert.odometry_from_state(t, name, xt[:3], xt[3:])
+            truth_msg = convert.odometry_from_state(t, name, xt[:3], xt[3:])
+            self._pubs[(topics.Role.STATE_TRUTH, name)].publish(truth_msg)
+            # Without navigation error the navigation state is the truth, message and all:
+            # publish the one message twice rather than build it again (a lockstep step
+            # builds every message on the critical path).
+            nav_msg = (
+                convert.odometry_from_state(t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]))
+                if np.any(sig)
+                else truth_msg
             )
-            self._pubs[(topics.Role.STATE, name)].publish(
-                convert.odometry_from_state(
-                    t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]) if np.any(sig) else None
-                )
-            )
+            self._pubs[(topics.Role.STATE, name)].publish(nav_msg)
         lvlh = topics.lvlh_frame(self.scenario.chief_name)
         for k, name in enumerate(self._deputies, start=1):
             rel = relative_state(states[0], states[k], self.scenario.gravity)
