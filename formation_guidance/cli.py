@@ -148,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_demo)
     p = sub.add_parser("plan", help="plan a scenario offline (no ROS), write plan JSON")
     p.add_argument("scenario", help="built-in name or path")
-    impulsive = methods.names("impulsive")
+    impulsive = methods.names("impulsive") + methods.names("formation")
     p.add_argument(
         "--method",
         default=None,

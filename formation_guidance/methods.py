@@ -3,7 +3,9 @@
 Scenario validation, the planners, the guidance node, the demo and the CLI all consult this
 table; a method is added here once. ``kind``: ``impulsive`` methods plan burns offline (a
 plan JSON) and the impulsive executive flies them; ``continuous`` methods are feedback laws
-run every control period by the continuous executive; ``coast`` flies no thrust.
+run every control period by the continuous executive; ``coast`` flies no thrust;
+``formation`` methods plan every deputy together offline (one plan per deputy, many short
+burns approximating a continuous control).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from typing import Literal
 
 from formation_guidance.errors import ScenarioError
 
-MethodKind = Literal["impulsive", "continuous", "coast"]
+MethodKind = Literal["impulsive", "continuous", "coast", "formation"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,14 @@ METHODS: dict[str, Method] = {
             "continuous",
             "Vadali 1999 / Gauss equations",
             "mean orbital element feedback control",
+        ),
+        Method(
+            "collocation",
+            "formation",
+            "Lim & Bang 2008",
+            "Hermite-Simpson collocation NLP on Hill's equations for all deputies at once, "
+            "collision avoidance, polygon PCO final configuration",
+            node=False,
         ),
         Method("none", "coast", "-", "no guidance: every spacecraft coasts", node=False),
     )

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from formation_guidance import methods
 from formation_guidance.errors import PlanningError
 from formation_guidance.planning import PLAN_INTEGRATOR, Plan, plan_maneuver
 from formation_guidance.scenario import SECTIONS, Scenario
@@ -60,7 +61,20 @@ def plan_scenario(scenario: Scenario, method: str | None = None) -> list[Plan]:
     """One plan per deputy that has a target, from the scenario's initial states (the
     scenario is translated here, at the edge: one ``GuidanceSpec`` per deputy), checked
     together against ``maneuver.keep_out_m``; each plan's ``extra["separation"]`` holds the
-    closest approach of every pair. PlanningError when no re-timing clears the keep-out."""
+    closest approach of every pair. PlanningError when no re-timing clears the keep-out.
+
+    Method collocation (a ``formation`` method) plans every deputy in one solve
+    (``collocation_plan.plan_collocation``), collision avoidance included; its separations
+    are recorded, not re-timed (the chief is its reference orbit, not an obstacle)."""
+    name = method or scenario.maneuver.method
+    if name in methods.METHODS and methods.METHODS[name].kind == "formation":
+        from formation_guidance.collocation_plan import plan_collocation
+
+        plans, _ = plan_collocation(scenario)
+        table = [a.to_dict() for a in plan_separations(scenario, plans)]
+        for p in plans:
+            p.extra["separation"] = {"keep_out_m": keep_out_m(scenario), "pairs": table}
+        return plans
     states0 = scenario.initial_states()
     plans = [
         plan_maneuver(scenario.guidance_spec(d.name, method), states0[0], states0[k])

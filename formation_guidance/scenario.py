@@ -49,6 +49,23 @@ class DeputySpec:
     target: FormationSpec | None
     thruster: Thruster
     navigation: NavigationSpec = NavigationSpec()
+    fuel_ratio: float = 1.0  # lambda_p of Lim & Bang 2008 Eq. 8 (collocation)
+
+
+# The PCO's tilt to the horizontal (y-z) plane is fixed by Hill's equations: atan(1/2).
+PCO_INCLINATION_DEG = math.degrees(math.atan(0.5))
+
+
+@dataclass(frozen=True)
+class FormationTarget:
+    """``formation_target``: every deputy on one PCO of ``radius_m``, a regular polygon in
+    the horizontal plane (Lim & Bang 2008 Sec. 3.2); ``sign`` +1 for +26.56 deg, -1 for
+    -26.56 deg; ``constraints`` equality (Eqs 16-18) or inequality (Eq. 22), None: by count."""
+
+    type: str
+    radius_m: float
+    sign: int
+    constraints: str | None = None
 
 
 @dataclass(frozen=True)
@@ -75,6 +92,7 @@ class Scenario:
     source: dict[str, Any] = field(default_factory=dict, compare=False)
     chief_navigation: NavigationSpec = NavigationSpec()
     navigation_seed: int = 0
+    formation_target: FormationTarget | None = None
 
     def navigation(self, name: str) -> NavigationSpec:
         """Navigation error spec of a spacecraft (chief or deputy) by name."""
@@ -287,9 +305,10 @@ SECTIONS: dict[str, Section] = {
                 ),
                 Key(
                     "formation_target",
-                    "refused",
-                    "multi-deputy polygon targets (Lim & Bang 2008 collocation) are not "
-                    "implemented yet; give each deputy its own target",
+                    "mapping",
+                    "every deputy to one polygon PCO at once (Lim & Bang 2008; method "
+                    "collocation); the deputies then need no target",
+                    section="formation_target",
                 ),
             ),
         ),
@@ -345,6 +364,38 @@ SECTIONS: dict[str, Section] = {
                 ),
                 Key("thruster", "mapping", "its thruster", section="thruster", shown="{}"),
                 NAVIGATION_KEY,
+                Key(
+                    "fuel_ratio",
+                    "number",
+                    "collocation: its share lambda_p of the fuel (Lim & Bang 2008 Eq. 8)",
+                    1.0,
+                    **_POS,
+                ),
+            ),
+        ),
+        Section(
+            "formation_target",
+            "`formation_target` (Lim & Bang 2008 Sec. 3.2): the deputies end on one projected "
+            "circular orbit, a regular polygon in the horizontal (y-z) plane.",
+            (
+                Key("type", "choice", "the formation", REQUIRED, choices=("pco_polygon",)),
+                Key(
+                    "radius_m", "number", "radius of the projected circle (rho)", REQUIRED, **_POS
+                ),
+                Key(
+                    "inclination_deg",
+                    "number",
+                    "tilt of the PCO to the horizontal plane: +26.56 or -26.56 (atan(1/2))",
+                    26.56,
+                ),
+                Key(
+                    "constraints",
+                    "choice",
+                    "final-configuration form: equality (Eqs 16-18, 3 or 4 deputies) or "
+                    "inequality (Eqs 16, 22, any number)",
+                    choices=("equality", "inequality"),
+                    shown="equality for 3 or 4 deputies, else inequality",
+                ),
             ),
         ),
         Section(
@@ -415,6 +466,20 @@ SECTIONS: dict[str, Section] = {
                     "planned methods: least distance between any two spacecraft (chief "
                     "included); a plan coming closer is re-timed or refused",
                     10.0,
+                    lo=0.0,
+                ),
+                Key(
+                    "collocation_nodes",
+                    "integer",
+                    "collocation: nodes N + 1 (Lim & Bang 2008 Eq. 3)",
+                    17,
+                    lo=3.0,
+                ),
+                Key(
+                    "fuel_weight",
+                    "number",
+                    "collocation: weight mu of the fuel-assignment term (Eq. 8)",
+                    0.0,
                     lo=0.0,
                 ),
                 Key(
@@ -761,7 +826,28 @@ def _parse_deputy(data: Any, k: int, seen: set[str]) -> DeputySpec:
     if thruster.isp_s is not None and thruster.mass_kg is None:
         raise ScenarioError(f"{path}.thruster.isp_s: needs mass_kg (mass depletion)")
     nav = _navigation(_sub(vals, sec, "navigation", path))
-    return DeputySpec(name, initial, target, thruster, nav)
+    return DeputySpec(name, initial, target, thruster, nav, _get(vals, sec, "fuel_ratio"))
+
+
+def _parse_formation_target(vals: dict[str, Any], n_deputies: int) -> FormationTarget:
+    path, sec = "formation_target", SECTIONS["formation_target"]
+    incl = _get(vals, sec, "inclination_deg")
+    if abs(abs(incl) - PCO_INCLINATION_DEG) > 0.01:
+        raise ScenarioError(
+            f"{path}.inclination_deg: a PCO of Hill's equations is inclined at +-"
+            f"{PCO_INCLINATION_DEG:.2f} deg, got {incl:g}"
+        )
+    form = vals.get("constraints")
+    if n_deputies < 2:
+        raise ScenarioError(f"{path}: needs at least two deputies, got {n_deputies}")
+    if form == "equality" and n_deputies not in (3, 4):
+        raise ScenarioError(
+            f"{path}.constraints: equality needs 3 or 4 deputies (Lim & Bang Eqs 17-18), "
+            f"got {n_deputies}; use inequality"
+        )
+    if form is None and n_deputies == 2:
+        form = "inequality"
+    return FormationTarget(vals["type"], vals["radius_m"], 1 if incl > 0 else -1, form)
 
 
 def _parse_maneuver(vals: dict[str, Any]) -> ManeuverSpec:
@@ -819,7 +905,22 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
     maneuver = _parse_maneuver(
         check_section(data.get("maneuver", {}), SECTIONS["maneuver"], "maneuver")
     )
-    if maneuver.method != "none":
+    target = None
+    if "formation_target" in data:
+        ft = check_section(
+            data["formation_target"], SECTIONS["formation_target"], "formation_target"
+        )
+        target = _parse_formation_target(ft, len(deputies))
+    formation_kind = methods.METHODS[maneuver.method].kind == "formation"
+    if target is not None and not formation_kind:
+        raise ScenarioError(
+            f"formation_target: needs a method that plans the deputies together "
+            f"({', '.join(methods.names('formation'))}), maneuver.method is "
+            f"'{maneuver.method}'"
+        )
+    if target is None and formation_kind:
+        raise ScenarioError(f"formation_target: missing (method '{maneuver.method}' needs one)")
+    if maneuver.method != "none" and target is None:
         for k, d in enumerate(deputies):
             if d.target is None:
                 raise ScenarioError(
@@ -836,6 +937,7 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
         source=data,
         chief_navigation=chief_nav,
         navigation_seed=_get(vals, top, "navigation_seed"),
+        formation_target=target,
     )
     # Deputies given as ECI states or element offsets can describe any orbit: check them too.
     for k, state in enumerate(scenario.initial_states()[1:]):

@@ -34,7 +34,7 @@ def simulate_scenario(
     kind = methods.METHODS[name].kind
     if plans is None and kind == "continuous":
         return _fly_continuous(scenario, name)
-    if plans is None and kind == "impulsive":
+    if plans is None and kind in ("impulsive", "formation"):
         from formation_guidance.offline import plan_scenario
 
         plans = plan_scenario(scenario, name)

@@ -319,10 +319,12 @@ def test_chief_alternatives_agree(base):
         load_scenario(both)
 
 
-def test_formation_target_refusal_says_what_is_missing(base):
+def test_formation_target_on_one_deputy_says_what_is_missing(base):
+    # Read since issue 13 (collocation, test_collocation.py has the rest); one deputy is
+    # no formation.
     data = copy.deepcopy(base)
     data["formation_target"] = {"type": "pco_polygon", "radius_m": 1000}
-    with pytest.raises(ScenarioError, match=r"Lim & Bang 2008 collocation.*not implemented"):
+    with pytest.raises(ScenarioError, match=r"^formation_target: needs at least two deputies"):
         load_scenario(data)
 
 
