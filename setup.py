@@ -39,6 +39,7 @@ setup(
         "mcap-ros2-support>=0.5",
         "zstandard>=0.22",
         "matplotlib>=3.8",
+        "threadpoolctl>=3",
     ],
     extras_require={"ros": ROS, "test": ROS + TEST},
     zip_safe=True,

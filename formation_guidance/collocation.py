@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.optimize import minimize
+from threadpoolctl import threadpool_limits
 
 from formation_guidance.errors import PlanningError
 from formation_guidance.hcw import hcw_system_matrix
@@ -52,7 +53,7 @@ class CollocationProblem:
     ``x_max`` (6,) state bound (None: 20 radii, velocities alike); ``lambdas`` the
     fuel-assignment ratios of Eq. 8 (default all 1); ``sign`` +1 for the PCO inclined at
     +26.56 deg, -1 for -26.56 deg (Eqs 19-20); ``final`` equality (Eqs 16-18, S = 3 or 4) or
-    inequality (Eqs 16, 22); default equality for S <= 4. ``transcription`` printed: Eqs 11
+    inequality (Eqs 16, 22); default equality for S = 3 or 4. ``transcription`` printed: Eqs 11
     and 13 with the paper's signs (not Hill's equations; only to compare with Tables 2-4).
     """
 
@@ -69,6 +70,8 @@ class CollocationProblem:
     sign: int = 1
     final: FinalForm | None = None
     transcription: Transcription = "hermite_simpson"
+    # Four satellites, equality form: the two diagonals of the square (set by ``solve``).
+    diagonals: tuple[tuple[int, int], tuple[int, int]] = ((0, 2), (1, 3))
 
     def __post_init__(self) -> None:
         x0 = np.atleast_2d(np.asarray(self.x0, dtype=float))
@@ -87,7 +90,7 @@ class CollocationProblem:
                 f"collocation: {self.n_sat} satellites, {len(self.lambdas)} lambdas"
             )
         if self.final is None:
-            object.__setattr__(self, "final", "equality" if self.n_sat <= 4 else "inequality")
+            object.__setattr__(self, "final", "equality" if self.n_sat in (3, 4) else "inequality")
         if self.final == "equality" and self.n_sat not in (3, 4):
             raise PlanningError(
                 "collocation: the equality final form (Eqs 17-18) needs S = 3 or 4"
@@ -297,7 +300,13 @@ class Constraints:
         return self.prob.layout().x_index(p, self.prob.n_intervals)
 
     def equality(self, z: NDArray) -> NDArray:
-        """Eqs 16, 20, 21 for every satellite, and Eqs 17-18 in the equality form."""
+        """Eqs 16, 20, 21 for every satellite, and Eqs 17-18 in the equality form.
+
+        Eq. 18 (Heron: a triangle of three of the four has area rho^2) is stationary at the
+        square: among rectangles inscribed in the circle (Eqs 16-17) that area is largest for
+        the square, so its gradient vanishes there and an SQP linearisation is singular. The
+        equivalent condition used instead: the rectangle's diagonals are perpendicular
+        (``diagonals``, from the starting point); ``heron_residual`` reports Eq. 18 itself."""
         prob, xf, sg = self.prob, self._final(z), self.prob.sign
         x, y, zz, xd, yd, zd = xf.T
         rows = [y**2 + zz**2 - 1.0, yd + sg * zz, zd - sg * y, 2 * xd - sg * zd, 2 * x + yd]
@@ -305,7 +314,8 @@ class Constraints:
         if prob.final == "equality":
             extra = [y.sum(), zz.sum()]
             if prob.n_sat == 4:
-                extra.append(_heron16(xf[:3, 1:3]) - 16.0)  # 16 A^2 = 16 rho^4 (Eq. 18)
+                (a, b), (c, d) = prob.diagonals
+                extra.append((xf[a, 1:3] - xf[b, 1:3]) @ (xf[c, 1:3] - xf[d, 1:3]))
             out = np.concatenate([out, extra])
         return out
 
@@ -340,12 +350,13 @@ class Constraints:
                 cols += [c0 + 1, c0 + 2]
                 vals += [1 / L, 1 / L]
             if S == 4:
-                g = _heron16_grad(xf[:3, 1:3])
-                for p in range(3):
+                (a, b), (c, d) = prob.diagonals
+                dab, dcd = xf[a, 1:3] - xf[b, 1:3], xf[c, 1:3] - xf[d, 1:3]
+                for p, g in ((a, dcd), (b, -dcd), (c, dab), (d, -dab)):
                     c0 = self._final_cols(p)
                     rows += [r + 2, r + 2]
                     cols += [c0 + 1, c0 + 2]
-                    vals += [g[p, 0] / L, g[p, 1] / L]
+                    vals += [g[0] / L, g[1] / L]
         m = r + (0 if prob.final != "equality" else (3 if S == 4 else 2))
         return sp.csr_matrix((vals, (rows, cols)), shape=(m, prob.layout().n_z))
 
@@ -390,6 +401,12 @@ class Constraints:
         return sp.csr_matrix((vals, (rows, cols)), shape=(row, lay.n_z))
 
 
+def heron_residual(yz: NDArray, radius_m: float) -> float:
+    """|A - rho^2| / rho^2 of Eq. 18 for the triangle of the first three (y, z) points."""
+    area = math.sqrt(max(_heron16(yz), 0.0)) / 4
+    return abs(area - radius_m**2) / radius_m**2
+
+
 def _heron16(yz: NDArray) -> float:
     """16 A^2 of the triangle of three (y, z) points by Heron's formula (Eq. 18) in the
     squared-lengths form 2(a2 b2 + b2 c2 + c2 a2) - a2^2 - b2^2 - c2^2 (smooth, no roots)."""
@@ -397,18 +414,6 @@ def _heron16(yz: NDArray) -> float:
     b2 = ((yz[0] - yz[2]) ** 2).sum()
     c2 = ((yz[1] - yz[2]) ** 2).sum()
     return float(2 * (a2 * b2 + b2 * c2 + c2 * a2) - a2**2 - b2**2 - c2**2)
-
-
-def _heron16_grad(yz: NDArray) -> NDArray:
-    a2 = ((yz[0] - yz[1]) ** 2).sum()
-    b2 = ((yz[0] - yz[2]) ** 2).sum()
-    c2 = ((yz[1] - yz[2]) ** 2).sum()
-    da, db, dc = 2 * (b2 + c2 - a2), 2 * (a2 + c2 - b2), 2 * (a2 + b2 - c2)
-    g = np.zeros((3, 2))
-    g[0] += da * 2 * (yz[0] - yz[1]) + db * 2 * (yz[0] - yz[2])
-    g[1] += -da * 2 * (yz[0] - yz[1]) + dc * 2 * (yz[1] - yz[2])
-    g[2] += -db * 2 * (yz[0] - yz[2]) - dc * 2 * (yz[1] - yz[2])
-    return g
 
 
 # --- the solution ----------------------------------------------------------------------------
@@ -640,7 +645,17 @@ def solve(
     max_iter: int = 500,
 ) -> CollocationSolution:
     """Solve the NLP of ``prob`` (module docstring); ``warm``: a solution to start from
-    (same layout, e.g. mu = 0 for a mu > 0 problem). PlanningError when SLSQP fails."""
+    (same layout, e.g. mu = 0 for a mu > 0 problem). ``success`` and ``residuals`` say how
+    it went (``collocation_plan`` refuses a failed solve)."""
+    # SLSQP's small dense LAPACK calls are ~100 times slower with a multi-threaded BLAS on
+    # a loaded machine (measured: 0.17 s against 2 ms per call); one thread is fastest.
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _solve(prob, warm, ftol, max_iter)
+
+
+def _solve(
+    prob: CollocationProblem, warm: CollocationSolution | None, ftol: float, max_iter: int
+) -> CollocationSolution:
     t_start = time.perf_counter()
     red = _Reduced.build(prob)
     cons = Constraints(prob)
@@ -649,6 +664,9 @@ def solve(
         u0, start = _assigned_start(prob, red, np.ravel(warm.U)), {"warm": True}
     else:
         u0, start = _start(prob, red)
+    if prob.n_sat == 4 and prob.final == "equality":
+        prob = replace(prob, diagonals=_diagonals(prob, red, u0))
+        red, cons = replace(red, prob=prob), Constraints(prob)
     w0 = np.concatenate([u0, np.zeros(red.n_slack)])
     if red.n_slack:
         f0 = red.fuels(w0) / red.scale()
@@ -679,23 +697,31 @@ def solve(
                 "jac": lambda w: red.slack_rows(w)[1],
             }
         )
-    bounds = [(-prob.u_max, prob.u_max)] * red.n_u + [(0.0, None)] * red.n_slack
+    # SLSQP works on v = w / sc: controls in radii, so its first Hessian guess (identity) is
+    # the right size (unscaled, the line searches take hundreds of iterations).
+    sc = np.concatenate([np.full(red.n_u, prob.radius_m), np.ones(red.n_slack)])
+    lim = prob.u_max / prob.radius_m
+    bounds = [(-lim, lim)] * red.n_u + [(0.0, None)] * red.n_slack
     state_rows: list[int] = []
     iterations = 0
     for _ in range(3):  # state bounds (Eq. 5): added only where the solution violates them
         cs = list(constraints)
         if state_rows:
             cs.append(_state_bound_constraint(prob, red, Zd, state_rows))
+        cs = [
+            {"type": c["type"], "fun": _at(c["fun"], sc), "jac": _at(c["jac"], sc, sc)} for c in cs
+        ]
         res = minimize(
-            red.cost,
-            w0,
-            jac=red.cost_grad,
+            _at(red.cost, sc),
+            w0 / sc,
+            jac=_at(red.cost_grad, sc, sc),
             method="SLSQP",
             bounds=bounds,
             constraints=cs,
             options={"ftol": ftol, "maxiter": max_iter},
         )
         iterations += int(res.nit)
+        res.x = res.x * sc
         w0 = res.x
         z = red.z(res.x)
         X, _ = lay.split(z)
@@ -707,6 +733,21 @@ def solve(
         state_rows += new
     sol = _solution(prob, red, cons, res, iterations, time.perf_counter() - t_start, start)
     return sol
+
+
+def _at(fun, sc: NDArray, out_scale: NDArray | None = None):
+    """``fun`` of the scaled variables v = w / sc; with ``out_scale`` (a gradient or a
+    Jacobian) its columns scaled by the chain rule."""
+    if out_scale is None:
+        return lambda v: fun(v * sc)
+    return lambda v: fun(v * sc) * out_scale
+
+
+def _diagonals(prob: CollocationProblem, red: _Reduced, u: NDArray):
+    """Opposite corners of the square the controls ``u`` end on: by angle in the y-z plane."""
+    X, _ = prob.layout().split(red.z(np.concatenate([u, np.zeros(red.n_slack)])))
+    order = np.argsort(np.arctan2(X[:, -1, 2], X[:, -1, 1]))
+    return ((int(order[0]), int(order[2])), (int(order[1]), int(order[3])))
 
 
 def _state_bound_constraint(prob: CollocationProblem, red: _Reduced, Zd: NDArray, rows: list[int]):
@@ -735,6 +776,7 @@ def _solution(prob, red, cons, res, iterations, wall_s, start) -> CollocationSol
     ineq = cons.inequality(z)
     L = prob.radius_m
     residuals = {
+        **({"heron_eq18": heron_residual(Xn[:3, -1, 1:3], L)} if prob.n_sat == 4 else {}),
         "defects": float(np.abs(defects(prob, z)).max() / L),
         "final_equalities": float(np.abs(eq).max()),
         "inequalities": float(max(0.0, -ineq.min())),

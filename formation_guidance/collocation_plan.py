@@ -24,11 +24,13 @@ from formation_guidance.collocation import (
     solve,
     with_weights,
 )
+from formation_guidance.errors import PlanningError
 from formation_guidance.frames import dcm_lvlh_eci, relative_state
 from formation_guidance.planning import PLAN_INTEGRATOR, Evaluation, Plan
 from formation_guidance.propagator import Burn, propagate
 from formation_guidance.scenario import SECTIONS, Scenario
 
+MAX_VIOLATION = 1e-6  # largest constraint residual accepted, in radii (scaled)
 BURN_STEP_S = 20.0  # piecewise-constant segments approximating the continuous control
 METHOD = "collocation"
 
@@ -130,6 +132,12 @@ def plan_collocation(
     predict each deputy's final errors against the planned final state."""
     prob = problem_from_scenario(scenario, states_eci, t0_s, n_intervals)
     sol = solve_scenario(prob)
+    if not sol.success or sol.max_violation > MAX_VIOLATION:
+        worst = max(sol.residuals, key=sol.residuals.get)
+        raise PlanningError(
+            f"collocation found no feasible plan ({sol.message}; worst residual {worst} = "
+            f"{sol.residuals[worst]:.3g} of the radius)"
+        )
     states = scenario.initial_states() if states_eci is None else np.asarray(states_eci)
     t1 = scenario.t_final_s
     n_seg = max(1, math.ceil((t1 - t0_s) / BURN_STEP_S))
@@ -225,11 +233,10 @@ class CollocationExecutive:
         return C.T @ self.control_lvlh(deputy, t_s)
 
 
-def formation_errors(sol_or_target: CollocationProblem, rel_lvlh: NDArray) -> dict[str, float]:
+def formation_errors(prob: CollocationProblem, rel_lvlh: NDArray) -> dict[str, float]:
     """How far LVLH states (S, 6, SI) are from the final PCO polygon, in metres: the largest
     |radius - rho| in the horizontal plane (Eq. 16), the largest periodicity residual of
     Eqs 20-21 (velocities / omega), and the largest error of a side from the regular polygon's."""
-    prob = sol_or_target
     x = scaled_state(rel_lvlh, prob.omega)
     sg, rho, S = prob.sign, prob.radius_m, prob.n_sat
     radius = np.hypot(x[:, 1], x[:, 2])
@@ -237,11 +244,9 @@ def formation_errors(sol_or_target: CollocationProblem, rel_lvlh: NDArray) -> di
         [x[:, 4] + sg * x[:, 2], x[:, 5] - sg * x[:, 1], 2 * x[:, 3] - sg * x[:, 5],
          2 * x[:, 0] + x[:, 4]]
     )  # fmt: skip
-    ang = np.sort(np.arctan2(x[:, 2], x[:, 1]))
     pts = x[np.argsort(np.arctan2(x[:, 2], x[:, 1])), 1:3]
     sides = np.linalg.norm(pts - np.roll(pts, -1, axis=0), axis=1)
     side = rho * math.sqrt(2 - 2 * math.cos(2 * math.pi / S))
-    del ang
     return {
         "radius_err_m": float(np.abs(radius - rho).max()),
         "periodicity_err_m": float(np.abs(per).max()),
