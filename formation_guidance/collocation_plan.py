@@ -62,6 +62,8 @@ def problem_from_scenario(
     """The NLP of a scenario from ECI states (1 + S, 6) at ``t0_s`` (default: the initial
     states at 0) to the end of its window; omega is the chief's mean motion at t = 0."""
     ft = scenario.formation_target
+    if ft is None:
+        raise PlanningError(f"method {METHOD}: the scenario has no formation_target")
     omega = scenario.mean_motion
     states = scenario.initial_states() if states_eci is None else np.asarray(states_eci)
     x0 = np.array([scaled_state(relative_state(states[0], s, scenario.gravity), omega)

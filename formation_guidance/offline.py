@@ -67,7 +67,13 @@ def plan_scenario(scenario: Scenario, method: str | None = None) -> list[Plan]:
     (``collocation_plan.plan_collocation``), collision avoidance included; its separations
     are recorded, not re-timed (the chief is its reference orbit, not an obstacle)."""
     name = method or scenario.maneuver.method
-    if name in methods.METHODS and methods.METHODS[name].kind == "formation":
+    together = name in methods.METHODS and methods.METHODS[name].kind == "formation"
+    if scenario.formation_target is not None and not together:
+        raise PlanningError(
+            f"method {name}: the scenario has a formation_target (the deputies have no targets "
+            f"of their own); plan it with {', '.join(methods.names('formation'))}"
+        )
+    if together:
         from formation_guidance.collocation_plan import plan_collocation
 
         plans, _ = plan_collocation(scenario)

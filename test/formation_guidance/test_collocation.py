@@ -242,3 +242,14 @@ def test_plan_and_flight_of_a_small_scenario(case1):
         assert result["errors_vs_target"][p.deputy]["Ex_m"] == pytest.approx(
             p.predicted.Ex_m, abs=1e-3
         )
+
+
+def test_method_and_formation_target_must_go_together(case1):
+    from formation_guidance.errors import PlanningError
+    from formation_guidance.offline import plan_scenario
+
+    with pytest.raises(PlanningError, match="method stm: the scenario has a formation_target"):
+        plan_scenario(load_scenario(case1), "stm")
+    plain = load_scenario("two_deputies_pco200_pco400")
+    with pytest.raises(PlanningError, match="method collocation: the scenario has no formation"):
+        plan_scenario(plain, "collocation")
