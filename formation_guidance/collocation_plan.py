@@ -7,7 +7,8 @@ Each deputy's plan flies its linearly interpolated control (Eq. 6, LVLH, u(t) = 
 u(tau)) as piecewise-constant burns of ``BURN_STEP_S`` (the segment mean of a linear control
 is its midpoint value), each fixed in ECI from the chief's LVLH frame at the segment middle:
 the propagator's one burn type. The plan's ``extra.collocation`` keeps the node times and
-LVLH controls, from which ``CollocationExecutive`` answers the command for any sim time.
+LVLH controls, from which ``CollocationExecutive`` answers the command for any sim time
+(``CollocationGuidanceExecutive``: the same behind the state gate, for the guidance node).
 """
 
 from __future__ import annotations
@@ -24,11 +25,14 @@ from formation_guidance.collocation import (
     solve,
     with_weights,
 )
+from formation_guidance.continuous_guidance import ControlStep
 from formation_guidance.errors import PlanningError
 from formation_guidance.frames import dcm_lvlh_eci, relative_state
+from formation_guidance.guidance_status import GuidanceStatus
 from formation_guidance.planning import PLAN_INTEGRATOR, Evaluation, Plan
 from formation_guidance.propagator import Burn, propagate
 from formation_guidance.scenario import SECTIONS, Scenario
+from formation_guidance.state_gate import StateGate, same_time
 
 MAX_VIOLATION = 1e-6  # largest constraint residual accepted, in radii (scaled)
 BURN_STEP_S = 20.0  # piecewise-constant segments approximating the continuous control
@@ -233,6 +237,45 @@ class CollocationExecutive:
         """ECI acceleration (m/s^2) for ``deputy`` at ``t_s``, chief state ``chief_eci``."""
         C = dcm_lvlh_eci(chief_eci[:3], chief_eci[3:])
         return C.T @ self.control_lvlh(deputy, t_s)
+
+
+class CollocationGuidanceExecutive:
+    """One deputy's share of a collocation plan, for the guidance node (the continuous
+    executive's interface: ``on_state``, ``synchronized``, ``step`` -> ControlStep): the
+    plan's interpolated LVLH control at the states' sim time, rotated to ECI by the chief's
+    frame from the latest synchronized states (``state_gate``); zero thrust, and a status
+    saying why, when the states cannot be used."""
+
+    def __init__(
+        self, plans: list[Plan], deputy: str, chief: str = "chief", stale_after_s: float = 60.0
+    ) -> None:
+        self.plans = CollocationExecutive.from_plans(plans)
+        if deputy not in self.plans.t_nodes_s:
+            raise PlanningError(f"deputy '{deputy}' has no collocation plan")
+        self.deputy = deputy
+        self.gate = StateGate((chief, deputy), stale_after_s)
+
+    def on_state(self, name: str, t_s: float, x: NDArray) -> None:
+        self.gate.on_state(name, t_s, x)
+
+    def synchronized(self, t_s: float) -> bool:
+        sync = self.gate.synchronized()
+        return sync is not None and same_time(sync[0], t_s)
+
+    def step(self, now_s: float) -> ControlStep:
+        problem = self.gate.problem(now_s)
+        sync = self.gate.synchronized() if problem is None else None
+        if sync is None:
+            why = problem or "chief and deputy states differ in time"
+            level = "warn" if problem is None or self.gate.missing() else "error"
+            status = GuidanceStatus(level, f"holding zero thrust: {why}", {}, "holding", True)
+            return ControlStep(now_s, np.zeros(3), status)
+        t, (xc, _) = sync
+        u = self.plans.command(self.deputy, t, xc)
+        t_nodes = self.plans.t_nodes_s[self.deputy]
+        stage = "waiting" if t < t_nodes[0] else "flying" if t <= t_nodes[-1] else "done"
+        values = {"u_mps2": float(np.linalg.norm(u)), "t_to_end_s": float(t_nodes[-1] - t)}
+        return ControlStep(t, u, GuidanceStatus("ok", f"{METHOD}: {stage}", values, stage))
 
 
 def formation_errors(prob: CollocationProblem, rel_lvlh: NDArray) -> dict[str, float]:

@@ -235,6 +235,21 @@ def test_plan_and_flight_of_a_small_scenario(case1):
     solve = data["plans"][0]["extra"]["collocation"]["solve"]
     assert solve["success"] and max(solve["residuals_scaled"].values()) < 1e-6
     assert solve["min_node_separation_m"] >= 50.0 * (1 - 1e-6)
+    # The guidance executive commands what the burns fly (at a burn's middle, same frame).
+    from formation_guidance.collocation_plan import CollocationGuidanceExecutive
+    from formation_guidance.propagator import propagate
+
+    ex = CollocationGuidanceExecutive(back, "sv2")
+    held = ex.step(10.0)
+    assert held.holding and "no state of chief" in held.message
+    b = back[1].burns[len(back[1].burns) // 2]
+    t_mid = b.t_start_s + b.duration_s / 2
+    states = propagate(sc.initial_states(), 0.0, t_mid, sc.gravity).final
+    ex.on_state("chief", t_mid, states[0])
+    ex.on_state("sv2", t_mid, states[2])
+    out = ex.step(t_mid)
+    assert out.status.stage == "flying"
+    np.testing.assert_allclose(out.accel_eci_mps2, b.accel_eci_mps2, rtol=1e-6, atol=1e-12)
     result = simulate_scenario(sc, back)
     for p in plans:
         rel = result["relative_lvlh_final"][p.deputy]
