@@ -83,7 +83,7 @@ def _check_contract(result: dict, sc) -> None:
 
 def test_every_registered_method_kind_is_tested() -> None:
     kinds = {methods.METHODS[n].kind for n in methods.names()}
-    assert kinds == {"impulsive", "continuous", "coast"}  # the three tests below
+    assert kinds == {"impulsive", "continuous", "coast", "formation"}  # the tests below
 
 
 def test_impulsive_plan_flown_by_the_propagator_checks_with_another_integrator() -> None:
@@ -102,6 +102,28 @@ def test_impulsive_plan_flown_by_the_propagator_checks_with_another_integrator()
         assert result["dv_used_mps"][plan.deputy] == pytest.approx(plan.predicted.dv_total_mps)
         burns += plan.burns_on(sc.deputy_index(plan.deputy))
     ref = propagate(sc.initial_states(), 0.0, 1500.0, sc.gravity, burns, OTHER).final
+    for k, n in enumerate(sc.spacecraft_names):
+        np.testing.assert_allclose(_state(result["final"][n])[:3], ref[k, :3], atol=1e-3)
+
+
+def test_formation_plans_flown_by_the_propagator_check_with_another_integrator() -> None:
+    # collocation (issue 13): all deputies in one solve; Case I with 7 nodes.
+    data = copy.deepcopy(load_scenario("lim_bang_case1_triangle").source)
+    data["maneuver"]["collocation_nodes"] = 7
+    sc = load_scenario(data)
+    result = simulate_scenario(sc)
+    _check_contract(result, sc)
+    assert result["method"] == "collocation"
+    from formation_guidance.offline import plan_scenario
+
+    burns = []
+    for plan in plan_scenario(sc):
+        err = result["errors_vs_target"][plan.deputy]
+        assert err["Ex_m"] == pytest.approx(plan.predicted.Ex_m, abs=1e-6)
+        assert result["dv_used_mps"][plan.deputy] == pytest.approx(plan.predicted.dv_total_mps)
+        burns += plan.burns_on(sc.deputy_index(plan.deputy))
+    t_f = result["t_final_s"]
+    ref = propagate(sc.initial_states(), 0.0, t_f, sc.gravity, burns, OTHER).final
     for k, n in enumerate(sc.spacecraft_names):
         np.testing.assert_allclose(_state(result["final"][n])[:3], ref[k, :3], atol=1e-3)
 
