@@ -100,6 +100,13 @@ def tables() -> dict[str, tuple[CollocationSolution, CollocationSolution]]:
                       f"{pr.fuel_scaled[p] / 1e3:9.1f} {paper[p]:8.3f} {k:14.4e}")  # fmt: skip
             tot_k = sum(paper) / (pr.fuel_scaled.sum() / 1e3)
             kappas.append(tot_k)
+            if name == CASES[0] and mu == 0:
+                # Negating every state maps the problem onto itself with sv1 and sv3 swapped
+                # (their initial states are negatives, sv2 is at the origin): an optimum's
+                # mirror is optimal too, with their fuels swapped.
+                sw = pr.fuel_scaled[[2, 1, 0]] / 1e3
+                ks = ", ".join(f"{paper[p] / sw[p]:.4e}" for p in range(3))
+                print(f"    mirrored solution (sv1 <-> sv3), paper/printed per sat: {ks}")
             tot = (hs.fuel_scaled.sum() / 1e3, pr.fuel_scaled.sum() / 1e3)
             print(f"    {'total':6s} {tot[0]:9.1f} {tot[1]:9.1f} {sum(paper):8.3f} {tot_k:14.4e}")
             print(f"    hs: total {hs.fuel_si.sum():.4e} m^2/s^3 (SI), residual "
@@ -150,6 +157,7 @@ def plots(sols: dict[str, tuple[CollocationSolution, CollocationSolution]], out:
         ax3.set_ylabel("z (m)")
         ax3.set_zlabel("x (m)")
         fig.suptitle(f"{name}: mu = 0 (solid), mu = 2, lambda = 1 (dotted)")
+        fig.subplots_adjust(wspace=0.35)
         path = out / f"{FIG[name]}_{name}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
