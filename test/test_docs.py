@@ -90,7 +90,9 @@ def test_scenario_page_documents_every_key_of_the_table() -> None:
         assert section.path in text, section.path
         for key in section.keys:
             assert f"| `{key.name}` |" in text, (section.path, key.name)
-    assert "Why" in text and "not implemented" in text
+            if key.kind == "refused":  # a recognised key not implemented: the page says why
+                assert key.doc in text, (section.path, key.name)
+    assert "Why" in text
 
 
 def _commands(parser: argparse.ArgumentParser, prefix: tuple[str, ...] = ()):
