@@ -9,8 +9,9 @@ term, made smooth with one slack per pair: s_pq >= |lambda_q f_p - lambda_p f_q|
 
 Constraints: the Hermite-Simpson defects (Eqs 11-14, printed with two sign errors, see
 ``defect_matrices``), control bounds (Eq. 5), collision avoidance at nodes 1..N for every pair
-(Eq. 15), the final PCO (Eq. 16 circle, Eq. 17 centroid, Eq. 18 Heron area for four, Eqs 20-21
-periodicity) or its inequality form (Eqs 22-23) for any S.
+(Eq. 15), the final PCO (Eq. 16 circle, Eq. 17 centroid, Eq. 18 for four -- as perpendicular
+diagonals, see ``Constraints.equality`` --, Eqs 20-21 periodicity) or its inequality form
+(Eqs 22-23) for any S.
 
 Solver: the defects are linear, so the NLP is solved in their null space (the states are the
 exact solution of the defect equations for the controls: X = G U + H x0, ``reduced_map``) by
