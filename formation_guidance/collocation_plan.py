@@ -239,6 +239,14 @@ class CollocationExecutive:
         return C.T @ self.control_lvlh(deputy, t_s)
 
 
+@dataclass(frozen=True)
+class ExecutiveTiming:
+    """What the node's timing reads of an executive's config (as ContinuousConfig's)."""
+
+    control_period_s: float
+    stale_after_s: float
+
+
 class CollocationGuidanceExecutive:
     """One deputy's share of a collocation plan, for the guidance node (the continuous
     executive's interface: ``on_state``, ``synchronized``, ``step`` -> ControlStep): the
@@ -247,13 +255,19 @@ class CollocationGuidanceExecutive:
     saying why, when the states cannot be used."""
 
     def __init__(
-        self, plans: list[Plan], deputy: str, chief: str = "chief", stale_after_s: float = 60.0
+        self,
+        plans: list[Plan],
+        deputy: str,
+        chief: str = "chief",
+        stale_after_s: float = 60.0,
+        control_period_s: float = 10.0,
     ) -> None:
         self.plans = CollocationExecutive.from_plans(plans)
         if deputy not in self.plans.t_nodes_s:
             raise PlanningError(f"deputy '{deputy}' has no collocation plan")
         self.deputy = deputy
         self.gate = StateGate((chief, deputy), stale_after_s)
+        self.config = ExecutiveTiming(control_period_s, stale_after_s)
 
     def on_state(self, name: str, t_s: float, x: NDArray) -> None:
         self.gate.on_state(name, t_s, x)

@@ -225,6 +225,11 @@ def preflight(scenario: Scenario) -> list[str]:
             f"maneuver.method: the guidance node cannot fly '{method}' (it flies {flies}); "
             f"try `formation plan` or `formation simulate` for it"
         )
+    if kind == "formation":  # the demo judges each deputy against its own target
+        raise ScenarioError(
+            f"maneuver.method: the demo does not fly '{method}' yet; try `formation plan` or "
+            f"`formation simulate` for it"
+        )
     guided = [d.name for d in scenario.deputies if d.target is not None]
     for dep in guided:
         spec = scenario.guidance_spec(dep)

@@ -276,7 +276,12 @@ def _declare_scenario_and_method(node: Node) -> tuple[Scenario | None, str]:
             raise ParameterError(f"parameter scenario: {exc}") from None
     default = scenario.maneuver.method if scenario is not None else DEFAULT_METHOD
     method = _check_method(
-        declare(node, "method", default, "stm | stm_corrected | lyapunov | mean_oe_feedback")
+        declare(
+            node,
+            "method",
+            default,
+            "stm | stm_corrected | lyapunov | mean_oe_feedback | collocation",
+        )
     )
     return scenario, method
 
@@ -295,6 +300,10 @@ def node_class(*, context: object = None, cli_args: list[str] | None = None) -> 
         _, method = _declare_scenario_and_method(probe)
     finally:
         probe.destroy_node()
+    if methods.METHODS[method].kind == "formation":  # collocation: its own shell module
+        from formation_guidance.collocation_node import CollocationGuidanceNode
+
+        return CollocationGuidanceNode
     return ContinuousGuidanceNode if methods.is_continuous(method) else ImpulsiveGuidanceNode
 
 

@@ -67,7 +67,6 @@ METHODS: dict[str, Method] = {
             "Lim & Bang 2008",
             "Hermite-Simpson collocation NLP on Hill's equations for all deputies at once, "
             "collision avoidance, polygon PCO final configuration",
-            node=False,
         ),
         Method("none", "coast", "-", "no guidance: every spacecraft coasts", node=False),
     )

@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # Shells may import anything: node files, the demo, the CLI.
 SHELLS = {
     "formation_guidance/guidance_node.py",
+    "formation_guidance/collocation_node.py",
     "formation_guidance/viz_node.py",
     "formation_guidance/demo.py",
     "formation_guidance/cli.py",
