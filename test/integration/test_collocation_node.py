@@ -8,7 +8,7 @@ import copy
 import numpy as np
 import pytest
 import yaml
-from common import init_test_context, wait_for
+from common import init_test_context, start_test_node, stop_process, wait_for
 
 from formation_guidance.collocation_plan import CollocationGuidanceExecutive, plan_collocation
 from formation_guidance.propagator import propagate
@@ -78,3 +78,90 @@ def test_collocation_mode_commands_the_planned_control(tmp_path) -> None:
         node.destroy_node()
         test.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.slow
+def test_collocation_over_dds_lands_the_deputies_on_their_planned_states(tmp_path) -> None:
+    """formation-sim and one formation-guidance per deputy (mode collocation) as separate
+    processes in lockstep: every deputy ends near its planned final state."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from formation_guidance.frames import relative_state
+
+    data = copy.deepcopy(load_scenario("lim_bang_case1_triangle").source)
+    data["maneuver"]["collocation_nodes"] = 7
+    path = tmp_path / "case1.yaml"
+    path.write_text(yaml.safe_dump(data))
+    sc = load_scenario(path)
+    plans, _ = plan_collocation(sc)
+    names = [d.name for d in sc.deputies]
+    guidance = [
+        start_test_node(
+            f"guidance_{n}",
+            "formation_guidance.guidance_node",
+            {"scenario": str(path), "deputy": n, "lockstep": True},
+            log_dir=tmp_path,
+        )
+        for n in names
+    ]
+    sim = None
+    context = init_test_context()
+    node = rclpy.create_node("collocation_listener", context=context)
+    last: dict[str, object] = {}
+    table = {s.name: s for s in topics.topic_table(sc.chief_name, names)}
+    for n in [sc.chief_name, *names]:
+        s = table[topics.state_topic(n)]
+        node.create_subscription(
+            s.msg_class,
+            s.name,
+            lambda m, n=n: last.__setitem__(n, convert.state_from_odometry(m)),  # the latest
+            qos.rclpy_qos(s.qos),
+        )
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(node)
+    try:
+        for g, n in zip(guidance, names, strict=True):
+            g.wait_ready(
+                lambda n=n: (
+                    ex.spin_once(timeout_sec=0.05)
+                    or node.count_publishers(topics.accel_cmd_topic(n)) >= 1
+                ),
+                90,
+            )
+        sim = start_test_node(
+            "sim",
+            "formation_sim.sim_node",
+            {
+                "scenario": str(path),
+                "step_s": 20.0,
+                "lockstep": True,
+                "lockstep_nodes": [f"formation_guidance/{n}" for n in names],
+                "hold_timeout_s": 90.0,
+            },
+            log_dir=tmp_path,
+        )
+
+        def at_end():
+            ex.spin_once(timeout_sec=0.05)
+            ts = [last[n].t_s for n in (sc.chief_name, *names) if n in last]
+            return len(ts) == len(names) + 1 and min(ts) >= sc.t_final_s - 1e-6
+
+        wait_for(at_end, 180, message=lambda: (tmp_path / "sim.log").read_text()[-2000:])
+        wait_for(lambda: sim.poll() is not None, 30, message="sim did not exit")
+        assert sim.returncode == 0, (tmp_path / "sim.log").read_text()[-2000:]
+    finally:
+        for p in (sim, *guidance):
+            stop_process(p, timeout=10)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    chief = last[sc.chief_name]
+    assert chief.t_s == pytest.approx(sc.t_final_s, abs=1e-6)
+    for p in plans:
+        s = last[p.deputy]
+        rel = relative_state(chief.vector, s.vector, sc.gravity)
+        miss = np.linalg.norm(rel[:3] - p.target_lvlh_final[:3])
+        start = np.array(p.extra["collocation"]["x_lvlh_nodes"][0][:3])
+        travel = np.linalg.norm(p.target_lvlh_final[:3] - start)
+        assert miss < 0.05 * travel, (p.deputy, miss, travel)
