@@ -268,3 +268,28 @@ def test_method_and_formation_target_must_go_together(case1):
     plain = load_scenario("two_deputies_pco200_pco400")
     with pytest.raises(PlanningError, match="method collocation: the scenario has no formation"):
         plan_scenario(plain, "collocation")
+
+
+def test_state_bounds_are_added_where_the_solution_breaks_them():
+    # Eq. 5: without a bound the radial excursion reaches ~488 m; bounded at 450 m the plan
+    # keeps within it (added lazily, as a constraint) and costs more fuel.
+    prob = _problem(3, 6)
+    free = col.solve(prob)
+    assert np.abs(free.X[:, 1:, 0]).max() > 460.0
+    lim = np.full(6, 2e4)
+    lim[0] = 450.0
+    sol = col.solve(col.CollocationProblem(prob.x0, OMEGA, n_intervals=6, x_max=lim))
+    _check_plan(sol)
+    assert np.abs(sol.X[:, 1:, 0]).max() <= 450.0 * (1 + 1e-9)
+    assert sol.fuel_scaled.sum() > free.fuel_scaled.sum()
+
+
+def test_formation_errors_vanish_on_the_regular_polygon():
+    from formation_guidance.collocation_plan import formation_errors, si_state
+
+    prob = _problem(5, 4, final="inequality")
+    xs = np.array([col.pco_final_state(1000.0, 0.4 + 2 * math.pi * k / 5) for k in range(5)])
+    e = formation_errors(prob, si_state(xs, OMEGA))
+    assert max(e.values()) < 1e-9
+    xs[2, 1] += 3.0  # 3 m off in y
+    assert formation_errors(prob, si_state(xs, OMEGA))["radius_err_m"] > 1.0
