@@ -293,3 +293,46 @@ def test_formation_errors_vanish_on_the_regular_polygon():
     assert max(e.values()) < 1e-9
     xs[2, 1] += 3.0  # 3 m off in y
     assert formation_errors(prob, si_state(xs, OMEGA))["radius_err_m"] > 1.0
+
+
+def test_full_space_nlp_by_trust_constr_reaches_the_same_optimum():
+    # The NLP as posed (Eq. 4: states and controls, the defects of Eq. 14 as sparse linear
+    # constraints, the analytic sparse Jacobians of Eqs 15-21), solved by scipy's
+    # trust-constr from a perturbed start, agrees with the null-space SLSQP solve.
+    from scipy.optimize import LinearConstraint, NonlinearConstraint, minimize
+    from threadpoolctl import threadpool_limits
+
+    prob = _problem(3, 6)
+    ref = col.solve(prob)
+    lay, cons = prob.layout(), col.Constraints(prob)
+    s = prob.radius_m  # variables in radii
+    Qb = sp.block_diag([col.fuel_matrix(prob.n_intervals, prob.h)] * prob.n_sat).tocsr()
+    H = sp.block_diag([sp.csr_matrix((lay.n_x, lay.n_x)), 2 * Qb]).tocsr() * s**2
+
+    def cost(v):
+        u = v[lay.n_x :] * s
+        return u @ (Qb @ u)
+
+    d0 = col.defects(prob, np.zeros(lay.n_z)).ravel() / s
+    constraints = [
+        LinearConstraint(col.defect_jacobian(prob), -d0, -d0),
+        NonlinearConstraint(
+            lambda v: cons.equality(v * s), 0, 0, jac=lambda v: cons.equality_jac(v * s) * s
+        ),
+        NonlinearConstraint(
+            lambda v: cons.inequality(v * s),
+            0,
+            np.inf,
+            jac=lambda v: cons.inequality_jac(v * s) * s,
+        ),
+    ]
+    v0 = ref.z / s * (1 + 0.02 * np.random.default_rng(0).normal(size=lay.n_z))
+    with threadpool_limits(limits=1, user_api="blas"):  # as collocation.solve does
+        res = minimize(
+            cost, v0, jac=lambda v: H @ v, hess=lambda v: H, method="trust-constr",
+            constraints=constraints, options={"maxiter": 3000, "gtol": 1e-10, "xtol": 1e-12},
+        )  # fmt: skip
+    z = res.x * s
+    assert np.abs(col.defects(prob, z)).max() < 1e-6 * s
+    assert np.abs(cons.equality(z)).max() < 1e-6
+    np.testing.assert_allclose(cost(res.x), ref.fuel_scaled.sum(), rtol=1e-7)
