@@ -48,10 +48,12 @@ class SimNodeConfig:
 
 
 def default_lockstep_nodes(scenario) -> tuple[str, ...]:
-    """Lockstep ids when none are given: one formation-guidance per deputy with a target."""
+    """Lockstep ids when none are given: one formation-guidance per guided deputy (with a
+    target, or every deputy of a formation_target)."""
     if scenario.maneuver.method == "none":
         return ()
-    return tuple(f"formation_guidance/{d.name}" for d in scenario.deputies if d.target)
+    together = scenario.formation_target is not None  # collocation: every deputy is guided
+    return tuple(f"formation_guidance/{d.name}" for d in scenario.deputies if d.target or together)
 
 
 class SimNode(Node):
@@ -213,7 +215,8 @@ class SimNode(Node):
             missing = [
                 d.name
                 for d in self.scenario.deputies
-                if d.target is not None and d.name not in heard
+                if (d.target is not None or self.scenario.formation_target is not None)
+                and d.name not in heard
             ]
             if wanted and missing:
                 return f"waiting for {what} of {', '.join(missing)}"

@@ -135,8 +135,7 @@ def test_collocation_over_dds_lands_the_deputies_on_their_planned_states(tmp_pat
             {
                 "scenario": str(path),
                 "step_s": 20.0,
-                "lockstep": True,
-                "lockstep_nodes": [f"formation_guidance/{n}" for n in names],
+                "lockstep": True,  # waits for every deputy's guidance by default
                 "hold_timeout_s": 90.0,
             },
             log_dir=tmp_path,
