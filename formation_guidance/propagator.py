@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
+from formation_guidance import dop853_tableau
 from formation_guidance.errors import PropagationError
 from formation_guidance.gravity import GravityModel, gravity_accel, zonal_coefficients
 
@@ -200,10 +200,7 @@ def _segments(
 def _tableau(method: str) -> tuple[NDArray, NDArray, NDArray | None, NDArray | None]:
     """Butcher tableau (A, B) and DOP853's two error weightings (None for RK4)."""
     if method == "dop853":
-        from scipy.integrate._ivp import dop853_coefficients as dop
-
-        n = dop.N_STAGES
-        return dop.A[:n, :n], dop.B, dop.E5, dop.E3
+        return dop853_tableau.tableau()
     A = np.zeros((4, 4))
     A[1, 0] = A[2, 1] = 0.5
     A[3, 2] = 1.0
@@ -545,7 +542,12 @@ def _scipy_case(
     settings: IntegratorSettings,
     names: Sequence[str] | None = None,
 ) -> tuple[NDArray, int]:
-    """scipy DOP853 per segment, one case (seg has M = 1): the independent reference."""
+    """scipy DOP853 per segment, one case (seg has M = 1): the independent reference.
+
+    scipy.integrate is imported here, not at module load: it costs ~0.4 s of every process.
+    """
+    from scipy.integrate import solve_ivp
+
     n_sc = y0.shape[1]
     bounds, thrust = seg.bounds[0], seg.thrust[0]
     states = np.empty((1, bounds.size, n_sc, 6))
