@@ -11,6 +11,10 @@ ROS = [
     "ros-jazzy-common-interfaces",
     "ros-jazzy-std-srvs",
 ]
+# Optional: the compiled Taylor propagator kernel (formation_guidance/taylor_kernel.py).
+FAST = ["heyoka>=7.0"]
+# Optional: `formation campaign` (Parquet results, Dask executor).
+CAMPAIGN = ["pyarrow>=15", "dask[distributed]>=2024.1"]
 TEST = [
     "pytest>=8",
     "hypothesis>=6.100",
@@ -40,7 +44,12 @@ setup(
         "zstandard>=0.22",
         "matplotlib>=3.8",
     ],
-    extras_require={"ros": ROS, "test": ROS + TEST},
+    extras_require={
+        "ros": ROS,
+        "fast": FAST,
+        "campaign": CAMPAIGN,
+        "test": ROS + TEST + FAST + CAMPAIGN,
+    },
     zip_safe=True,
     maintainer="formation-guidance developers",
     maintainer_email="dev@formation-guidance.invalid",

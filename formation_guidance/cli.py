@@ -61,7 +61,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.plan:
         data = json.loads(Path(args.plan).read_text())
         plans = [plan_from_dict(d) for d in data.get("plans", [data])]
-    result = simulate_scenario(scenario, plans, args.method)
+    integrator = None
+    if args.integrator == "taylor":
+        from formation_guidance.propagator import IntegratorSettings
+
+        integrator = IntegratorSettings("taylor", rtol=1e-15)
+    result = simulate_scenario(scenario, plans, args.method, integrator)
     text = json.dumps(result, indent=2) + "\n"
     if args.output:
         Path(args.output).write_text(text)
@@ -167,6 +172,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"{' | '.join(methods.names())} (default: the scenario's; not with --plan)",
     )
     p.add_argument("-o", "--output", default=None, help="result JSON path (default stdout)")
+    p.add_argument(
+        "--integrator",
+        default="dop853",
+        choices=("dop853", "taylor"),
+        help="dop853 (default: the plans' own) | taylor (compiled, extra 'fast'; ~100x faster "
+        "on long coasts)",
+    )
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("elements", help="osculating and Brouwer mean elements of an ECI state")
     p.add_argument(

@@ -17,19 +17,23 @@ from numpy.typing import NDArray
 from formation_guidance import methods
 from formation_guidance.frames import relative_state
 from formation_guidance.planning import PLAN_INTEGRATOR, Plan
-from formation_guidance.propagator import propagate
+from formation_guidance.propagator import IntegratorSettings, propagate
 from formation_guidance.scenario import Scenario
 from formation_sim.closed_loop import fly_continuous
 
 
 def simulate_scenario(
-    scenario: Scenario, plans: list[Plan] | None = None, method: str | None = None
+    scenario: Scenario,
+    plans: list[Plan] | None = None,
+    method: str | None = None,
+    integrator: IntegratorSettings | None = None,
 ) -> dict[str, Any]:
     """Fly the scenario to the end and return the result JSON (docs/result_json.md).
 
     With ``plans`` their burns are flown; otherwise ``method`` (default: the scenario's) is
     planned now (impulsive, ``formation_guidance.offline.plan_scenario``), flown closed loop
-    (continuous) or not at all (coast)."""
+    (continuous) or not at all (coast). ``integrator`` (default PLAN_INTEGRATOR, with which
+    plans predict) flies impulsive plans and coasts, e.g. the compiled ``taylor`` kernel."""
     name = methods.method(method or scenario.maneuver.method, "method").name
     kind = methods.METHODS[name].kind
     if plans is None and kind == "continuous":
@@ -45,7 +49,8 @@ def simulate_scenario(
     for p in plans:
         burns += p.burns_on(scenario.deputy_index(p.deputy))
     t_final = max([scenario.t_final_s, *(p.t_final_s for p in plans)])
-    traj = propagate(states0, 0.0, t_final, scenario.gravity, burns, PLAN_INTEGRATOR)
+    settings = integrator or PLAN_INTEGRATOR
+    traj = propagate(states0, 0.0, t_final, scenario.gravity, burns, settings)
     final = traj.final
     result = _result(scenario, flown, t_final, final)
     by_deputy = {p.deputy: p for p in plans}

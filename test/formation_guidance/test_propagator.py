@@ -297,3 +297,62 @@ def test_zero_length_propagation_returns_the_initial_state() -> None:
     for method in ("picard", "dop853", "rk4"):
         tr = propagate(y0, 5.0, 5.0, model, settings=IntegratorSettings(method))
         np.testing.assert_array_equal(tr.final[0], y0)
+
+
+# --- the optional compiled kernel (heyoka, extra ``fast``) against the numpy reference ------
+
+
+def test_taylor_kernel_agrees_with_numpy_dop853(canx, extended_reference) -> None:
+    """One orbit, two finite burns, J2-J6: heyoka's Taylor integrator at tol 1e-15 against
+    the extended-precision numpy DOP853, and against the float64 numpy DOP853."""
+    pytest.importorskip("heyoka")
+    sc, y0, period = canx
+    got = propagate(y0, 0.0, period, sc.gravity, BURNS, IntegratorSettings("taylor", 1e-15))
+    assert got.info["integrator"].startswith("Taylor")
+    assert np.abs(got.final[:, :3] - extended_reference[:, :3]).max() < 1e-6
+    assert np.abs(got.final[:, 3:] - extended_reference[:, 3:]).max() < 1e-9
+    numpy_dop = propagate(y0, 0.0, period, sc.gravity, BURNS, SCIPY_TIGHT).final
+    assert np.abs(got.final[:, :3] - numpy_dop[:, :3]).max() < 1e-5
+
+
+def test_taylor_kernel_long_coast_and_ensemble(canx) -> None:
+    """Five orbits coasting: the kernel and the numpy DOP853 agree to far below 1 mm; an
+    ensemble through the kernel equals its single cases."""
+    pytest.importorskip("heyoka")
+    sc, y0, period = canx
+    taylor = IntegratorSettings("taylor", 1e-15)
+    ref = propagate(y0, 0.0, 5 * period, sc.gravity, (), SCIPY_TIGHT).final
+    got = propagate(y0, 0.0, 5 * period, sc.gravity, (), taylor).final
+    assert np.abs(got[:, :3] - ref[:, :3]).max() < 1e-4
+    cases = [[BURNS[0]], [BURNS[1]], []]
+    ens = propagate_ensemble(y0, 0.0, period, sc.gravity, cases, taylor)
+    for m, burns in enumerate(cases):
+        one = propagate(y0, 0.0, period, sc.gravity, burns, taylor).final
+        np.testing.assert_array_equal(ens[m], one)
+
+
+def test_taylor_first_compile_is_announced_once(tmp_path) -> None:
+    """A first run says it is compiling (stderr); the next process finds the disk cache."""
+    pytest.importorskip("heyoka")
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from formation_guidance.gravity import GravityModel\n"
+        "from formation_guidance.propagator import IntegratorSettings, propagate\n"
+        "y = np.array([[7e6, 0, 0, 0, 7.5e3, 0]])\n"
+        "print(propagate(y, 0, 100, GravityModel.with_degrees([2]), (),\n"
+        "      IntegratorSettings('taylor', 1e-12)).final[0, 0])\n"
+    )
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        )
+        for _ in range(2)
+    ]
+    assert "compiling the Taylor integrator" in runs[0].stderr
+    assert "compiling" not in runs[1].stderr
+    assert runs[0].stdout == runs[1].stdout
