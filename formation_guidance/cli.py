@@ -126,6 +126,48 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     )
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    if args.campaign_command == "run":
+        from formation_sim.campaign import (
+            format_summary,
+            load_campaign,
+            run_campaign,
+            write_results,
+        )
+
+        campaign = load_campaign(args.campaign)
+        result = run_campaign(campaign, args.executor, args.workers, args.scheduler)
+        path = write_results(result, campaign, args.output)
+        print(format_summary(result.summary))
+        print(f"rows: {args.output}  summary: {path}", file=sys.stderr)
+        return 0
+    from formation_sim.campaign_report import write_report
+
+    for path in write_report(args.results, args.out_dir, args.studies):
+        print(path)
+    return 0
+
+
+def _add_campaign_commands(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="campaign_command", required=True)
+    run = sub.add_parser("run", help="fly a campaign file's samples, write Parquet + summary")
+    run.add_argument("campaign", help="campaign YAML (docs/campaign.md)")
+    run.add_argument("-o", "--output", required=True, help="results Parquet path")
+    run.add_argument(
+        "--executor", default="local", choices=("local", "processes", "dask"), help="default local"
+    )
+    run.add_argument("--workers", type=int, default=None, help="processes / Dask workers")
+    run.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+    rep = sub.add_parser("report", help="histograms and the Eyer & Damaren studies, PNG")
+    rep.add_argument("results", help="results Parquet written by `formation campaign run`")
+    rep.add_argument("--out-dir", default=None, help="PNG folder (default: OUT_report)")
+    rep.add_argument(
+        "--studies",
+        default="table6,pareto,map",
+        help="comma list of table6, pareto, map, robust, or none (default table6,pareto,map)",
+    )
+
+
 def _cmd_bag(args: argparse.Namespace) -> int:
     from formation_guidance.bag_cli import run_bag_command
 
@@ -193,6 +235,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_elements)
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)
+    p = sub.add_parser("campaign", help="Monte Carlo campaigns: run (Parquet) and report (PNG)")
+    _add_campaign_commands(p)
+    p.set_defaults(func=_cmd_campaign)
     p = sub.add_parser("bag", help="inspect, check, plot, export or diff a recorded bag")
     from formation_guidance.bag_cli import add_bag_commands
 

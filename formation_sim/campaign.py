@@ -1,0 +1,601 @@
+"""Monte Carlo campaigns of an impulsive manoeuvre (docs/campaign.md, the contract).
+
+A campaign flies one deputy's planned manoeuvre ``samples`` times under dispersions: burn
+start times, thrust magnitude and pointing, chief semi-major axis, formation size and, with
+``replan``, navigation errors on the states guidance plans from. Every sample draws its
+inputs from its own generator, ``SeedSequence(seed, spawn_key=(i,))`` (the i-th child of
+``SeedSequence(seed).spawn``), and samples are flown in fixed chunks of ``chunk`` samples,
+one vectorised ``propagate_ensemble`` call per chunk. Neither depends on the executor or the
+number of workers, so a seed gives the same rows everywhere (bit for bit on one machine).
+
+Executors: ``local`` (the chunks in this process), ``processes`` (a local process pool; a
+pool that loses a worker is replaced and the unfinished chunks run again), ``dask`` (a Dask
+distributed client: a scheduler address, or a LocalCluster on 127.0.0.1 without dashboard;
+Dask reschedules the tasks of a lost worker, ``retries`` covers errors). Results are keyed
+by chunk, so a chunk run twice is stored once and a lost chunk is run again: no sample is
+lost or duplicated.
+
+Burns are executed as the simulator executes a schedule: the planned constant ECI
+acceleration, its start shifted, its magnitude scaled and its direction rotated, for the
+commanded duration (the part outside the manoeuvre window is not flown). The six errors are
+LVLH [x~, v~] at t_f against the plan's target (Eyer & Damaren 2009 Eq. 7).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+from formation_guidance import methods
+from formation_guidance.elements import eci_from_elements, elements_from_eci
+from formation_guidance.errors import FormationError, PlanningError, ScenarioError
+from formation_guidance.frames import eci_from_lvlh, relative_state
+from formation_guidance.gravity import gravity_accel
+from formation_guidance.planning import Plan, plan_maneuver
+from formation_guidance.problem import tolerance_excess
+from formation_guidance.propagator import Burn, propagate_ensemble
+from formation_guidance.scenario import REQUIRED, Key, Scenario, Section, check_section
+from formation_guidance.scenario import load_scenario as _load_scenario
+from formation_guidance.two_impulse import rotation_about
+
+EXECUTORS = ("local", "processes", "dask")
+_NONNEG = {"lo": 0.0}
+
+CAMPAIGN_SECTION = Section(
+    "campaign",
+    "the campaign (the file's one top-level key)",
+    (
+        Key("scenario", "string", "built-in scenario name, or path (relative to the file)",
+            REQUIRED),
+        Key("method", "method", "impulsive method to plan with", shown="the scenario's"),
+        Key("deputy", "name", "the deputy flown", shown="the first deputy with a target"),
+        Key("samples", "integer", "number of samples", REQUIRED, lo=1),
+        Key("seed", "integer", "seed of the per-sample generators", 0, lo=0),
+        Key("dispersions", "mapping", "1-sigma Gaussian dispersions (below)", shown="{}"),
+        Key("replan", "bool", "plan every sample from its dispersed navigation states",
+            False),
+        Key("chunk", "integer", "samples per task (fixed: rows do not depend on it being "
+            "split across workers)", 250, lo=1),
+    ),
+)  # fmt: skip
+DISPERSIONS_SECTION = Section(
+    "campaign.dispersions",
+    "Gaussian 1-sigma values; absent or 0: not dispersed",
+    (
+        Key("burn_start_s", "number", "start time of each burn", 0.0, **_NONNEG),
+        Key("thrust_magnitude_frac", "number", "thrust magnitude of each burn, fraction",
+            0.0, **_NONNEG),
+        Key("pointing_deg", "number", "thrust direction of each burn, per axis normal to it",
+            0.0, **_NONNEG),
+        Key("nav_pos_m", "number", "navigation position error per axis (chief and deputy "
+            "ECI) on the states guidance plans from; only with replan", 0.0, **_NONNEG),
+        Key("nav_vel_mps", "number", "navigation velocity error per axis, as nav_pos_m",
+            0.0, **_NONNEG),
+        Key("chief_a_m", "number", "chief's initial osculating semi-major axis", 0.0,
+            **_NONNEG),
+        Key("formation_scale_frac", "number", "deputy's initial LVLH state scaled by 1 + "
+            "this (formation size)", 0.0, **_NONNEG),
+    ),
+)  # fmt: skip
+DISPERSION_KEYS = tuple(k.name for k in DISPERSIONS_SECTION.keys)
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign file (docs/campaign.md)."""
+
+    scenario: Scenario
+    method: str
+    deputy: str
+    samples: int
+    seed: int = 0
+    dispersions: dict[str, float] = field(default_factory=dict)
+    replan: bool = False
+    chunk: int = 250
+    source: dict[str, Any] = field(default_factory=dict)
+
+    def sigma(self, name: str) -> float:
+        return float(self.dispersions.get(name, 0.0))
+
+
+def parse_campaign(data: Any, base_dir: Path | None = None) -> Campaign:
+    """A Campaign from the parsed YAML document; ScenarioError naming the bad key."""
+    if not isinstance(data, dict) or set(data) != {"campaign"}:
+        got = sorted(data) if isinstance(data, dict) else type(data).__name__
+        raise ScenarioError(
+            f"campaign file: must have the one top-level key 'campaign', got {got}"
+        )
+    vals = check_section(data["campaign"], CAMPAIGN_SECTION, "campaign")
+    disp = check_section(vals.get("dispersions", {}), DISPERSIONS_SECTION, "campaign.dispersions")
+    source = vals["scenario"]
+    path = Path(source)
+    if base_dir is not None and not path.is_absolute() and (base_dir / path).is_file():
+        source = str(base_dir / path)
+    try:
+        scenario = _load_scenario(source)
+    except ScenarioError as exc:
+        raise ScenarioError(f"campaign.scenario: {exc}") from None
+    method = vals.get("method", scenario.maneuver.method)
+    if methods.METHODS[method].kind != "impulsive":
+        raise ScenarioError(
+            f"campaign.method: must be an impulsive method "
+            f"({', '.join(methods.names('impulsive'))}), got {method!r}"
+        )
+    guided = [d.name for d in scenario.deputies if d.target is not None]
+    deputy = vals.get("deputy", guided[0] if guided else None)
+    if deputy not in guided:
+        raise ScenarioError(
+            f"campaign.deputy: must be a deputy with a target ({guided}), got {deputy!r}"
+        )
+    return Campaign(
+        scenario=scenario,
+        method=method,
+        deputy=deputy,
+        samples=vals["samples"],
+        seed=vals.get("seed", 0),
+        dispersions={k: float(disp.get(k, 0.0)) for k in DISPERSION_KEYS},
+        replan=vals.get("replan", False),
+        chunk=vals.get("chunk", 250),
+        source=data,
+    )
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Load and validate a campaign YAML file; every failure is one ScenarioError line."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"campaign file '{path}' not found")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ScenarioError(
+            f"{path}: not a valid YAML file: {' '.join(str(exc).split())}"
+        ) from None
+    return parse_campaign(data, path.parent)
+
+
+# --- the samples ------------------------------------------------------------------------
+
+# Layout of a sample's standard normal draws: navigation (chief r, v; deputy r, v), chief
+# da, formation scale, then per burn (start, magnitude, two pointing components).
+_NAV, _DA, _SCALE, _BURN0, _PER_BURN = slice(0, 12), 12, 13, 14, 4
+
+
+def sample_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of sample ``index``: SeedSequence(seed).spawn(...)[index] without
+    spawning the others."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
+
+
+def sample_normals(seed: int, index: int, n_burns: int) -> NDArray:
+    """The standard normal draws of one sample (14 + 4 n_burns), in the fixed layout."""
+    return sample_rng(seed, index).standard_normal(_BURN0 + _PER_BURN * n_burns)
+
+
+@dataclass(frozen=True)
+class Context:
+    """What every task needs (shipped once per task: a few kB)."""
+
+    campaign: Campaign
+    nominal: Plan
+    states0: NDArray  # (1 + N, 6) the scenario's initial states
+    deputy_index: int
+
+
+def _perpendicular_basis(d: NDArray) -> tuple[NDArray, NDArray]:
+    """Two unit vectors normal to d and to each other (deterministic)."""
+    helper = np.eye(3)[int(np.argmin(np.abs(d)))]
+    e1 = np.cross(d, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(d, e1)
+
+
+def dispersed_burns(
+    burns: Sequence[Burn], z_burns: NDArray, disp: dict[str, float], index: int = 1
+) -> list[Burn]:
+    """The burns as flown: start + sigma z0, acceleration (1 + sigma z1) times the ECI
+    direction rotated by sigma (z2 e1 + z3 e2) (e1, e2 normal to the thrust); duration as
+    commanded. Burns beyond the drawn ones fly as planned."""
+    out = []
+    for k, b in enumerate(burns):
+        a = np.asarray(b.accel_eci_mps2, float)
+        if k < len(z_burns) and np.linalg.norm(a) > 0:
+            z = z_burns[k]
+            d = a / np.linalg.norm(a)
+            e1, e2 = _perpendicular_basis(d)
+            phi = math.radians(disp["pointing_deg"]) * (z[2] * e1 + z[3] * e2)
+            angle = float(np.linalg.norm(phi))
+            if angle > 0:
+                a = rotation_about(phi, angle) @ a
+            a = a * (1.0 + disp["thrust_magnitude_frac"] * z[1])
+            b = dataclasses.replace(
+                b, t_start_s=b.t_start_s + disp["burn_start_s"] * z[0], accel_eci_mps2=a
+            )
+        out.append(b.on(index))
+    return out
+
+
+def dispersed_initial(ctx: Context, z: NDArray) -> NDArray:
+    """True initial (chief, deputy) states of a sample: chief a + sigma z, deputy's LVLH
+    state scaled by 1 + sigma z (the nominal states where both sigmas are 0)."""
+    camp, model = ctx.campaign, ctx.campaign.scenario.gravity
+    chief, deputy = ctx.states0[0].copy(), ctx.states0[ctx.deputy_index].copy()
+    da, scale = camp.sigma("chief_a_m") * z[_DA], camp.sigma("formation_scale_frac") * z[_SCALE]
+    if da == 0.0 and scale == 0.0:
+        return np.array([chief, deputy])
+    rel = relative_state(chief, deputy, model) * (1.0 + scale)
+    if da != 0.0:
+        el = elements_from_eci(chief[:3], chief[3:], model.mu)
+        r, v = eci_from_elements(dataclasses.replace(el, a_m=el.a_m + da), model.mu)
+        chief = np.concatenate([r, v])
+    r_d, v_d = eci_from_lvlh(
+        chief[:3], chief[3:], rel[:3], rel[3:], gravity_accel(chief[:3], model)
+    )
+    return np.array([chief, np.concatenate([r_d, v_d])])
+
+
+def _window_dv(burns: Sequence[Burn], t0: float, tf: float) -> float:
+    return float(sum(p.dv_mps for b in burns if (p := b.within(t0, tf)) is not None))
+
+
+def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
+    """Rows of samples [start, stop): columns of equal length (docs/campaign.md)."""
+    camp, nominal = ctx.campaign, ctx.nominal
+    model = camp.scenario.gravity
+    n_burns = len(nominal.burns)
+    disp = {k: camp.sigma(k) for k in DISPERSION_KEYS}
+    spec = camp.scenario.guidance_spec(camp.deputy, camp.method)
+    idx = np.arange(start, stop)
+    z_all = np.array([sample_normals(camp.seed, int(i), n_burns) for i in idx])
+    nav_sig = np.r_[np.full(3, disp["nav_pos_m"]), np.full(3, disp["nav_vel_mps"])]
+    states0, burn_sets, targets, plan_s, planned, t_fin = [], [], [], [], [], []
+    for z in z_all:
+        truth = dispersed_initial(ctx, z)
+        plan, ok, wall = nominal, True, 0.0
+        if camp.replan:
+            nav = truth + np.tile(nav_sig, 2).reshape(2, 6) * z[_NAV].reshape(2, 6)
+            t = time.perf_counter()
+            try:
+                plan = plan_maneuver(spec, nav[0], nav[1], nominal.t0_s)
+            except PlanningError:
+                ok = False
+            wall = time.perf_counter() - t
+        z_b = z[_BURN0:].reshape(n_burns, _PER_BURN)
+        states0.append(truth)
+        burn_sets.append(dispersed_burns(plan.burns, z_b, disp) if ok else [])
+        targets.append(plan.target_lvlh_final)
+        plan_s.append(wall)
+        planned.append(ok)
+        t_fin.append(plan.t_final_s)
+    t0, tf = nominal.t0_s, max(t_fin)
+    final = propagate_ensemble(np.array(states0), t0, tf, model, burn_sets)
+    rel = np.array([relative_state(f[0], f[1], model) for f in final])
+    err = rel - np.array(targets)
+    err[~np.array(planned)] = np.nan
+    dv = np.array([_window_dv(b, t0, tf) for b in burn_sets])
+    with np.errstate(invalid="ignore"):
+        met = tolerance_excess(err, spec.pos_tol_m, spec.vel_tol_mps) <= 0.0
+    rows: dict[str, NDArray] = {"sample": idx}
+    sig = {"chief_da_m": ("chief_a_m", _DA), "formation_scale": ("formation_scale_frac", _SCALE)}
+    for col, (key, j) in sig.items():
+        rows[col] = disp[key] * z_all[:, j]
+    for k, who in enumerate(("chief", "deputy")):
+        for j, axis in enumerate("xyz"):
+            rows[f"nav_{who}_r{axis}_m"] = disp["nav_pos_m"] * z_all[:, 6 * k + j]
+            rows[f"nav_{who}_v{axis}_mps"] = disp["nav_vel_mps"] * z_all[:, 6 * k + 3 + j]
+    for k in range(n_burns):
+        zb = z_all[:, _BURN0 + _PER_BURN * k : _BURN0 + _PER_BURN * (k + 1)]
+        rows[f"burn{k + 1}_dt_s"] = disp["burn_start_s"] * zb[:, 0]
+        rows[f"burn{k + 1}_magnitude_frac"] = disp["thrust_magnitude_frac"] * zb[:, 1]
+        rows[f"burn{k + 1}_pointing_deg"] = disp["pointing_deg"] * np.hypot(zb[:, 2], zb[:, 3])
+    rows["dv_mps"] = dv
+    rows["Ex_m"] = np.linalg.norm(err[:, :3], axis=1)
+    rows["Ev_mps"] = np.linalg.norm(err[:, 3:], axis=1)
+    for j, name in enumerate(("x_err_m", "y_err_m", "z_err_m", "vx_err_mps", "vy_err_mps",
+                              "vz_err_mps")):  # fmt: skip
+        rows[name] = err[:, j]
+    rows["constraints_met"] = met
+    rows["planned"] = np.array(planned)
+    rows["plan_time_s"] = np.array(plan_s)
+    return rows
+
+
+# --- executors ---------------------------------------------------------------------------
+
+
+def chunks(samples: int, chunk: int) -> list[tuple[int, int]]:
+    """The fixed sample ranges [a, b) of a campaign (the same for every executor)."""
+    return [(a, min(a + chunk, samples)) for a in range(0, samples, chunk)]
+
+
+class Progress:
+    """A one-line progress report on stderr, at most every ``every_s`` (silent for runs that
+    finish sooner)."""
+
+    def __init__(self, total: int, every_s: float = 2.0, stream=None) -> None:
+        self.total, self.done, self.every_s = total, 0, every_s
+        self.stream = sys.stderr if stream is None else stream
+        self.t0 = self.last = time.perf_counter()
+
+    def __call__(self, n: int) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if now - self.last >= self.every_s or (
+            self.done == self.total and now - self.t0 > self.every_s
+        ):
+            rate = self.done / max(now - self.t0, 1e-9)
+            left = (self.total - self.done) / rate if rate > 0 else math.inf
+            self.stream.write(
+                f"campaign: {self.done}/{self.total} samples ({100 * self.done / self.total:.0f}%)"
+                f", {rate:.0f}/s, ~{left:.0f} s left\n"
+            )
+            self.stream.flush()
+            self.last = now
+
+
+def _run_local(ctx: Context, tasks, progress) -> dict[int, dict]:
+    out = {}
+    for cid, (a, b) in enumerate(tasks):
+        out[cid] = run_chunk(ctx, a, b)
+        progress(b - a)
+    return out
+
+
+MAX_POOL_RESTARTS = 3
+
+
+def _run_processes(ctx: Context, tasks, progress, workers: int | None) -> dict[int, dict]:
+    """A process pool; when a worker dies the pool breaks, the finished chunks are kept and
+    the others run again in a new pool (at most MAX_POOL_RESTARTS times)."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    out: dict[int, dict] = {}
+    for _ in range(MAX_POOL_RESTARTS + 1):
+        todo = [cid for cid in range(len(tasks)) if cid not in out]
+        if not todo:
+            break
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futs = {pool.submit(run_chunk, ctx, *tasks[cid]): cid for cid in todo}
+            try:
+                for fut in as_completed(futs):
+                    cid = futs[fut]
+                    out[cid] = fut.result()
+                    progress(tasks[cid][1] - tasks[cid][0])
+            except BrokenProcessPool:
+                print(
+                    f"campaign: a worker died; re-running {len(tasks) - len(out)} chunks",
+                    file=sys.stderr,
+                )
+    if len(out) != len(tasks):
+        raise FormationError(f"campaign: workers kept dying ({len(tasks) - len(out)} chunks lost)")
+    return out
+
+
+def _run_dask(
+    ctx: Context, tasks, progress, workers: int | None, scheduler: str | None
+) -> dict[int, dict]:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:
+        raise FormationError(
+            "--executor dask needs dask.distributed: pip install 'formation-guidance[campaign]'"
+        ) from exc
+    cluster = None
+    if scheduler:
+        client = Client(scheduler, timeout="20s")
+    else:
+        cluster = LocalCluster(
+            n_workers=workers or 2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+        client = Client(cluster)
+    try:
+        shared = client.scatter(ctx, broadcast=True)
+        futs = [
+            client.submit(run_chunk, shared, a, b, key=f"campaign-chunk-{cid}-{ctx.campaign.seed}",
+                          retries=3, pure=False)
+            for cid, (a, b) in enumerate(tasks)
+        ]  # fmt: skip
+        index = {f.key: cid for cid, f in enumerate(futs)}
+        out = {}
+        for fut, rows in as_completed(futs, with_results=True):
+            cid = index[fut.key]
+            out.setdefault(cid, rows)  # a chunk finished twice is stored once
+            progress(tasks[cid][1] - tasks[cid][0])
+        return out
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+@dataclass
+class CampaignResult:
+    """Rows (columns of equal length, sorted by sample), the nominal plan, the summary."""
+
+    rows: dict[str, NDArray]
+    nominal: Plan
+    summary: dict[str, Any]
+
+
+def nominal_plan(campaign: Campaign) -> Plan:
+    """The campaign's plan from the scenario's initial states."""
+    sc = campaign.scenario
+    x = sc.initial_states()
+    spec = sc.guidance_spec(campaign.deputy, campaign.method)
+    return plan_maneuver(spec, x[0], x[sc.deputy_index(campaign.deputy)])
+
+
+def run_campaign(
+    campaign: Campaign,
+    executor: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[int], None] | None = None,
+    nominal: Plan | None = None,
+) -> CampaignResult:
+    """Fly every sample; the rows do not depend on ``executor`` or ``workers``."""
+    if executor not in EXECUTORS:
+        raise FormationError(
+            f"--executor: must be one of {', '.join(EXECUTORS)}, got {executor!r}"
+        )
+    if scheduler and executor != "dask":
+        raise FormationError("--scheduler: only with --executor dask")
+    if workers is not None and workers < 1:
+        raise FormationError(f"--workers: must be >= 1, got {workers}")
+    sc = campaign.scenario
+    nominal = nominal or nominal_plan(campaign)
+    ctx = Context(campaign, nominal, sc.initial_states(), sc.deputy_index(campaign.deputy))
+    tasks = chunks(campaign.samples, campaign.chunk)
+    progress = progress or Progress(campaign.samples)
+    t = time.perf_counter()
+    if executor == "local":
+        parts = _run_local(ctx, tasks, progress)
+    elif executor == "processes":
+        parts = _run_processes(ctx, tasks, progress, workers)
+    else:
+        parts = _run_dask(ctx, tasks, progress, workers, scheduler)
+    wall = time.perf_counter() - t
+    rows = {k: np.concatenate([parts[c][k] for c in range(len(tasks))]) for k in parts[0]}
+    summary = summarize(campaign, rows, nominal)
+    summary["run"] = {"executor": executor, "workers": workers, "chunks": len(tasks),
+                      "wall_s": wall}  # fmt: skip
+    return CampaignResult(rows, nominal, summary)
+
+
+PERCENTILES = (5, 50, 95, 99)
+
+
+def summarize(campaign: Campaign, rows: dict[str, NDArray], nominal: Plan) -> dict[str, Any]:
+    """Percentiles of Ex and dv, fraction meeting the tolerances (of all samples)."""
+    spec = campaign.scenario.guidance_spec(campaign.deputy, campaign.method)
+
+    def pct(v: NDArray) -> dict[str, float]:
+        v = v[np.isfinite(v)]
+        if not v.size:
+            return {f"p{p}": math.nan for p in PERCENTILES} | {"mean": math.nan, "max": math.nan}
+        out = {f"p{p}": float(np.percentile(v, p)) for p in PERCENTILES}
+        return out | {"mean": float(v.mean()), "max": float(v.max())}
+
+    return {
+        "scenario": campaign.scenario.name,
+        "method": campaign.method,
+        "deputy": campaign.deputy,
+        "samples": int(rows["sample"].size),
+        "seed": campaign.seed,
+        "replan": campaign.replan,
+        "dispersions": dict(campaign.dispersions),
+        "pos_tol_m": spec.pos_tol_m,
+        "vel_tol_mps": spec.vel_tol_mps,
+        "nominal": {"dv_mps": nominal.predicted.dv_total_mps, "Ex_m": nominal.predicted.Ex_m},
+        "Ex_m": pct(rows["Ex_m"]),
+        "dv_mps": pct(rows["dv_mps"]),
+        "fraction_met": float(np.mean(rows["constraints_met"])),
+        "fraction_planned": float(np.mean(rows["planned"])),
+    }
+
+
+# --- results on disk ---------------------------------------------------------------------
+
+META_KEY = b"formation_campaign"
+
+
+def summary_path(out: str | Path) -> Path:
+    """The summary JSON beside the Parquet file: OUT.parquet -> OUT.summary.json."""
+    out = Path(out)
+    return out.with_name(out.stem + ".summary.json")
+
+
+def write_results(result: CampaignResult, campaign: Campaign, out: str | Path) -> Path:
+    """Parquet (one row per sample; the campaign, nominal plan and summary in its metadata)
+    and the summary JSON beside it. Returns the summary path."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError as exc:
+        raise FormationError(
+            "campaign results need pyarrow: pip install 'formation-guidance[campaign]'"
+        ) from exc
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    table = pa.table({k: pa.array(v) for k, v in result.rows.items()})
+    meta = {
+        "campaign": _jsonable(campaign.source),
+        "scenario_source": campaign.scenario.source,
+        "nominal_plan": result.nominal.to_dict(),
+        "summary": result.summary,
+    }
+    table = table.replace_schema_metadata({META_KEY: json.dumps(_jsonable(meta))})
+    pq.write_table(table, out)
+    path = summary_path(out)
+    path.write_text(json.dumps(_jsonable(result.summary), indent=2) + "\n")
+    return path
+
+
+def read_results(path: str | Path) -> tuple[dict[str, NDArray], dict[str, Any]]:
+    """Rows and metadata of a campaign Parquet file."""
+    try:
+        import pyarrow.parquet as pq
+    except ImportError as exc:
+        raise FormationError("reading campaign results needs pyarrow (extra 'campaign')") from exc
+    path = Path(path)
+    if not path.is_file():
+        raise FormationError(f"{path}: no such campaign result")
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:  # pyarrow raises its own ArrowInvalid for non-Parquet files
+        raise FormationError(f"{path}: not a Parquet file ({exc})") from None
+    meta = (table.schema.metadata or {}).get(META_KEY)
+    if meta is None:
+        raise FormationError(f"{path}: not a campaign result (no '{META_KEY.decode()}' metadata)")
+    rows = {name: table.column(name).to_numpy() for name in table.column_names}
+    return rows, json.loads(meta)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """The summary as a few lines for the terminal."""
+    ex, dv = summary["Ex_m"], summary["dv_mps"]
+    run = summary.get("run", {})
+    return "\n".join(
+        [
+            f"campaign {summary['scenario']} / {summary['method']} / {summary['deputy']}: "
+            f"{summary['samples']} samples, seed {summary['seed']}, replan {summary['replan']}"
+            + (f", {run['executor']} in {run['wall_s']:.1f} s" if run else ""),
+            f"  nominal: dv {summary['nominal']['dv_mps']:.5f} m/s, "
+            f"Ex {summary['nominal']['Ex_m']:.4f} m",
+            "  Ex (m):    " + "  ".join(f"{k} {v:.4g}" for k, v in ex.items()),
+            "  dv (m/s):  " + "  ".join(f"{k} {v:.5g}" for k, v in dv.items()),
+            f"  meeting the tolerances ({summary['pos_tol_m']:g} m, "
+            f"{summary['vel_tol_mps']:g} m/s): {100 * summary['fraction_met']:.1f}%"
+            + (f"; planned {100 * summary['fraction_planned']:.1f}%" if summary["replan"] else ""),
+        ]
+    )
