@@ -109,8 +109,11 @@ class Campaign:
         return float(self.dispersions.get(name, 0.0))
 
 
-def parse_campaign(data: Any, base_dir: Path | None = None) -> Campaign:
-    """A Campaign from the parsed YAML document; ScenarioError naming the bad key."""
+def parse_campaign(
+    data: Any, base_dir: Path | None = None, scenario: Scenario | None = None
+) -> Campaign:
+    """A Campaign from the parsed YAML document; ScenarioError naming the bad key.
+    ``scenario``: the campaign's scenario already loaded (a result file carries its own)."""
     if not isinstance(data, dict) or set(data) != {"campaign"}:
         got = sorted(data) if isinstance(data, dict) else type(data).__name__
         raise ScenarioError(
@@ -122,10 +125,11 @@ def parse_campaign(data: Any, base_dir: Path | None = None) -> Campaign:
     path = Path(source)
     if base_dir is not None and not path.is_absolute() and (base_dir / path).is_file():
         source = str(base_dir / path)
-    try:
-        scenario = _load_scenario(source)
-    except ScenarioError as exc:
-        raise ScenarioError(f"campaign.scenario: {exc}") from None
+    if scenario is None:
+        try:
+            scenario = _load_scenario(source)
+        except ScenarioError as exc:
+            raise ScenarioError(f"campaign.scenario: {exc}") from None
     method = vals.get("method", scenario.maneuver.method)
     if methods.METHODS[method].kind != "impulsive":
         raise ScenarioError(
@@ -249,10 +253,31 @@ def _window_dv(burns: Sequence[Burn], t0: float, tf: float) -> float:
     return float(sum(p.dv_mps for b in burns if (p := b.within(t0, tf)) is not None))
 
 
+def fly(
+    campaign: Campaign,
+    states0: NDArray,
+    burn_sets: Sequence[Sequence[Burn]],
+    targets: NDArray,
+    t0_s: float,
+    tf_s: float,
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Fly M cases (states0 (M, 2, 6): chief, deputy; burns on row 1) from t0 to tf in one
+    ensemble: LVLH errors [x~, v~] (M, 6) against ``targets`` (M, 6), dv flown within the
+    window (M,), tolerances met (M,)."""
+    model = campaign.scenario.gravity
+    spec = campaign.scenario.guidance_spec(campaign.deputy, campaign.method)
+    final = propagate_ensemble(states0, t0_s, tf_s, model, burn_sets)
+    rel = np.array([relative_state(f[0], f[1], model) for f in final])
+    err = rel - targets
+    dv = np.array([_window_dv(b, t0_s, tf_s) for b in burn_sets])
+    with np.errstate(invalid="ignore"):
+        met = tolerance_excess(err, spec.pos_tol_m, spec.vel_tol_mps) <= 0.0
+    return err, dv, met
+
+
 def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
     """Rows of samples [start, stop): columns of equal length (docs/campaign.md)."""
     camp, nominal = ctx.campaign, ctx.nominal
-    model = camp.scenario.gravity
     n_burns = len(nominal.burns)
     disp = {k: camp.sigma(k) for k in DISPERSION_KEYS}
     spec = camp.scenario.guidance_spec(camp.deputy, camp.method)
@@ -279,13 +304,9 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
         planned.append(ok)
         t_fin.append(plan.t_final_s)
     t0, tf = nominal.t0_s, max(t_fin)
-    final = propagate_ensemble(np.array(states0), t0, tf, model, burn_sets)
-    rel = np.array([relative_state(f[0], f[1], model) for f in final])
-    err = rel - np.array(targets)
+    err, dv, met = fly(camp, np.array(states0), burn_sets, np.array(targets), t0, tf)
     err[~np.array(planned)] = np.nan
-    dv = np.array([_window_dv(b, t0, tf) for b in burn_sets])
-    with np.errstate(invalid="ignore"):
-        met = tolerance_excess(err, spec.pos_tol_m, spec.vel_tol_mps) <= 0.0
+    met &= np.array(planned)
     rows: dict[str, NDArray] = {"sample": idx}
     sig = {"chief_da_m": ("chief_a_m", _DA), "formation_scale": ("formation_scale_frac", _SCALE)}
     for col, (key, j) in sig.items():

@@ -1,0 +1,198 @@
+"""Campaigns (formation_sim.campaign, docs/campaign.md): the file's validation, per-sample
+seeds, identical rows through every executor, no sample lost when a worker dies, the
+Parquet results and summary, and the CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from formation_guidance import cli
+from formation_guidance.errors import ScenarioError
+from formation_sim import campaign as cmp
+
+pytest.importorskip("pyarrow")
+
+# The CanX-4&5 ATO -> ATO manoeuvre at fixed impulse times (Eyer & Damaren 2009 Table 4):
+# planning is one HCW solve, so the tests spend their time flying samples.
+SCENARIO = {
+    "name": "ato_fixed_times",
+    "chief": {
+        "perigee_alt_m": 550000, "e": 0.025, "i_deg": 97.6, "raan_deg": 99.56,
+        "argp_deg": 0, "M_deg": 0,
+    },
+    "deputies": [
+        {
+            "name": "deputy1",
+            "initial": {"type": "ato", "separation_m": 1000},
+            "target": {"type": "ato", "separation_m": 500},
+            "thruster": {"accel_max_mps2": 0.0008475},
+        }
+    ],
+    "maneuver": {
+        "method": "stm", "periods": 1, "pos_tol_m": 2.5, "vel_tol_mps": 0.1,
+        "t1_s": 4.35, "t2_s": 4768.73,
+    },
+    "gravity": {"zonals": [2, 3, 4, 5, 6]},
+}  # fmt: skip
+DISPERSIONS = {
+    "burn_start_s": 2.0,
+    "thrust_magnitude_frac": 0.01,
+    "pointing_deg": 0.1,
+    "chief_a_m": 5.0,
+    "formation_scale_frac": 0.01,
+}
+
+
+def _write(tmp_path: Path, **campaign) -> Path:
+    (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(SCENARIO))
+    body = {"scenario": "scenario.yaml", "samples": 7, "seed": 7, "chunk": 3}
+    body |= {"dispersions": DISPERSIONS} | campaign
+    path = tmp_path / "campaign.yaml"
+    path.write_text(yaml.safe_dump({"campaign": body}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """A 7-sample campaign (chunks of 3), its nominal plan and its local rows."""
+    camp = cmp.load_campaign(_write(tmp_path_factory.mktemp("camp")))
+    nominal = cmp.nominal_plan(camp)
+    return camp, nominal, cmp.run_campaign(camp, "local", nominal=nominal).rows
+
+
+def _same_rows(a: dict, b: dict) -> None:
+    assert list(a) == list(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"dispersions": {"burn_start": 1.0}}, r"campaign\.dispersions\.burn_start: unknown key"),
+        ({"dispersions": {"pointing_deg": -1}}, r"dispersions\.pointing_deg: must be >= 0"),
+        ({"samples": 0}, r"campaign\.samples: must be an integer >= 1"),
+        ({"method": "lyapunov"}, r"campaign\.method: must be an impulsive method"),
+        ({"method": "warp"}, r"campaign\.method: must be one of"),
+        ({"replan": "yes"}, r"campaign\.replan: must be true or false"),
+        ({"deputy": "deputy9"}, r"campaign\.deputy: must be a deputy with a target"),
+        ({"scenario": "nowhere.yaml"}, r"campaign\.scenario: scenario 'nowhere\.yaml'"),
+        ({"speed": 3}, r"campaign\.speed: unknown key"),
+    ],
+)  # fmt: skip
+def test_bad_campaign_files_name_the_key(tmp_path, change, message) -> None:
+    with pytest.raises(ScenarioError, match=message):
+        cmp.load_campaign(_write(tmp_path, **change))
+
+
+def test_missing_keys_and_top_level(tmp_path) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump({"campaign": {"scenario": "canx45_ato1000_ato500"}}))
+    with pytest.raises(ScenarioError, match=r"campaign\.samples: missing"):
+        cmp.load_campaign(path)
+    path.write_text(yaml.safe_dump({"scenario": "x", "samples": 3}))
+    with pytest.raises(ScenarioError, match="one top-level key 'campaign'"):
+        cmp.load_campaign(path)
+    # The CLI: one line naming the key, exit 2, no traceback.
+    path.write_text(yaml.safe_dump({"campaign": {"scenario": "canx45_ato1000_ato500"}}))
+    assert cli.main(["campaign", "run", str(path), "-o", str(tmp_path / "o.parquet")]) == 2
+
+
+def test_sample_seeds_are_spawned_children_and_independent_of_chunking(small) -> None:
+    camp, nominal, rows = small
+    children = np.random.SeedSequence(7).spawn(7)
+    for i in (0, 3, 6):
+        want = np.random.default_rng(children[i]).standard_normal(22)
+        np.testing.assert_array_equal(cmp.sample_normals(7, i, 2), want)
+    assert not np.array_equal(cmp.sample_normals(7, 1, 2), cmp.sample_normals(8, 1, 2))
+    # The recorded inputs are sigma times those draws.
+    z = cmp.sample_normals(7, 4, 2)
+    assert rows["burn2_dt_s"][4] == pytest.approx(2.0 * z[14 + 4])
+    assert rows["chief_da_m"][4] == pytest.approx(5.0 * z[12])
+    # Another chunk size flies the same samples to the same rows (to integration round-off:
+    # a case's steps are its own, only the batch it shares differs).
+    other = cmp.run_campaign(dataclasses.replace(camp, chunk=7), "local", nominal=nominal).rows
+    np.testing.assert_allclose(other["Ex_m"], rows["Ex_m"], rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(other["burn1_pointing_deg"], rows["burn1_pointing_deg"])
+
+
+def test_dispersions_move_the_outcome_and_none_reproduce_the_plan(small, tmp_path) -> None:
+    _camp, nominal, rows = small
+    np.testing.assert_array_equal(rows["sample"], np.arange(7))
+    assert rows["Ex_m"].std() > 0.1  # 2 s timing, 1% magnitude, 0.1 deg pointing errors
+    assert np.all(rows["dv_mps"] > 0.8 * nominal.predicted.dv_total_mps)
+    # Without dispersions every sample flies the plan: its predicted errors (the plan is
+    # predicted with a looser integrator than the ensemble's: ~1e-5 m).
+    calm = cmp.load_campaign(_write(tmp_path, dispersions={}, samples=3))
+    res = cmp.run_campaign(calm, "local", nominal=nominal)
+    want = nominal.predicted.err
+    got = np.stack([res.rows[k] for k in ("x_err_m", "y_err_m", "z_err_m")], axis=1)
+    np.testing.assert_allclose(got, np.broadcast_to(want[:3], (3, 3)), atol=1e-3)
+    assert res.rows["dv_mps"] == pytest.approx(nominal.predicted.dv_total_mps, rel=1e-12)
+    s = res.summary
+    assert s["fraction_met"] == float(nominal.predicted.meets(2.5, 0.1))
+    assert s["Ex_m"]["p50"] == pytest.approx(nominal.predicted.Ex_m, abs=1e-3)
+
+
+def test_processes_and_dask_give_identical_rows(small) -> None:
+    camp, nominal, rows = small
+    _same_rows(cmp.run_campaign(camp, "processes", 2, nominal=nominal).rows, rows)
+    pytest.importorskip("dask.distributed")
+    _same_rows(cmp.run_campaign(camp, "dask", 2, nominal=nominal).rows, rows)
+
+
+def _dying_run_chunk(ctx, start, stop):
+    """run_chunk, except that the first worker to fly chunk [3, 6) dies (os._exit)."""
+    marker = Path(os.environ["CAMPAIGN_TEST_MARKER"])
+    if start == 3 and not marker.exists():
+        marker.write_text("died once\n")
+        os._exit(1)
+    return _REAL_RUN_CHUNK(ctx, start, stop)
+
+
+_REAL_RUN_CHUNK = cmp.run_chunk
+
+
+def test_a_worker_that_dies_loses_and_duplicates_no_sample(small, tmp_path, monkeypatch) -> None:
+    camp, nominal, rows = small
+    monkeypatch.setenv("CAMPAIGN_TEST_MARKER", str(tmp_path / "died"))
+    # The pool's workers are forked: they see the patched function.
+    monkeypatch.setattr(cmp, "run_chunk", _dying_run_chunk)
+    got = cmp.run_campaign(camp, "processes", 2, nominal=nominal).rows
+    assert (tmp_path / "died").exists()  # a worker did die
+    _same_rows(got, rows)
+
+
+def test_results_files_and_cli(small, tmp_path, capsys) -> None:
+    camp_path = _write(tmp_path, samples=4)
+    out = tmp_path / "out" / "res.parquet"
+    assert cli.main(["campaign", "run", str(camp_path), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "4 samples" in printed and "meeting the tolerances" in printed
+    rows, meta = cmp.read_results(out)
+    summary = json.loads(cmp.summary_path(out).read_text())
+    assert summary == meta["summary"]
+    assert summary["samples"] == 4 and set(summary["Ex_m"]) >= {"p5", "p50", "p95"}
+    assert meta["nominal_plan"]["method"] == "stm"
+    np.testing.assert_array_equal(rows["sample"], np.arange(4))
+    assert {"dv_mps", "Ex_m", "x_err_m", "vz_err_mps", "constraints_met", "plan_time_s"} <= set(
+        rows
+    )
+    assert cli.main(["campaign", "report", str(out), "--studies", "none"]) == 0
+    pngs = capsys.readouterr().out.split()
+    assert pngs and all(Path(p).is_file() and Path(p).suffix == ".png" for p in pngs)
+    assert cli.main(["campaign", "report", str(tmp_path / "nothing.parquet")]) == 2
+
+
+def test_docs_list_every_campaign_key() -> None:
+    text = (Path(__file__).parents[2] / "docs" / "campaign.md").read_text()
+    for section in (cmp.CAMPAIGN_SECTION, cmp.DISPERSIONS_SECTION):
+        for key in section.keys:
+            assert f"`{key.name}`" in text, key.name
