@@ -620,3 +620,121 @@ def format_summary(summary: dict[str, Any]) -> str:
             + (f"; planned {100 * summary['fraction_planned']:.1f}%" if summary["replan"] else ""),
         ]
     )
+
+
+# --- robust impulse times ----------------------------------------------------------------
+
+
+@dataclass
+class RobustTimes:
+    """Candidate impulse times (relative s) with the percentiles of Ex of their plans under
+    the campaign's dispersions (the same samples for every candidate), and the chosen one."""
+
+    scenario: str
+    t_s: NDArray  # (K, 2)
+    dv_mps: NDArray  # (K,) nominal dv of each candidate plan
+    ex_nominal_m: NDArray  # (K,)
+    ex_p50_m: NDArray
+    ex_p95_m: NDArray
+    nominal: int  # row of the nominal plan's times
+    best: int  # row with the least p95
+    samples: int
+
+    def summary(self) -> dict[str, Any]:
+        def row(k: int) -> dict[str, Any]:
+            return {
+                "t1_s": float(self.t_s[k, 0]),
+                "t2_s": float(self.t_s[k, 1]),
+                "dv_mps": float(self.dv_mps[k]),
+                "Ex_nominal_m": float(self.ex_nominal_m[k]),
+                "Ex_p50_m": float(self.ex_p50_m[k]),
+                "Ex_p95_m": float(self.ex_p95_m[k]),
+            }
+
+        return {"samples": self.samples, "candidates": int(self.t_s.shape[0]),
+                "nominal": row(self.nominal), "robust": row(self.best)}  # fmt: skip
+
+    def plot(self, path: Path) -> Path:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6.5, 4.5))
+        sc = ax.scatter(self.t_s[:, 1], self.t_s[:, 0], c=self.ex_p95_m, cmap="viridis", s=60)
+        fig.colorbar(sc, ax=ax, label="p95 of Ex (m)")
+        for k, label, mark in ((self.nominal, "nominal plan", "r*"), (self.best, "robust", "wX")):
+            text = f"{label}: p95 {self.ex_p95_m[k]:.2f} m, dv {self.dv_mps[k]:.4f}"
+            ax.plot(self.t_s[k, 1], self.t_s[k, 0], mark, ms=14, mec="k", label=text)
+        ax.set_xlabel("t2 (s)")
+        ax.set_ylabel("t1 (s)")
+        ax.set_title(f"{self.scenario}: impulse times by p95 of Ex ({self.samples} samples)")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return path
+
+
+def robust_times(
+    campaign: Campaign, plan: Plan, samples: int = 200, candidates: int = 24
+) -> RobustTimes:
+    """Impulse times (t1, t2) minimising the 95th percentile of Ex under the campaign's
+    dispersions instead of the nominal Ex (issue 14 item 4).
+
+    Candidates: the ``candidates`` valid (t1, t2) of the design-space grid (Eyer & Damaren
+    2009 Figs 2-5, ``stm_paper.explore``) with the least nominal Ex, plus the plan's times;
+    each is planned with Eq. 14 (``plan_two_impulse``, the paper method at fixed times) and
+    flown under the same ``samples`` dispersed samples (common random numbers: the campaign's
+    first samples), all candidates in one ensemble."""
+    from formation_guidance.planning import plan_two_impulse
+    from formation_guidance.stm_paper import default_grid, explore
+    from formation_guidance.two_impulse import TwoImpulseProblem
+
+    if len(plan.burns) != 2:
+        raise FormationError("robust times: needs a plan of two burns")
+    sc = campaign.scenario
+    x = sc.initial_states()
+    k_dep = sc.deputy_index(campaign.deputy)
+    spec = sc.guidance_spec(campaign.deputy, campaign.method)
+    problem = TwoImpulseProblem.from_spec(spec, x[0], x[k_dep])
+    space = explore(problem, *default_grid(problem, per_period=24))
+    ex = np.where(space.valid, np.linalg.norm(space.err[..., :3], axis=-1), np.inf)
+    order = np.argsort(ex, axis=None)[:candidates]
+    i1, i2 = np.unravel_index(order, ex.shape)
+    t0 = plan.t0_s
+    times = [(plan.burns[0].t_start_s - t0, plan.burns[1].t_start_s - t0)]
+    times += [(float(space.t1_s[a]), float(space.t2_s[b])) for a, b in zip(i1, i2, strict=True)
+              if np.isfinite(ex[a, b])]  # fmt: skip
+    plans, kept = [], []
+    for t1, t2 in times:
+        try:
+            plans.append(plan if not kept else plan_two_impulse(spec, x[0], x[k_dep], t1, t2))
+            kept.append((t1, t2))
+        except PlanningError:
+            continue
+    ctx = Context(campaign, plan, x, k_dep)
+    disp = {k: campaign.sigma(k) for k in DISPERSION_KEYS}
+    zs = [sample_normals(campaign.seed, i, 2) for i in range(samples)]
+    truths = [dispersed_initial(ctx, z) for z in zs]
+    states0, sets, targets = [], [], []
+    for p in plans:
+        for z, truth in zip(zs, truths, strict=True):
+            states0.append(truth)
+            sets.append(dispersed_burns(p.burns, z[_BURN0:].reshape(2, _PER_BURN), disp))
+            targets.append(p.target_lvlh_final)
+    tf = max(p.t_final_s for p in plans)
+    err, _, _ = fly(campaign, np.array(states0), sets, np.array(targets), t0, tf)
+    exs = np.linalg.norm(err[:, :3], axis=1).reshape(len(plans), samples)
+    p95 = np.percentile(exs, 95, axis=1)
+    return RobustTimes(
+        scenario=sc.name,
+        t_s=np.array(kept),
+        dv_mps=np.array([p.predicted.dv_total_mps for p in plans]),
+        ex_nominal_m=np.array([p.predicted.Ex_m for p in plans]),
+        ex_p50_m=np.percentile(exs, 50, axis=1),
+        ex_p95_m=p95,
+        nominal=0,
+        best=int(np.argmin(p95)),
+        samples=samples,
+    )

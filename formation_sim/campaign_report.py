@@ -202,11 +202,11 @@ def _map_png(camp: Campaign, plan, path: Path) -> Path:
         ax.set_xlabel("t2 (s)")
         ax.set_ylabel("t1 (s)")
         ax.set_title(title)
-    axes[1].contour(
-        space.t2_s, space.t1_s, np.nan_to_num(space.violation(problem), nan=np.inf,
-                                              posinf=1e9), levels=[0.0], colors="w",
-    )  # fmt: skip
-    fig.suptitle(f"Design space (Figs 2-5), {camp.scenario.name}: white = within tolerances")
+    feasible = space.violation(problem) <= 0.0
+    if feasible.any():
+        axes[1].contour(space.t2_s, space.t1_s, feasible.astype(float), [0.5], colors="w")
+    note = "white: within tolerances" if feasible.any() else "no grid point within tolerances"
+    fig.suptitle(f"Design space (Figs 2-5), {camp.scenario.name} ({note})")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
