@@ -198,11 +198,34 @@ class Context:
 
 
 def _perpendicular_basis(d: NDArray) -> tuple[NDArray, NDArray]:
-    """Two unit vectors normal to d and to each other (deterministic)."""
-    helper = np.eye(3)[int(np.argmin(np.abs(d)))]
-    e1 = np.cross(d, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(d, e1)
+    """Two unit vectors normal to the unit vector d and to each other (deterministic).
+    Written out: np.cross costs ~0.2 ms a call, more than flying the sample."""
+    x, y, z = (float(c) for c in d)
+    if abs(x) <= abs(y) and abs(x) <= abs(z):  # d x e_x
+        e1 = (0.0, z, -y)
+    elif abs(y) <= abs(z):  # d x e_y
+        e1 = (-z, 0.0, x)
+    else:  # d x e_z
+        e1 = (y, -x, 0.0)
+    n = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
+    a, b, c = e1[0] / n, e1[1] / n, e1[2] / n
+    return np.array([a, b, c]), np.array([y * c - z * b, z * a - x * c, x * b - y * a])
+
+
+def relative_states(chief: NDArray, deputy: NDArray, model) -> NDArray:
+    """``frames.relative_state`` for M pairs at once (M, 6): Sengupta 2003 Eqs 3.2-3.4, the
+    frame's angular velocity with the chief's normal acceleration (test_campaign checks it
+    equals the per-pair function)."""
+    r, v = chief[:, :3], chief[:, 3:]
+    h = np.cross(r, v)
+    rn, hn = np.linalg.norm(r, axis=1), np.linalg.norm(h, axis=1)
+    x_hat, z_hat = r / rn[:, None], h / hn[:, None]
+    C = np.stack([x_hat, np.cross(z_hat, x_hat), z_hat], axis=1)  # (M, 3, 3) ECI -> LVLH
+    a_n = np.einsum("ij,ij->i", gravity_accel(r, model), h)
+    w = np.stack([rn * a_n / hn**2, np.zeros_like(rn), hn / rn**2], axis=1)
+    rho = np.einsum("mij,mj->mi", C, deputy[:, :3] - r)
+    rho_dot = np.einsum("mij,mj->mi", C, deputy[:, 3:] - v) - np.cross(w, rho)
+    return np.concatenate([rho, rho_dot], axis=1)
 
 
 def dispersed_burns(
@@ -267,7 +290,7 @@ def fly(
     model = campaign.scenario.gravity
     spec = campaign.scenario.guidance_spec(campaign.deputy, campaign.method)
     final = propagate_ensemble(states0, t0_s, tf_s, model, burn_sets)
-    rel = np.array([relative_state(f[0], f[1], model) for f in final])
+    rel = relative_states(final[:, 0], final[:, 1], model)
     err = rel - targets
     dv = np.array([_window_dv(b, t0_s, tf_s) for b in burn_sets])
     with np.errstate(invalid="ignore"):

@@ -191,6 +191,24 @@ def test_results_files_and_cli(small, tmp_path, capsys) -> None:
     assert cli.main(["campaign", "report", str(tmp_path / "nothing.parquet")]) == 2
 
 
+def test_batched_relative_states_and_pointing_basis(small) -> None:
+    from formation_guidance.frames import relative_state
+    from formation_guidance.gravity import GravityModel
+
+    rng = np.random.default_rng(2)
+    x = small[0].scenario.initial_states()
+    chief = x[0] + rng.normal(size=(5, 6)) * [1e3, 1e3, 1e3, 1.0, 1.0, 1.0]
+    deputy = chief + rng.normal(size=(5, 6)) * [1e3, 1e3, 1e3, 1.0, 1.0, 1.0]
+    model = GravityModel()
+    want = np.array([relative_state(c, d, model) for c, d in zip(chief, deputy, strict=True)])
+    np.testing.assert_allclose(cmp.relative_states(chief, deputy, model), want, atol=1e-9)
+    for d in rng.normal(size=(6, 3)):
+        d /= np.linalg.norm(d)
+        e1, e2 = cmp._perpendicular_basis(d)
+        basis = np.array([d, e1, e2])
+        np.testing.assert_allclose(basis @ basis.T, np.eye(3), atol=1e-14)
+
+
 def test_docs_list_every_campaign_key() -> None:
     text = (Path(__file__).parents[2] / "docs" / "campaign.md").read_text()
     for section in (cmp.CAMPAIGN_SECTION, cmp.DISPERSIONS_SECTION):

@@ -1,0 +1,136 @@
+"""Campaign benchmark (issue 14 item 6): the CanX-4&5 1000 m ATO -> 500 m ATO manoeuvre
+(one orbit, J2-J6, stm_corrected), dispersed as in docs/campaign.md's example.
+
+Prints:
+1. N samples (default 10,000) without replanning, executor local (one process, vectorised
+   chunks): wall time of the run (the nominal plan is made once before, timed apart);
+   target <= 20 s.
+2. M samples (default 1,000) replanned with stm_corrected from each sample's dispersed
+   navigation states, executor processes with 2 workers; target <= 90 s. ``--replan-samples``
+   runs fewer and prints the measured rate and the time it implies for 1,000.
+3. A Dask LocalCluster with 1 and then 2 workers on the same campaign as 1 (``--dask-samples``,
+   default 4,000): wall times (cluster start-up excluded) and the speed-up.
+
+Run: ``.venv/bin/python benchmarks/bench_campaign.py [--samples 10000] [--replan-samples 1000]
+[--dask-samples 4000] [--runs 1]``. On a shared machine compare the ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import time
+
+from formation_sim.campaign import nominal_plan, parse_campaign, run_campaign
+
+DISPERSIONS = {
+    "burn_start_s": 2.0,
+    "thrust_magnitude_frac": 0.01,
+    "pointing_deg": 0.1,
+    "nav_pos_m": 0.5,
+    "nav_vel_mps": 0.0005,
+}
+
+
+def _campaign(samples: int, replan: bool, chunk: int):
+    return parse_campaign(
+        {
+            "campaign": {
+                "scenario": "canx45_ato1000_ato500",
+                "method": "stm_corrected",
+                "samples": samples,
+                "seed": 7,
+                "dispersions": DISPERSIONS,
+                "replan": replan,
+                "chunk": chunk,
+            }
+        }
+    )
+
+
+def _quiet(_n: int) -> None:
+    pass
+
+
+def _timed(fn, runs: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(runs):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=10_000)
+    ap.add_argument("--replan-samples", type=int, default=1_000)
+    ap.add_argument("--dask-samples", type=int, default=4_000)
+    ap.add_argument("--runs", type=int, default=1, help="runs per timing (median)")
+    args = ap.parse_args()
+
+    camp = _campaign(args.samples, False, 250)
+    t = time.perf_counter()
+    nominal = nominal_plan(camp)
+    print(
+        f"nominal stm_corrected plan: {time.perf_counter() - t:.2f} s, "
+        f"dv {nominal.predicted.dv_total_mps:.5f} m/s, Ex {nominal.predicted.Ex_m:.2e} m"
+    )
+
+    wall, res = _timed(lambda: run_campaign(camp, "local", nominal=nominal, progress=_quiet),
+                       args.runs)  # fmt: skip
+    s = res.summary
+    print(
+        f"\n1. {args.samples} samples, no replanning, local: {wall:.2f} s "
+        f"({args.samples / wall:.0f} samples/s; target <= 20 s for 10,000)\n"
+        f"   Ex p50 {s['Ex_m']['p50']:.3f} m, p95 {s['Ex_m']['p95']:.3f} m; "
+        f"within tolerances {100 * s['fraction_met']:.1f}%"
+    )
+
+    if args.replan_samples:
+        rc = _campaign(args.replan_samples, True, 5)
+        wall, res = _timed(
+            lambda: run_campaign(rc, "processes", 2, nominal=nominal, progress=_quiet), 1
+        )
+        s = res.summary
+        per = wall / args.replan_samples
+        print(
+            f"\n2. {args.replan_samples} samples replanned (stm_corrected), processes x2: "
+            f"{wall:.1f} s ({per:.2f} s per sample; 1,000 samples: {1000 * per:.0f} s at this "
+            f"rate; target <= 90 s)\n"
+            f"   planning time per sample: median {statistics.median(res.rows['plan_time_s']):.2f}"
+            f" s; planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.2e} m, "
+            f"p95 {s['Ex_m']['p95']:.2e} m; within tolerances {100 * s['fraction_met']:.1f}%"
+        )
+
+    if args.dask_samples:
+        from dask.distributed import Client, LocalCluster
+
+        dc = dataclasses.replace(_campaign(args.dask_samples, False, 250))
+        walls = {}
+        for n in (1, 2):
+            with LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            ) as cluster:
+                addr = cluster.scheduler_address
+                with Client(addr) as client:
+                    client.wait_for_workers(n)
+                walls[n], _ = _timed(
+                    lambda a=addr: run_campaign(
+                        dc, "dask", scheduler=a, nominal=nominal, progress=_quiet
+                    ),
+                    args.runs,
+                )
+        print(
+            f"\n3. Dask LocalCluster, {args.dask_samples} samples: 1 worker {walls[1]:.2f} s, "
+            f"2 workers {walls[2]:.2f} s, speed-up {walls[1] / walls[2]:.2f}x"
+        )
+
+
+if __name__ == "__main__":
+    main()
