@@ -5,9 +5,11 @@ Prints:
 1. N samples (default 10,000) without replanning, executor local (one process, vectorised
    chunks): wall time of the run (the nominal plan is made once before, timed apart);
    target <= 20 s.
-2. M samples (default 1,000) replanned with stm_corrected from each sample's dispersed
-   navigation states, executor processes with 2 workers; target <= 90 s. ``--replan-samples``
-   runs fewer and prints the measured rate and the time it implies for 1,000.
+2. M samples (default 1,000) replanned from each sample's dispersed navigation states with
+   ``replan: correct`` (stm_corrected's chord correction at the nominal times, batched),
+   executor local; target <= 90 s. Then ``--full-replan-samples`` (default 20) with
+   ``replan: true`` (the stm_corrected planner per sample, times re-optimised), executor
+   processes with 2 workers: the measured rate and the time it implies for 1,000.
 3. A Dask LocalCluster with 1 and then 2 workers on the same campaign as 1 (``--dask-samples``,
    default 4,000): wall times (cluster start-up excluded) and the speed-up.
 
@@ -18,7 +20,6 @@ Run: ``.venv/bin/python benchmarks/bench_campaign.py [--samples 10000] [--replan
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import time
 
@@ -66,6 +67,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=10_000)
     ap.add_argument("--replan-samples", type=int, default=1_000)
+    ap.add_argument("--full-replan-samples", type=int, default=20)
     ap.add_argument("--dask-samples", type=int, default=4_000)
     ap.add_argument("--runs", type=int, default=1, help="runs per timing (median)")
     args = ap.parse_args()
@@ -89,25 +91,37 @@ def main() -> None:
     )
 
     if args.replan_samples:
-        rc = _campaign(args.replan_samples, True, 5)
+        rc = _campaign(args.replan_samples, "correct", 250)
+        wall, res = _timed(
+            lambda: run_campaign(rc, "local", nominal=nominal, progress=_quiet), args.runs
+        )
+        s = res.summary
+        print(
+            f"\n2. {args.replan_samples} samples replanned (replan: correct), local: {wall:.2f} s "
+            f"(target <= 90 s for 1,000)\n"
+            f"   planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
+            f"p95 {s['Ex_m']['p95']:.3f} m; within tolerances {100 * s['fraction_met']:.1f}%"
+        )
+    if args.full_replan_samples:
+        rc = _campaign(args.full_replan_samples, True, 2)
         wall, res = _timed(
             lambda: run_campaign(rc, "processes", 2, nominal=nominal, progress=_quiet), 1
         )
         s = res.summary
-        per = wall / args.replan_samples
+        per = wall / args.full_replan_samples
         print(
-            f"\n2. {args.replan_samples} samples replanned (stm_corrected), processes x2: "
-            f"{wall:.1f} s ({per:.2f} s per sample; 1,000 samples: {1000 * per:.0f} s at this "
-            f"rate; target <= 90 s)\n"
+            f"   {args.full_replan_samples} samples replanned (replan: true, the stm_corrected "
+            f"planner), processes x2: {wall:.1f} s ({per:.2f} s per sample; 1,000 samples: "
+            f"{1000 * per:.0f} s at this rate)\n"
             f"   planning time per sample: median {statistics.median(res.rows['plan_time_s']):.2f}"
-            f" s; planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.2e} m, "
-            f"p95 {s['Ex_m']['p95']:.2e} m; within tolerances {100 * s['fraction_met']:.1f}%"
+            f" s; planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
+            f"p95 {s['Ex_m']['p95']:.3f} m; within tolerances {100 * s['fraction_met']:.1f}%"
         )
 
     if args.dask_samples:
         from dask.distributed import Client, LocalCluster
 
-        dc = dataclasses.replace(_campaign(args.dask_samples, False, 250))
+        dc = _campaign(args.dask_samples, False, 250)
         walls = {}
         for n in (1, 2):
             with LocalCluster(

@@ -63,8 +63,9 @@ CAMPAIGN_SECTION = Section(
         Key("samples", "integer", "number of samples", REQUIRED, lo=1),
         Key("seed", "integer", "seed of the per-sample generators", 0, lo=0),
         Key("dispersions", "mapping", "1-sigma Gaussian dispersions (below)", shown="{}"),
-        Key("replan", "bool", "plan every sample from its dispersed navigation states",
-            False),
+        Key("replan", "replan", "plan every sample from its dispersed navigation states: "
+            "true (the method's planner), correct (batched impulse correction at the nominal "
+            "times) or false", False),
         Key("chunk", "integer", "samples per task (fixed: rows do not depend on it being "
             "split across workers)", 250, lo=1),
     ),
@@ -101,7 +102,7 @@ class Campaign:
     samples: int
     seed: int = 0
     dispersions: dict[str, float] = field(default_factory=dict)
-    replan: bool = False
+    replan: bool | str = False  # False, True (plan_maneuver per sample) or "correct"
     chunk: int = 250
     source: dict[str, Any] = field(default_factory=dict)
 
@@ -130,6 +131,9 @@ def parse_campaign(
             scenario = _load_scenario(source)
         except ScenarioError as exc:
             raise ScenarioError(f"campaign.scenario: {exc}") from None
+    replan = vals.get("replan", False)
+    if replan not in (True, False, "correct") or not isinstance(replan, bool | str):
+        raise ScenarioError(f"campaign.replan: must be true, false or correct, got {replan!r}")
     method = vals.get("method", scenario.maneuver.method)
     if methods.METHODS[method].kind != "impulsive":
         raise ScenarioError(
@@ -138,6 +142,10 @@ def parse_campaign(
         )
     guided = [d.name for d in scenario.deputies if d.target is not None]
     deputy = vals.get("deputy", guided[0] if guided else None)
+    if replan == "correct" and method == "baseline":
+        raise ScenarioError(
+            "campaign.replan: correct needs a two-impulse method (stm, stm_corrected)"
+        )
     if deputy not in guided:
         raise ScenarioError(
             f"campaign.deputy: must be a deputy with a target ({guided}), got {deputy!r}"
@@ -149,7 +157,7 @@ def parse_campaign(
         samples=vals["samples"],
         seed=vals.get("seed", 0),
         dispersions={k: float(disp.get(k, 0.0)) for k in DISPERSION_KEYS},
-        replan=vals.get("replan", False),
+        replan=replan,
         chunk=vals.get("chunk", 250),
         source=data,
     )
@@ -298,6 +306,98 @@ def fly(
     return err, dv, met
 
 
+def _dcms(chief: NDArray) -> NDArray:
+    """ECI -> LVLH rotations (M, 3, 3) of M chief states (``frames.dcm_lvlh_eci`` batched)."""
+    r, v = chief[:, :3], chief[:, 3:]
+    h = np.cross(r, v)
+    x_hat = r / np.linalg.norm(r, axis=1)[:, None]
+    z_hat = h / np.linalg.norm(h, axis=1)[:, None]
+    return np.stack([x_hat, np.cross(z_hat, x_hat), z_hat], axis=1)
+
+
+CORRECT_TOL_M = 1e-3  # as planning.correct_two_impulse
+CORRECT_MAX_ITER = 8
+
+
+def correct_batch(ctx: Context, navs: NDArray) -> tuple[list[list[Burn]], NDArray, NDArray]:
+    """Replanning ``correct``: every sample's two impulses re-solved from its navigation
+    states (M, 2, 6) at the nominal plan's impulse times, batched over the samples.
+
+    The chord correction of ``stm_corrected.correct_impulses`` (u <- u - [B1 B2]^-1 x~(u),
+    the HCW inputs of Eyer & Damaren 2009 Eq. 14 as the fixed Jacobian) with each iteration
+    one ensemble flight of all samples from their navigation states; the start is the
+    nominal plan's impulses plus the HCW response to the sample's initial and target
+    differences. Burns as Eq. 6 (ECI fixed from the chief's LVLH at the burn start, the
+    chief propagated from its navigation state; burn 2 keeps the nominal start's frame when
+    it is moved earlier to end by t_f, by seconds: the chord absorbs the difference, and the
+    burns flown are exactly those commanded). Iterates to CORRECT_TOL_M, at most
+    CORRECT_MAX_ITER times. Returns burns, targets (M, 6), and ok (M,): the predicted errors
+    within the task's tolerances and the burns not overlapping (else the plan is refused, as
+    ``planning._plan_stm_corrected`` refuses a plan that misses them)."""
+    from formation_guidance.hcw import hcw_stm
+    from formation_guidance.two_impulse import TwoImpulseProblem
+
+    camp, nominal = ctx.campaign, ctx.nominal
+    if len(nominal.burns) != 2:
+        raise FormationError("replan correct: the nominal plan must have two burns")
+    sc, model = camp.scenario, camp.scenario.gravity
+    spec = sc.guidance_spec(camp.deputy, camp.method)
+    m = navs.shape[0]
+    t0 = nominal.t0_s
+    t_imp = tuple(b.t_start_s for b in nominal.burns)
+    u_nom = np.concatenate([b.dv_lvlh_mps for b in nominal.burns])
+    base = TwoImpulseProblem.from_spec(spec, ctx.states0[0], ctx.states0[ctx.deputy_index], t0)
+    probs = [TwoImpulseProblem.from_spec(spec, nav[0], nav[1], t0) for nav in navs]
+    tf = base.tf_s
+    B = base.hcw_inputs(t_imp)
+    phi = hcw_stm(base.n, tf - t0)
+    x0 = np.array([p.x0_lvlh for p in probs])
+    targets = np.array([p.x_target for p in probs])
+    demand = (targets - base.x_target) - (x0 - base.x0_lvlh) @ phi.T
+    u = u_nom + np.linalg.solve(B, demand.T).T
+    # Chief at the burn times (chief only, no burns): the LVLH frames of Eq. 6.
+    no_burns = [[] for _ in range(m)]
+    c1 = propagate_ensemble(navs[:, :1], t0, t_imp[0], model, no_burns)[:, 0]
+    c2 = propagate_ensemble(c1[:, None], t_imp[0], t_imp[1], model, no_burns)[:, 0]
+    C = np.stack([_dcms(c1), _dcms(c2)], axis=1)  # (M, 2, 3, 3)
+    a_max = spec.accel_max_mps2
+
+    def t2_of(u_rows: NDArray) -> NDArray:
+        # The second burn starts early enough to end by t_f (the planners refuse a burn
+        # past the window; the nominal one may end seconds before it).
+        return np.minimum(t_imp[1], tf - np.linalg.norm(u_rows[:, 3:], axis=1) / a_max)
+
+    def burns_of(u_row: NDArray, Ck: NDArray, t2: float) -> list[Burn]:
+        out = []
+        for j, t_j in enumerate((t_imp[0], t2)):
+            dv = u_row[3 * j : 3 * j + 3]
+            mag = float(np.linalg.norm(dv))
+            if mag > 0:
+                out.append(Burn(1, t_j, mag / a_max, a_max * (Ck[j].T @ (dv / mag)), dv))
+        return out
+
+    todo = np.arange(m)
+    ex = np.full(m, np.inf)
+    meets = np.zeros(m, dtype=bool)
+    for it in range(CORRECT_MAX_ITER + 1):
+        t2 = t2_of(u[todo])
+        sets = [burns_of(u[i], C[i], t) for i, t in zip(todo, t2, strict=True)]
+        err, _, met = fly(camp, navs[todo], sets, targets[todo], t0, tf)
+        ex[todo] = np.linalg.norm(err[:, :3], axis=1)
+        meets[todo] = met
+        more = ex[todo] >= CORRECT_TOL_M
+        if not more.any() or it == CORRECT_MAX_ITER:
+            break
+        Bs = np.array([base.hcw_inputs((t_imp[0], t)) for t in t2[more]])
+        u[todo[more]] -= np.linalg.solve(Bs, err[more][..., None])[..., 0]
+        todo = todo[more]
+    t2 = t2_of(u)
+    burns = [burns_of(u[i], C[i], t2[i]) for i in range(m)]
+    ton1 = np.linalg.norm(u[:, :3], axis=1) / a_max
+    timing = t_imp[0] + ton1 <= t2 + 1e-9
+    return burns, targets, meets & timing
+
+
 def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
     """Rows of samples [start, stop): columns of equal length (docs/campaign.md)."""
     camp, nominal = ctx.campaign, ctx.nominal
@@ -308,11 +408,21 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
     z_all = np.array([sample_normals(camp.seed, int(i), n_burns) for i in idx])
     nav_sig = np.r_[np.full(3, disp["nav_pos_m"]), np.full(3, disp["nav_vel_mps"])]
     states0, burn_sets, targets, plan_s, planned, t_fin = [], [], [], [], [], []
-    for z in z_all:
-        truth = dispersed_initial(ctx, z)
+    truths = np.array([dispersed_initial(ctx, z) for z in z_all])
+    navs = truths + np.tile(nav_sig, 2).reshape(2, 6) * z_all[:, _NAV].reshape(-1, 2, 6)
+    if camp.replan == "correct":
+        t = time.perf_counter()
+        corrected = correct_batch(ctx, navs)
+        per_sample = (time.perf_counter() - t) / len(idx)
+    for k, z in enumerate(z_all):
+        truth = truths[k]
         plan, ok, wall = nominal, True, 0.0
-        if camp.replan:
-            nav = truth + np.tile(nav_sig, 2).reshape(2, 6) * z[_NAV].reshape(2, 6)
+        if camp.replan == "correct":
+            burns, target, ok = corrected[0][k], corrected[1][k], bool(corrected[2][k])
+            plan = dataclasses.replace(nominal, burns=burns, target_lvlh_final=target)
+            wall = per_sample
+        elif camp.replan:
+            nav = navs[k]
             t = time.perf_counter()
             try:
                 plan = plan_maneuver(spec, nav[0], nav[1], nominal.t0_s)
@@ -329,6 +439,7 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
     t0, tf = nominal.t0_s, max(t_fin)
     err, dv, met = fly(camp, np.array(states0), burn_sets, np.array(targets), t0, tf)
     err[~np.array(planned)] = np.nan
+    dv[~np.array(planned)] = np.nan
     met &= np.array(planned)
     rows: dict[str, NDArray] = {"sample": idx}
     sig = {"chief_da_m": ("chief_a_m", _DA), "formation_scale": ("formation_scale_frac", _SCALE)}

@@ -81,7 +81,7 @@ def _same_rows(a: dict, b: dict) -> None:
         ({"samples": 0}, r"campaign\.samples: must be an integer >= 1"),
         ({"method": "lyapunov"}, r"campaign\.method: must be an impulsive method"),
         ({"method": "warp"}, r"campaign\.method: must be one of"),
-        ({"replan": "yes"}, r"campaign\.replan: must be true or false"),
+        ({"replan": "yes"}, r"campaign\.replan: must be true, false or correct"),
         ({"deputy": "deputy9"}, r"campaign\.deputy: must be a deputy with a target"),
         ({"scenario": "nowhere.yaml"}, r"campaign\.scenario: scenario 'nowhere\.yaml'"),
         ({"speed": 3}, r"campaign\.speed: unknown key"),
@@ -139,6 +139,22 @@ def test_dispersions_move_the_outcome_and_none_reproduce_the_plan(small, tmp_pat
     s = res.summary
     assert s["fraction_met"] == float(nominal.predicted.meets(2.5, 0.1))
     assert s["Ex_m"]["p50"] == pytest.approx(nominal.predicted.Ex_m, abs=1e-3)
+
+
+def test_replan_correct_lands_samples_guidance_knows(small, tmp_path) -> None:
+    """Formation-size and chief-orbit errors with perfect navigation: the batched correction
+    re-targets every sample to within the tolerances; without replanning they miss."""
+    _camp, nominal, _rows = small
+    disp = {"formation_scale_frac": 0.05, "chief_a_m": 20.0}
+    fixed = cmp.run_campaign(
+        cmp.load_campaign(_write(tmp_path, dispersions=disp)), "local", nominal=nominal
+    ).rows
+    camp = cmp.load_campaign(_write(tmp_path, dispersions=disp, replan="correct"))
+    rows = cmp.run_campaign(camp, "local", nominal=nominal).rows
+    assert rows["planned"].all() and rows["constraints_met"].all()
+    assert np.median(fixed["Ex_m"]) > 3 * np.median(rows["Ex_m"])
+    np.testing.assert_array_equal(rows["formation_scale"], fixed["formation_scale"])
+    assert np.all(rows["plan_time_s"] > 0)
 
 
 def test_processes_and_dask_give_identical_rows(small) -> None:
