@@ -157,6 +157,19 @@ def test_replan_correct_lands_samples_guidance_knows(small, tmp_path) -> None:
     assert np.all(rows["plan_time_s"] > 0)
 
 
+def test_robust_times_judge_candidates_on_the_campaign_samples(small) -> None:
+    """The nominal candidate's percentiles are those of the campaign's own samples (common
+    random numbers); the chosen times have the least p95, reported beside the nominal."""
+    camp, nominal, rows = small
+    rob = cmp.robust_times(camp, nominal, samples=7, candidates=4)
+    assert rob.ex_p95_m[rob.nominal] == pytest.approx(np.percentile(rows["Ex_m"], 95), abs=1e-6)
+    assert rob.ex_p95_m[rob.best] == rob.ex_p95_m.min()
+    assert rob.t_s.shape[0] >= 2
+    s = rob.summary()
+    assert s["robust"]["Ex_p95_m"] <= s["nominal"]["Ex_p95_m"]
+    assert s["nominal"]["t1_s"] == pytest.approx(4.35)
+
+
 def test_processes_and_dask_give_identical_rows(small) -> None:
     camp, nominal, rows = small
     _same_rows(cmp.run_campaign(camp, "processes", 2, nominal=nominal).rows, rows)
