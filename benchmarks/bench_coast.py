@@ -7,10 +7,11 @@ Prints (issue 14 item 5):
   flies), each with its final position difference from a tight reference (this module's
   DOP853 in extended precision, rtol 1e-17, or scipy DOP853 at rtol 1e-13 with
   ``--quick-reference``);
-- whole process: median wall time of ``formation simulate`` as a subprocess (several runs),
-  for both integrators, and the ratio to Basilisk's RK4 at 1 s on the same run (4.5 s
-  measured on this machine, issue 14; Basilisk is not installed here, so that figure is
-  quoted, not re-measured).
+- whole process: median wall time and CPU time (user + sys of the child) of
+  ``formation simulate`` as a subprocess (several runs), for both integrators, and the ratio
+  to Basilisk's RK4 at 1 s on the same run (4.5 s measured on this machine, issue 14;
+  Basilisk is not installed here, so that figure is quoted, not re-measured). The load
+  average is printed: on a loaded machine wall times stretch, CPU times much less.
 
 Run: ``.venv/bin/python benchmarks/bench_coast.py [--runs 7]``. Timings on a shared machine
 are noisy: compare ratios and medians.
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -82,24 +84,35 @@ def main() -> None:
         wall, traj = _median_time(lambda s=settings: propagate(y0, 0.0, t1, g, (), s), runs)
         err = float(np.abs(traj.final[:, :3] - ref[:, :3]).max())
         print(f"  {label:44s} {wall * 1e3:9.2f} ms   |dr| vs reference {err:.2e} m")
-    print("\nwhole process, `formation simulate` (median of runs):")
+    print(
+        f"\nwhole process, `formation simulate` (median of runs; load {os.getloadavg()[0]:.1f}):"
+    )
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+
+    def child(cmd: list[str]) -> tuple[float, float]:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t = time.perf_counter()
+        subprocess.run(cmd, env=env, check=True, capture_output=True)
+        wall = time.perf_counter() - t
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        return wall, cpu
+
     for _label, _, name in cases:
         cmd = [sys.executable, "-m", "formation_guidance.cli", "simulate", str(SCENARIO)]
         cmd += ["-o", os.devnull, "--integrator", name]
-        subprocess.run(cmd, env=env, check=True, capture_output=True)  # warm the file cache
-        wall, _ = _median_time(
-            lambda c=cmd: subprocess.run(c, env=env, check=True, capture_output=True),
-            args.runs,
-        )
+        child(cmd)  # warm the file cache
+        runs = [child(cmd) for _ in range(args.runs)]
+        wall = statistics.median(r[0] for r in runs)
+        cpu = statistics.median(r[1] for r in runs)
         print(
-            f"  --integrator {name:8s} {wall:6.3f} s   "
-            f"{BASILISK_RK4_1S_S / wall:5.1f}x faster than Basilisk RK4 1 s "
-            f"({BASILISK_RK4_1S_S} s)"
+            f"  --integrator {name:8s} wall {wall:6.3f} s "
+            f"({BASILISK_RK4_1S_S / wall:5.1f}x faster "
+            f"than Basilisk RK4 1 s, {BASILISK_RK4_1S_S} s), CPU {cpu:6.3f} s "
+            f"({BASILISK_RK4_1S_S / cpu:5.1f}x)"
         )
-    t = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import numpy"], env=env, check=True)
-    print(f"  (python + numpy start-up alone: {time.perf_counter() - t:.3f} s)")
+    wall, cpu = child([sys.executable, "-c", "import numpy"])
+    print(f"  (python + numpy start-up alone: wall {wall:.3f} s, CPU {cpu:.3f} s)")
 
 
 if __name__ == "__main__":
