@@ -11,7 +11,9 @@ Prints:
    ``replan: true`` (the stm_corrected planner per sample, times re-optimised), executor
    processes with 2 workers: the measured rate and the time it implies for 1,000.
 3. A Dask LocalCluster with 1 and then 2 workers on the same campaign as 1 (``--dask-samples``,
-   default 4,000): wall times (cluster start-up excluded) and the speed-up.
+   default 4,000): wall times (cluster start-up excluded) and the speed-up; the process pool
+   with 1 and 2 workers beside it (what the machine gives two processes at that moment);
+   the data per task (pickled context shipped once, one chunk's result) and task count.
 
 Run: ``.venv/bin/python benchmarks/bench_campaign.py [--samples 10000] [--replan-samples 1000]
 [--dask-samples 4000] [--runs 1]``. On a shared machine compare the ratios.
@@ -20,10 +22,18 @@ Run: ``.venv/bin/python benchmarks/bench_campaign.py [--samples 10000] [--replan
 from __future__ import annotations
 
 import argparse
+import os
+import pickle
 import statistics
 import time
 
-from formation_sim.campaign import nominal_plan, parse_campaign, run_campaign
+from formation_sim.campaign import (
+    Context,
+    nominal_plan,
+    parse_campaign,
+    run_campaign,
+    run_chunk,
+)
 
 DISPERSIONS = {
     "burn_start_s": 2.0,
@@ -72,7 +82,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=1, help="runs per timing (median)")
     args = ap.parse_args()
 
-    camp = _campaign(args.samples, False, 250)
+    camp = _campaign(args.samples, False, 500)
     t = time.perf_counter()
     nominal = nominal_plan(camp)
     print(
@@ -91,7 +101,7 @@ def main() -> None:
     )
 
     if args.replan_samples:
-        rc = _campaign(args.replan_samples, "correct", 250)
+        rc = _campaign(args.replan_samples, "correct", 500)
         wall, res = _timed(
             lambda: run_campaign(rc, "local", nominal=nominal, progress=_quiet), args.runs
         )
@@ -121,7 +131,7 @@ def main() -> None:
     if args.dask_samples:
         from dask.distributed import Client, LocalCluster
 
-        dc = _campaign(args.dask_samples, False, 250)
+        dc = _campaign(args.dask_samples, False, 500)
         walls = {}
         for n in (1, 2):
             with LocalCluster(
@@ -140,9 +150,26 @@ def main() -> None:
                     ),
                     args.runs,
                 )
+        pool = {
+            n: _timed(lambda n=n: run_campaign(dc, "processes", n, nominal=nominal,
+                                               progress=_quiet), args.runs)[0]
+            for n in (1, 2)
+        }  # fmt: skip
         print(
             f"\n3. Dask LocalCluster, {args.dask_samples} samples: 1 worker {walls[1]:.2f} s, "
-            f"2 workers {walls[2]:.2f} s, speed-up {walls[1] / walls[2]:.2f}x"
+            f"2 workers {walls[2]:.2f} s, speed-up {walls[1] / walls[2]:.2f}x "
+            f"(process pool: {pool[1]:.2f} s / {pool[2]:.2f} s, {pool[1] / pool[2]:.2f}x; "
+            f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
+        )
+        sc = dc.scenario
+        ctx = Context(dc, nominal, sc.initial_states(), sc.deputy_index(dc.deputy))
+        t = time.perf_counter()
+        rows = run_chunk(ctx, 0, dc.chunk)
+        task_s = time.perf_counter() - t
+        print(
+            f"   per task: {dc.chunk} samples in {task_s:.2f} s; context {len(pickle.dumps(ctx))} "
+            f"bytes (scattered once), result {len(pickle.dumps(rows))} bytes; "
+            f"{-(-dc.samples // dc.chunk)} tasks"
         )
 
 

@@ -67,7 +67,7 @@ CAMPAIGN_SECTION = Section(
             "true (the method's planner), correct (batched impulse correction at the nominal "
             "times) or false", False),
         Key("chunk", "integer", "samples per task (fixed: rows do not depend on it being "
-            "split across workers)", 250, lo=1),
+            "split across workers)", 500, lo=1),
     ),
 )  # fmt: skip
 DISPERSIONS_SECTION = Section(
@@ -103,7 +103,7 @@ class Campaign:
     seed: int = 0
     dispersions: dict[str, float] = field(default_factory=dict)
     replan: bool | str = False  # False, True (plan_maneuver per sample) or "correct"
-    chunk: int = 250
+    chunk: int = 500
     source: dict[str, Any] = field(default_factory=dict)
 
     def sigma(self, name: str) -> float:
@@ -158,7 +158,7 @@ def parse_campaign(
         seed=vals.get("seed", 0),
         dispersions={k: float(disp.get(k, 0.0)) for k in DISPERSION_KEYS},
         replan=replan,
-        chunk=vals.get("chunk", 250),
+        chunk=vals.get("chunk", 500),
         source=data,
     )
 
