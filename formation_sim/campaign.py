@@ -37,7 +37,15 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from formation_guidance import dispersions as dsp
 from formation_guidance import methods
+from formation_guidance.dispersions import (
+    RobustTimes,
+    dcms,
+    dispersed_burns,
+    relative_states,
+    sample_normals,
+)
 from formation_guidance.elements import eci_from_elements, elements_from_eci
 from formation_guidance.errors import FormationError, PlanningError, ScenarioError
 from formation_guidance.frames import eci_from_lvlh, relative_state
@@ -47,7 +55,6 @@ from formation_guidance.problem import tolerance_excess
 from formation_guidance.propagator import Burn, propagate_ensemble
 from formation_guidance.scenario import REQUIRED, Key, Scenario, Section, check_section
 from formation_guidance.scenario import load_scenario as _load_scenario
-from formation_guidance.two_impulse import rotation_about
 
 EXECUTORS = ("local", "processes", "dask")
 _NONNEG = {"lo": 0.0}
@@ -179,21 +186,6 @@ def load_campaign(path: str | Path) -> Campaign:
 
 # --- the samples ------------------------------------------------------------------------
 
-# Layout of a sample's standard normal draws: navigation (chief r, v; deputy r, v), chief
-# da, formation scale, then per burn (start, magnitude, two pointing components).
-_NAV, _DA, _SCALE, _BURN0, _PER_BURN = slice(0, 12), 12, 13, 14, 4
-
-
-def sample_rng(seed: int, index: int) -> np.random.Generator:
-    """The generator of sample ``index``: SeedSequence(seed).spawn(...)[index] without
-    spawning the others."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
-
-
-def sample_normals(seed: int, index: int, n_burns: int) -> NDArray:
-    """The standard normal draws of one sample (14 + 4 n_burns), in the fixed layout."""
-    return sample_rng(seed, index).standard_normal(_BURN0 + _PER_BURN * n_burns)
-
 
 @dataclass(frozen=True)
 class Context:
@@ -205,68 +197,15 @@ class Context:
     deputy_index: int
 
 
-def _perpendicular_basis(d: NDArray) -> tuple[NDArray, NDArray]:
-    """Two unit vectors normal to the unit vector d and to each other (deterministic).
-    Written out: np.cross costs ~0.2 ms a call, more than flying the sample."""
-    x, y, z = (float(c) for c in d)
-    if abs(x) <= abs(y) and abs(x) <= abs(z):  # d x e_x
-        e1 = (0.0, z, -y)
-    elif abs(y) <= abs(z):  # d x e_y
-        e1 = (-z, 0.0, x)
-    else:  # d x e_z
-        e1 = (y, -x, 0.0)
-    n = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
-    a, b, c = e1[0] / n, e1[1] / n, e1[2] / n
-    return np.array([a, b, c]), np.array([y * c - z * b, z * a - x * c, x * b - y * a])
-
-
-def relative_states(chief: NDArray, deputy: NDArray, model) -> NDArray:
-    """``frames.relative_state`` for M pairs at once (M, 6): Sengupta 2003 Eqs 3.2-3.4, the
-    frame's angular velocity with the chief's normal acceleration (test_campaign checks it
-    equals the per-pair function)."""
-    r, v = chief[:, :3], chief[:, 3:]
-    h = np.cross(r, v)
-    rn, hn = np.linalg.norm(r, axis=1), np.linalg.norm(h, axis=1)
-    x_hat, z_hat = r / rn[:, None], h / hn[:, None]
-    C = np.stack([x_hat, np.cross(z_hat, x_hat), z_hat], axis=1)  # (M, 3, 3) ECI -> LVLH
-    a_n = np.einsum("ij,ij->i", gravity_accel(r, model), h)
-    w = np.stack([rn * a_n / hn**2, np.zeros_like(rn), hn / rn**2], axis=1)
-    rho = np.einsum("mij,mj->mi", C, deputy[:, :3] - r)
-    rho_dot = np.einsum("mij,mj->mi", C, deputy[:, 3:] - v) - np.cross(w, rho)
-    return np.concatenate([rho, rho_dot], axis=1)
-
-
-def dispersed_burns(
-    burns: Sequence[Burn], z_burns: NDArray, disp: dict[str, float], index: int = 1
-) -> list[Burn]:
-    """The burns as flown: start + sigma z0, acceleration (1 + sigma z1) times the ECI
-    direction rotated by sigma (z2 e1 + z3 e2) (e1, e2 normal to the thrust); duration as
-    commanded. Burns beyond the drawn ones fly as planned."""
-    out = []
-    for k, b in enumerate(burns):
-        a = np.asarray(b.accel_eci_mps2, float)
-        if k < len(z_burns) and np.linalg.norm(a) > 0:
-            z = z_burns[k]
-            d = a / np.linalg.norm(a)
-            e1, e2 = _perpendicular_basis(d)
-            phi = math.radians(disp["pointing_deg"]) * (z[2] * e1 + z[3] * e2)
-            angle = float(np.linalg.norm(phi))
-            if angle > 0:
-                a = rotation_about(phi, angle) @ a
-            a = a * (1.0 + disp["thrust_magnitude_frac"] * z[1])
-            b = dataclasses.replace(
-                b, t_start_s=b.t_start_s + disp["burn_start_s"] * z[0], accel_eci_mps2=a
-            )
-        out.append(b.on(index))
-    return out
-
-
 def dispersed_initial(ctx: Context, z: NDArray) -> NDArray:
     """True initial (chief, deputy) states of a sample: chief a + sigma z, deputy's LVLH
     state scaled by 1 + sigma z (the nominal states where both sigmas are 0)."""
     camp, model = ctx.campaign, ctx.campaign.scenario.gravity
     chief, deputy = ctx.states0[0].copy(), ctx.states0[ctx.deputy_index].copy()
-    da, scale = camp.sigma("chief_a_m") * z[_DA], camp.sigma("formation_scale_frac") * z[_SCALE]
+    da, scale = (
+        camp.sigma("chief_a_m") * z[dsp.DA],
+        camp.sigma("formation_scale_frac") * z[dsp.SCALE],
+    )
     if da == 0.0 and scale == 0.0:
         return np.array([chief, deputy])
     rel = relative_state(chief, deputy, model) * (1.0 + scale)
@@ -304,15 +243,6 @@ def fly(
     with np.errstate(invalid="ignore"):
         met = tolerance_excess(err, spec.pos_tol_m, spec.vel_tol_mps) <= 0.0
     return err, dv, met
-
-
-def _dcms(chief: NDArray) -> NDArray:
-    """ECI -> LVLH rotations (M, 3, 3) of M chief states (``frames.dcm_lvlh_eci`` batched)."""
-    r, v = chief[:, :3], chief[:, 3:]
-    h = np.cross(r, v)
-    x_hat = r / np.linalg.norm(r, axis=1)[:, None]
-    z_hat = h / np.linalg.norm(h, axis=1)[:, None]
-    return np.stack([x_hat, np.cross(z_hat, x_hat), z_hat], axis=1)
 
 
 CORRECT_TOL_M = 1e-3  # as planning.correct_two_impulse
@@ -359,7 +289,7 @@ def correct_batch(ctx: Context, navs: NDArray) -> tuple[list[list[Burn]], NDArra
     no_burns = [[] for _ in range(m)]
     c1 = propagate_ensemble(navs[:, :1], t0, t_imp[0], model, no_burns)[:, 0]
     c2 = propagate_ensemble(c1[:, None], t_imp[0], t_imp[1], model, no_burns)[:, 0]
-    C = np.stack([_dcms(c1), _dcms(c2)], axis=1)  # (M, 2, 3, 3)
+    C = np.stack([dcms(c1), dcms(c2)], axis=1)  # (M, 2, 3, 3)
     a_max = spec.accel_max_mps2
 
     def t2_of(u_rows: NDArray) -> NDArray:
@@ -409,7 +339,7 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
     nav_sig = np.r_[np.full(3, disp["nav_pos_m"]), np.full(3, disp["nav_vel_mps"])]
     states0, burn_sets, targets, plan_s, planned, t_fin = [], [], [], [], [], []
     truths = np.array([dispersed_initial(ctx, z) for z in z_all])
-    navs = truths + np.tile(nav_sig, 2).reshape(2, 6) * z_all[:, _NAV].reshape(-1, 2, 6)
+    navs = truths + np.tile(nav_sig, 2).reshape(2, 6) * z_all[:, dsp.NAV].reshape(-1, 2, 6)
     if camp.replan == "correct":
         t = time.perf_counter()
         corrected = correct_batch(ctx, navs)
@@ -429,7 +359,7 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
             except PlanningError:
                 ok = False
             wall = time.perf_counter() - t
-        z_b = z[_BURN0:].reshape(n_burns, _PER_BURN)
+        z_b = z[dsp.BURN0 :].reshape(n_burns, dsp.PER_BURN)
         states0.append(truth)
         burn_sets.append(dispersed_burns(plan.burns, z_b, disp) if ok else [])
         targets.append(plan.target_lvlh_final)
@@ -442,7 +372,10 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
     dv[~np.array(planned)] = np.nan
     met &= np.array(planned)
     rows: dict[str, NDArray] = {"sample": idx}
-    sig = {"chief_da_m": ("chief_a_m", _DA), "formation_scale": ("formation_scale_frac", _SCALE)}
+    sig = {
+        "chief_da_m": ("chief_a_m", dsp.DA),
+        "formation_scale": ("formation_scale_frac", dsp.SCALE),
+    }
     for col, (key, j) in sig.items():
         rows[col] = disp[key] * z_all[:, j]
     for k, who in enumerate(("chief", "deputy")):
@@ -450,7 +383,7 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
             rows[f"nav_{who}_r{axis}_m"] = disp["nav_pos_m"] * z_all[:, 6 * k + j]
             rows[f"nav_{who}_v{axis}_mps"] = disp["nav_vel_mps"] * z_all[:, 6 * k + 3 + j]
     for k in range(n_burns):
-        zb = z_all[:, _BURN0 + _PER_BURN * k : _BURN0 + _PER_BURN * (k + 1)]
+        zb = z_all[:, dsp.BURN0 + dsp.PER_BURN * k : dsp.BURN0 + dsp.PER_BURN * (k + 1)]
         rows[f"burn{k + 1}_dt_s"] = disp["burn_start_s"] * zb[:, 0]
         rows[f"burn{k + 1}_magnitude_frac"] = disp["thrust_magnitude_frac"] * zb[:, 1]
         rows[f"burn{k + 1}_pointing_deg"] = disp["pointing_deg"] * np.hypot(zb[:, 2], zb[:, 3])
@@ -759,70 +692,12 @@ def format_summary(summary: dict[str, Any]) -> str:
 # --- robust impulse times ----------------------------------------------------------------
 
 
-@dataclass
-class RobustTimes:
-    """Candidate impulse times (relative s) with the percentiles of Ex of their plans under
-    the campaign's dispersions (the same samples for every candidate), and the chosen one."""
-
-    scenario: str
-    t_s: NDArray  # (K, 2)
-    dv_mps: NDArray  # (K,) nominal dv of each candidate plan
-    ex_nominal_m: NDArray  # (K,)
-    ex_p50_m: NDArray
-    ex_p95_m: NDArray
-    nominal: int  # row of the nominal plan's times
-    best: int  # row with the least p95
-    samples: int
-
-    def summary(self) -> dict[str, Any]:
-        def row(k: int) -> dict[str, Any]:
-            return {
-                "t1_s": float(self.t_s[k, 0]),
-                "t2_s": float(self.t_s[k, 1]),
-                "dv_mps": float(self.dv_mps[k]),
-                "Ex_nominal_m": float(self.ex_nominal_m[k]),
-                "Ex_p50_m": float(self.ex_p50_m[k]),
-                "Ex_p95_m": float(self.ex_p95_m[k]),
-            }
-
-        return {"samples": self.samples, "candidates": int(self.t_s.shape[0]),
-                "nominal": row(self.nominal), "robust": row(self.best)}  # fmt: skip
-
-    def plot(self, path: Path) -> Path:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(6.5, 4.5))
-        sc = ax.scatter(self.t_s[:, 1], self.t_s[:, 0], c=self.ex_p95_m, cmap="viridis", s=60)
-        fig.colorbar(sc, ax=ax, label="p95 of Ex (m)")
-        for k, label, mark in ((self.nominal, "nominal plan", "r*"), (self.best, "robust", "wX")):
-            text = f"{label}: p95 {self.ex_p95_m[k]:.2f} m, dv {self.dv_mps[k]:.4f}"
-            ax.plot(self.t_s[k, 1], self.t_s[k, 0], mark, ms=14, mec="k", label=text)
-        ax.set_xlabel("t2 (s)")
-        ax.set_ylabel("t1 (s)")
-        ax.set_title(f"{self.scenario}: impulse times by p95 of Ex ({self.samples} samples)")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return path
-
-
 def robust_times(
     campaign: Campaign, plan: Plan, samples: int = 200, candidates: int = 24
 ) -> RobustTimes:
-    """Impulse times (t1, t2) minimising the 95th percentile of Ex under the campaign's
-    dispersions instead of the nominal Ex (issue 14 item 4).
-
-    Candidates: the ``candidates`` valid (t1, t2) of the design-space grid (Eyer & Damaren
-    2009 Figs 2-5, ``stm_paper.explore``) with the least nominal Ex, plus the plan's times;
-    each is planned with Eq. 14 (``plan_two_impulse``, the paper method at fixed times) and
-    flown under the same ``samples`` dispersed samples (common random numbers: the campaign's
-    first samples), all candidates in one ensemble."""
-    from formation_guidance.planning import plan_two_impulse
-    from formation_guidance.stm_paper import default_grid, explore
+    """``dispersions.robust_times`` for the campaign's manoeuvre under its dispersions: the
+    execution errors of its burns and its initial-state errors (the first ``samples``
+    samples' chief semi-major axis and formation scale), against the plan's times."""
     from formation_guidance.two_impulse import TwoImpulseProblem
 
     if len(plan.burns) != 2:
@@ -831,44 +706,18 @@ def robust_times(
     x = sc.initial_states()
     k_dep = sc.deputy_index(campaign.deputy)
     spec = sc.guidance_spec(campaign.deputy, campaign.method)
-    problem = TwoImpulseProblem.from_spec(spec, x[0], x[k_dep])
-    space = explore(problem, *default_grid(problem, per_period=24))
-    ex = np.where(space.valid, np.linalg.norm(space.err[..., :3], axis=-1), np.inf)
-    order = np.argsort(ex, axis=None)[:candidates]
-    i1, i2 = np.unravel_index(order, ex.shape)
-    t0 = plan.t0_s
-    times = [(plan.burns[0].t_start_s - t0, plan.burns[1].t_start_s - t0)]
-    times += [(float(space.t1_s[a]), float(space.t2_s[b])) for a, b in zip(i1, i2, strict=True)
-              if np.isfinite(ex[a, b])]  # fmt: skip
-    plans, kept = [], []
-    for t1, t2 in times:
-        try:
-            plans.append(plan if not kept else plan_two_impulse(spec, x[0], x[k_dep], t1, t2))
-            kept.append((t1, t2))
-        except PlanningError:
-            continue
+    problem = TwoImpulseProblem.from_spec(spec, x[0], x[k_dep], plan.t0_s)
     ctx = Context(campaign, plan, x, k_dep)
-    disp = {k: campaign.sigma(k) for k in DISPERSION_KEYS}
-    zs = [sample_normals(campaign.seed, i, 2) for i in range(samples)]
-    truths = [dispersed_initial(ctx, z) for z in zs]
-    states0, sets, targets = [], [], []
-    for p in plans:
-        for z, truth in zip(zs, truths, strict=True):
-            states0.append(truth)
-            sets.append(dispersed_burns(p.burns, z[_BURN0:].reshape(2, _PER_BURN), disp))
-            targets.append(p.target_lvlh_final)
-    tf = max(p.t_final_s for p in plans)
-    err, _, _ = fly(campaign, np.array(states0), sets, np.array(targets), t0, tf)
-    exs = np.linalg.norm(err[:, :3], axis=1).reshape(len(plans), samples)
-    p95 = np.percentile(exs, 95, axis=1)
-    return RobustTimes(
-        scenario=sc.name,
-        t_s=np.array(kept),
-        dv_mps=np.array([p.predicted.dv_total_mps for p in plans]),
-        ex_nominal_m=np.array([p.predicted.Ex_m for p in plans]),
-        ex_p50_m=np.percentile(exs, 50, axis=1),
-        ex_p95_m=p95,
-        nominal=0,
-        best=int(np.argmin(p95)),
+    states0 = np.array(
+        [dispersed_initial(ctx, sample_normals(campaign.seed, i, 2)) for i in range(samples)]
+    )
+    t0 = plan.t0_s
+    return dsp.robust_times(
+        problem,
+        campaign.dispersions,
+        (plan.burns[0].t_start_s - t0, plan.burns[1].t_start_s - t0),
         samples=samples,
+        seed=campaign.seed,
+        candidates=candidates,
+        states0=states0,
     )

@@ -213,6 +213,24 @@ def _map_png(camp: Campaign, plan, path: Path) -> Path:
     return path
 
 
+def _robust_png(rob, name: str, path: Path) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    sc = ax.scatter(rob.t_s[:, 1], rob.t_s[:, 0], c=rob.ex_p95_m, cmap="viridis", s=60)
+    fig.colorbar(sc, ax=ax, label="p95 of Ex (m)")
+    for k, label, mark in ((rob.nominal, "nominal plan", "r*"), (rob.best, "robust", "wX")):
+        text = f"{label}: p95 {rob.ex_p95_m[k]:.2f} m, dv {rob.dv_mps[k]:.4f} m/s"
+        ax.plot(rob.t_s[k, 1], rob.t_s[k, 0], mark, ms=14, mec="k", label=text)
+    ax.set_xlabel("t2 (s)")
+    ax.set_ylabel("t1 (s)")
+    ax.set_title(f"{name}: impulse times by p95 of Ex ({rob.samples} samples)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_report(results: str | Path, out_dir: str | Path | None, studies: str) -> list[Path]:
     """Write the report's PNGs (and table6.json, pareto.json) and return their paths."""
     results = Path(results)
@@ -243,5 +261,5 @@ def write_report(results: str | Path, out_dir: str | Path | None, studies: str) 
 
         rob = robust_times(camp, plan)
         (out / "robust.json").write_text(json.dumps(rob.summary(), indent=2) + "\n")
-        paths.append(rob.plot(out / "robust.png"))
+        paths.append(_robust_png(rob, camp.scenario.name, out / "robust.png"))
     return paths

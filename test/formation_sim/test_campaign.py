@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 from formation_guidance import cli
+from formation_guidance.dispersions import perpendicular_basis, relative_states
 from formation_guidance.errors import ScenarioError
 from formation_sim import campaign as cmp
 
@@ -230,10 +231,10 @@ def test_batched_relative_states_and_pointing_basis(small) -> None:
     deputy = chief + rng.normal(size=(5, 6)) * [1e3, 1e3, 1e3, 1.0, 1.0, 1.0]
     model = GravityModel()
     want = np.array([relative_state(c, d, model) for c, d in zip(chief, deputy, strict=True)])
-    np.testing.assert_allclose(cmp.relative_states(chief, deputy, model), want, atol=1e-9)
+    np.testing.assert_allclose(relative_states(chief, deputy, model), want, atol=1e-9)
     for d in rng.normal(size=(6, 3)):
         d /= np.linalg.norm(d)
-        e1, e2 = cmp._perpendicular_basis(d)
+        e1, e2 = perpendicular_basis(d)
         basis = np.array([d, e1, e2])
         np.testing.assert_allclose(basis @ basis.T, np.eye(3), atol=1e-14)
 
