@@ -305,6 +305,8 @@ def _plan_stm(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float
     """Eyer & Damaren 2009 Sections 4-5: the HCW impulses of Eq. 14 with (t1, t2) optimised
     by SQP against the nonlinear finite-burn model (or the fixed maneuver t1_s, t2_s)."""
     fixed = _fixed_times(spec)
+    if fixed is not None and "robust" in spec.options:
+        raise PlanningError("maneuver.robust: not with fixed t1_s, t2_s (it chooses them)")
     if fixed is not None:
         return plan_two_impulse(spec, chief0, deputy0, *fixed, t0_s=t0_s, method="stm")
     from formation_guidance.stm_paper import optimize_stm
@@ -319,7 +321,26 @@ def _plan_stm(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float
             "starts_s": [list(x) for x in sol.starts],
         }
     }
-    return plan_two_impulse(spec, chief0, deputy0, sol.t1_s, sol.t2_s, t0_s=t0_s, extra=info)
+    t1, t2 = sol.t1_s, sol.t2_s
+    if "robust" in spec.options:
+        t1, t2, info["robust"] = _robust_times(spec, problem, (t1, t2))
+    return plan_two_impulse(spec, chief0, deputy0, t1, t2, t0_s=t0_s, extra=info)
+
+
+def _robust_times(
+    spec: GuidanceSpec, problem: TwoImpulseProblem, optimum: tuple[float, float]
+) -> tuple[float, float, dict[str, Any]]:
+    """maneuver.robust: the times with the least p95 of Ex under its dispersions
+    (``dispersions.robust_times``), and the summary against the optimum's."""
+    from formation_guidance.dispersions import robust_times
+
+    opts = dict(spec.options["robust"])
+    search = {
+        k: int(opts.pop(k, d)) for k, d in (("samples", 100), ("candidates", 24), ("seed", 0))
+    }
+    rt = robust_times(problem, opts, optimum, **search)
+    t1, t2 = (float(t) for t in rt.t_s[rt.best])
+    return t1, t2, {**rt.summary(), "dispersions": opts}
 
 
 def _plan_stm_corrected(
@@ -328,6 +349,8 @@ def _plan_stm_corrected(
     """The impulses corrected against the nonlinear model and (t1, t2) re-optimised with that
     correction (beyond Eyer & Damaren 2009); where that finds no plan meeting the tolerances,
     finite-burn targeting (``_plan_finite_burns``). Fixed t1_s, t2_s: the stm plan, corrected."""
+    if "robust" in spec.options:
+        raise PlanningError("maneuver.robust: only with method stm (the Eq. 14 impulses)")
     fixed = _fixed_times(spec)
     if fixed is not None:
         plan = plan_two_impulse(spec, chief0, deputy0, *fixed, t0_s=t0_s, method="stm")

@@ -418,12 +418,37 @@ SECTIONS: dict[str, Section] = {
                     lo=0.0,
                 ),
                 Key(
+                    "robust",
+                    "mapping",
+                    "stm: choose (t1, t2) minimising the 95th percentile of Ex under these "
+                    "execution dispersions instead of the nominal Ex (docs/campaign.md)",
+                    section="robust",
+                ),
+                Key(
                     "converged_dwell_s",
                     "number",
                     "continuous methods: time within tolerance before the status says "
                     "converged (default 0.1 chief orbit)",
                     lo=0.0,
                 ),
+            ),
+        ),
+        Section(
+            "robust",
+            "`maneuver.robust`: Gaussian 1-sigma execution errors of each burn, and the search.",
+            (
+                Key("burn_start_s", "number", "start time error", 0.0, lo=0.0),
+                Key("thrust_magnitude_frac", "number", "thrust magnitude error", 0.0, lo=0.0),
+                Key("pointing_deg", "number", "pointing error per axis normal to it", 0.0, lo=0.0),
+                Key("samples", "integer", "dispersed samples per candidate", 100, lo=1),
+                Key(
+                    "candidates",
+                    "integer",
+                    "design-space candidates besides the optimum",
+                    24,
+                    lo=0,
+                ),
+                Key("seed", "integer", "seed of the samples", 0, lo=0),
             ),
         ),
         Section(
