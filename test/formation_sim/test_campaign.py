@@ -200,6 +200,38 @@ def test_a_worker_that_dies_loses_and_duplicates_no_sample(small, tmp_path, monk
     _same_rows(got, rows)
 
 
+def test_a_dask_worker_killed_mid_campaign_loses_no_sample(small) -> None:
+    """A Dask worker killed while it flies a chunk (os._exit through the client): the
+    scheduler reschedules its tasks (the nanny restarts it); the rows are all there, once."""
+    dd = pytest.importorskip("dask.distributed")
+    camp, nominal, _ = small
+    camp = dataclasses.replace(camp, chunk=1)  # 7 tasks, so some are in flight at a kill
+    want = cmp.run_campaign(camp, "local", nominal=nominal, progress=lambda n: None).rows
+    with (
+        dd.LocalCluster(
+            n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        dd.Client(cluster) as client,
+    ):
+        killed = []
+
+        async def die() -> None:  # a coroutine: run(wait=False) needs one
+            os._exit(1)
+
+        def kill_a_busy_worker(_n: int) -> None:
+            busy = [w for w, keys in client.processing().items() if keys]
+            if busy and not killed:
+                client.run(die, workers=busy[:1], wait=False)
+                killed.append(busy[0])
+
+        got = cmp.run_campaign(
+            camp, "dask", scheduler=cluster.scheduler_address, nominal=nominal,
+            progress=kill_a_busy_worker,
+        ).rows  # fmt: skip
+    assert killed
+    _same_rows(got, want)
+
+
 def test_results_files_and_cli(small, tmp_path, capsys) -> None:
     camp_path = _write(tmp_path, samples=4)
     out = tmp_path / "out" / "res.parquet"
