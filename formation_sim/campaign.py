@@ -3,7 +3,7 @@
 A campaign flies one deputy's planned manoeuvre ``samples`` times under dispersions: burn
 start times, thrust magnitude and pointing, chief semi-major axis, formation size and, with
 ``replan``, navigation errors on the states guidance plans from. Every sample draws its
-inputs from its own generator, ``SeedSequence(seed, spawn_key=(i,))`` (the i-th child of
+inputs from its own generator (``dispersions.sample_normals``: the i-th child of
 ``SeedSequence(seed).spawn``), and samples are flown in fixed chunks of ``chunk`` samples,
 one vectorised ``propagate_ensemble`` call per chunk. Neither depends on the executor or the
 number of workers, so a seed gives the same rows everywhere (bit for bit on one machine).
@@ -15,10 +15,11 @@ Dask reschedules the tasks of a lost worker, ``retries`` covers errors). Results
 by chunk, so a chunk run twice is stored once and a lost chunk is run again: no sample is
 lost or duplicated.
 
-Burns are executed as the simulator executes a schedule: the planned constant ECI
-acceleration, its start shifted, its magnitude scaled and its direction rotated, for the
-commanded duration (the part outside the manoeuvre window is not flown). The six errors are
-LVLH [x~, v~] at t_f against the plan's target (Eyer & Damaren 2009 Eq. 7).
+Burns are executed as the simulator executes a schedule (``dispersions.dispersed_burns``):
+the planned constant ECI acceleration, its start shifted, its magnitude scaled and its
+direction rotated, for the commanded duration (the part outside the manoeuvre window is not
+flown). The six errors are LVLH [x~, v~] at t_f against the plan's target (Eyer & Damaren
+2009 Eq. 7).
 """
 
 from __future__ import annotations
