@@ -132,34 +132,38 @@ def main() -> None:
         from dask.distributed import Client, LocalCluster
 
         dc = _campaign(args.dask_samples, False, 500)
-        walls = {}
-        for n in (1, 2):
-            with LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-            ) as cluster:
-                addr = cluster.scheduler_address
-                with Client(addr) as client:
-                    client.wait_for_workers(n)
-                walls[n], _ = _timed(
-                    lambda a=addr: run_campaign(
-                        dc, "dask", scheduler=a, nominal=nominal, progress=_quiet
-                    ),
-                    args.runs,
-                )
-        pool = {
-            n: _timed(lambda n=n: run_campaign(dc, "processes", n, nominal=nominal,
-                                               progress=_quiet), args.runs)[0]
+        runs = max(3, args.runs)
+        # Both clusters up at once and the runs interleaved (1, 2, 1, 2, ...): on a shared
+        # machine the load drifts, and interleaving spreads the drift over both.
+        clusters = {
+            n: LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                            host="127.0.0.1", dashboard_address=None)
             for n in (1, 2)
         }  # fmt: skip
+        try:
+            for n, cluster in clusters.items():
+                with Client(cluster.scheduler_address) as client:
+                    client.wait_for_workers(n)
+            times: dict[str, list[float]] = {"dask1": [], "dask2": [], "pool1": [], "pool2": []}
+            for _ in range(runs):
+                for n in (1, 2):
+                    addr = clusters[n].scheduler_address
+                    t = time.perf_counter()
+                    run_campaign(dc, "dask", scheduler=addr, nominal=nominal, progress=_quiet)
+                    times[f"dask{n}"].append(time.perf_counter() - t)
+                    t = time.perf_counter()
+                    run_campaign(dc, "processes", n, nominal=nominal, progress=_quiet)
+                    times[f"pool{n}"].append(time.perf_counter() - t)
+        finally:
+            for cluster in clusters.values():
+                cluster.close()
+        med = {k: statistics.median(v) for k, v in times.items()}
         print(
-            f"\n3. Dask LocalCluster, {args.dask_samples} samples: 1 worker {walls[1]:.2f} s, "
-            f"2 workers {walls[2]:.2f} s, speed-up {walls[1] / walls[2]:.2f}x "
-            f"(process pool: {pool[1]:.2f} s / {pool[2]:.2f} s, {pool[1] / pool[2]:.2f}x; "
-            f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
+            f"\n3. {args.dask_samples} samples, medians of {runs} interleaved runs: Dask "
+            f"LocalCluster 1 worker {med['dask1']:.2f} s, 2 workers {med['dask2']:.2f} s, "
+            f"speed-up {med['dask1'] / med['dask2']:.2f}x; process pool {med['pool1']:.2f} s / "
+            f"{med['pool2']:.2f} s, {med['pool1'] / med['pool2']:.2f}x "
+            f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
         )
         sc = dc.scenario
         ctx = Context(dc, nominal, sc.initial_states(), sc.deputy_index(dc.deputy))
