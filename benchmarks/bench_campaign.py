@@ -29,6 +29,7 @@ import time
 
 from formation_sim.campaign import (
     Context,
+    local_cluster,
     nominal_plan,
     parse_campaign,
     run_campaign,
@@ -129,17 +130,13 @@ def main() -> None:
         )
 
     if args.dask_samples:
-        from dask.distributed import Client, LocalCluster
+        from dask.distributed import Client
 
         dc = _campaign(args.dask_samples, False, 500)
         runs = max(3, args.runs)
         # Both clusters up at once and the runs interleaved (1, 2, 1, 2, ...): on a shared
         # machine the load drifts, and interleaving spreads the drift over both.
-        clusters = {
-            n: LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                            host="127.0.0.1", dashboard_address=None)
-            for n in (1, 2)
-        }  # fmt: skip
+        clusters = {n: local_cluster(n) for n in (1, 2)}
         try:
             for n, cluster in clusters.items():
                 with Client(cluster.scheduler_address) as client:
