@@ -89,7 +89,8 @@ class IntegratorSettings:
       reference for tests and benchmarks.
     - ``taylor``: heyoka's compiled adaptive Taylor integrator (optional extra ``fast``,
       ``taylor_kernel``) at tolerance ``rtol``, segment by segment, case by case: ~100x
-      faster than ``dop853`` for long single runs (a 20-orbit coast in ~3 ms).
+      faster than ``dop853`` on long single runs (a 20-orbit two-spacecraft coast in 3-15 ms
+      here, by load; benchmarks/bench_coast.py).
     """
 
     method: str = "picard"
