@@ -271,6 +271,22 @@ def test_batched_relative_states_and_pointing_basis(small) -> None:
         np.testing.assert_allclose(basis @ basis.T, np.eye(3), atol=1e-14)
 
 
+def test_table6_both_executions_agree_at_zero_shift(small) -> None:
+    """Table 6 as a campaign: both executions fly the plan itself at (0, 0) (its predicted
+    Ex); with t1 = 4.35 s a -10 s shift is held at t0 in LVLH and clipped at t0 in ECI."""
+    from formation_sim.campaign_report import table6
+
+    camp, nominal, _ = small
+    t6 = table6(camp, nominal)
+    lvlh, eci = np.array(t6["lvlh_held_Ex_m"]), np.array(t6["eci_held_Ex_m"])
+    assert lvlh[1, 1] == pytest.approx(nominal.predicted.Ex_m, abs=1e-3)
+    assert eci[1, 1] == pytest.approx(nominal.predicted.Ex_m, abs=1e-3)
+    assert t6["lvlh_t1_held_at_t0"][0] == [True] * 3 and not any(t6["lvlh_t1_held_at_t0"][1])
+    # The clipped first burn loses thrust: far worse than any in-window shift.
+    assert eci[0].min() > 3 * eci[1:].max()
+    assert t6["paper_Ex_m"] is None  # not one of the paper's scenarios by name
+
+
 def test_docs_list_every_campaign_key() -> None:
     text = (Path(__file__).parents[2] / "docs" / "campaign.md").read_text()
     for section in (cmp.CAMPAIGN_SECTION, cmp.DISPERSIONS_SECTION):
