@@ -696,7 +696,7 @@ def format_summary(summary: dict[str, Any]) -> str:
             f"{summary['samples']} samples, seed {summary['seed']}, replan {summary['replan']}"
             + (f", {run['executor']} in {run['wall_s']:.1f} s" if run else ""),
             f"  nominal: dv {summary['nominal']['dv_mps']:.5f} m/s, "
-            f"Ex {summary['nominal']['Ex_m']:.4f} m",
+            f"Ex {summary['nominal']['Ex_m']:.4g} m",
             "  Ex (m):    " + "  ".join(f"{k} {v:.4g}" for k, v in ex.items()),
             "  dv (m/s):  " + "  ".join(f"{k} {v:.5g}" for k, v in dv.items()),
             f"  meeting the tolerances ({summary['pos_tol_m']:g} m, "
