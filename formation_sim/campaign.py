@@ -717,8 +717,11 @@ def robust_times(
     samples' chief semi-major axis and formation scale), against the plan's times."""
     from formation_guidance.two_impulse import TwoImpulseProblem
 
-    if len(plan.burns) != 2:
-        raise FormationError("robust times: needs a plan of two burns")
+    if campaign.method != "stm" or len(plan.burns) != 2:
+        # Candidates fly Eq. 14's impulses: only the stm plan is one of them.
+        raise FormationError(
+            f"robust times: need method stm (the Eq. 14 planner), got {campaign.method}"
+        )
     sc = campaign.scenario
     x = sc.initial_states()
     k_dep = sc.deputy_index(campaign.deputy)
