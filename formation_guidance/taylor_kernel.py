@@ -20,6 +20,7 @@ import functools
 import hashlib
 import importlib.util
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -81,9 +82,9 @@ def _equations(hy: Any, n_sc: int, mu: float, re_m: float, C: NDArray) -> list:
 
 
 @functools.lru_cache(maxsize=8)
-def _integrator(n_sc: int, mu: float, re_m: float, zonals: tuple, tol: float) -> Any:
-    """The compiled integrator of one system, kept for the process (its state is reset by
-    every call of ``propagate_segments``; the propagator is not used from several threads)."""
+def _integrator(thread: int, n_sc: int, mu: float, re_m: float, zonals: tuple, tol: float) -> Any:
+    """The compiled integrator of one system, kept per thread (its state is reset by every
+    call of ``propagate_segments``; another thread gets its own, ~0.05 s from the cache)."""
     hy = _import()
     C = zonal_coefficients(GravityModel(mu=mu, re_m=re_m, zonals=dict(zonals)))
     key = hashlib.sha256(repr((n_sc, mu, re_m, zonals, tol, hy.__version__)).encode()).hexdigest()
@@ -122,7 +123,9 @@ def propagate_segments(
     that segment on are NaN, the last state reached in the failing segment's row."""
     n_sc = y0.shape[0]
     zonals = tuple(sorted((int(n), float(j)) for n, j in model.zonals.items()))
-    ta = _integrator(n_sc, float(model.mu), float(model.re_m), zonals, float(tol))
+    ta = _integrator(
+        threading.get_ident(), n_sc, float(model.mu), float(model.re_m), zonals, float(tol)
+    )
     ta.time = float(bounds[0])
     ta.state[:] = np.asarray(y0, dtype=float).ravel()
     states = np.full((bounds.size, n_sc, 6), np.nan)
