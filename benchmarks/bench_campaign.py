@@ -27,6 +27,8 @@ import pickle
 import statistics
 import time
 
+import numpy as np
+
 from formation_sim.campaign import (
     Context,
     local_cluster,
@@ -142,14 +144,19 @@ def main() -> None:
                 with Client(cluster.scheduler_address) as client:
                     client.wait_for_workers(n)
             times: dict[str, list[float]] = {"dask1": [], "dask2": [], "pool1": [], "pool2": []}
+            rows = {}
             for _ in range(runs):
                 for n in (1, 2):
                     addr = clusters[n].scheduler_address
                     t = time.perf_counter()
-                    run_campaign(dc, "dask", scheduler=addr, nominal=nominal, progress=_quiet)
+                    rows[f"dask{n}"] = run_campaign(
+                        dc, "dask", scheduler=addr, nominal=nominal, progress=_quiet
+                    ).rows
                     times[f"dask{n}"].append(time.perf_counter() - t)
                     t = time.perf_counter()
-                    run_campaign(dc, "processes", n, nominal=nominal, progress=_quiet)
+                    rows[f"pool{n}"] = run_campaign(
+                        dc, "processes", n, nominal=nominal, progress=_quiet
+                    ).rows
                     times[f"pool{n}"].append(time.perf_counter() - t)
         finally:
             for cluster in clusters.values():
@@ -162,6 +169,12 @@ def main() -> None:
             f"{med['pool2']:.2f} s, {med['pool1'] / med['pool2']:.2f}x "
             f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
         )
+        local = run_campaign(dc, "local", nominal=nominal, progress=_quiet).rows
+        same = {
+            k: all(np.array_equal(r[c], local[c], equal_nan=True) for c in local)
+            for k, r in rows.items()
+        }
+        print(f"   rows identical to the local executor's: {same}")
         sc = dc.scenario
         ctx = Context(dc, nominal, sc.initial_states(), sc.deputy_index(dc.deputy))
         t = time.perf_counter()
