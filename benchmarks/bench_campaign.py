@@ -16,7 +16,7 @@ Prints:
    the data per task (pickled context shipped once, one chunk's result) and task count.
 
 Run: ``.venv/bin/python benchmarks/bench_campaign.py [--samples 10000] [--replan-samples 1000]
-[--dask-samples 4000] [--runs 1]``. On a shared machine compare the ratios.
+[--dask-samples 4000] [--runs 1]`` (0 skips a part). On a shared machine compare the ratios.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=1, help="runs per timing (median)")
     args = ap.parse_args()
 
-    camp = _campaign(args.samples, False, 500)
+    camp = _campaign(max(args.samples, 1), False, 500)
     t = time.perf_counter()
     nominal = nominal_plan(camp)
     print(
@@ -93,15 +93,17 @@ def main() -> None:
         f"dv {nominal.predicted.dv_total_mps:.5f} m/s, Ex {nominal.predicted.Ex_m:.2e} m"
     )
 
-    wall, res = _timed(lambda: run_campaign(camp, "local", nominal=nominal, progress=_quiet),
-                       args.runs)  # fmt: skip
-    s = res.summary
-    print(
-        f"\n1. {args.samples} samples, no replanning, local: {wall:.2f} s "
-        f"({args.samples / wall:.0f} samples/s; target <= 20 s for 10,000)\n"
-        f"   Ex p50 {s['Ex_m']['p50']:.3f} m, p95 {s['Ex_m']['p95']:.3f} m; "
-        f"within tolerances {100 * s['fraction_met']:.1f}%"
-    )
+    if args.samples:
+        wall, res = _timed(
+            lambda: run_campaign(camp, "local", nominal=nominal, progress=_quiet), args.runs
+        )
+        s = res.summary
+        print(
+            f"\n1. {args.samples} samples, no replanning, local: {wall:.2f} s "
+            f"({args.samples / wall:.0f} samples/s; target <= 20 s for 10,000)\n"
+            f"   Ex p50 {s['Ex_m']['p50']:.3f} m, p95 {s['Ex_m']['p95']:.3f} m; "
+            f"within tolerances {100 * s['fraction_met']:.1f}%"
+        )
 
     if args.replan_samples:
         rc = _campaign(args.replan_samples, "correct", 500)
