@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from formation_guidance.errors import ParameterError, PropagationError
@@ -430,7 +431,15 @@ class SimNode(LifecycleNode):
                 self._spin_once(max(0.0, target - time.monotonic()))
 
     def _drain(self) -> None:
-        """Let reliable subscribers take the last messages before the process exits."""
+        """Let reliable subscribers take the last messages before the process exits: wait
+        (bounded) until every reliable publisher's messages are acknowledged, since on a
+        loaded machine a fixed pause can end before a subscriber has taken the final states."""
+        end = time.monotonic() + 2.0
+        for pub in self.publishers:
+            left = end - time.monotonic()
+            if left <= 0.0:
+                break
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
         end = time.monotonic() + 0.5
         while self.context.ok() and time.monotonic() < end:
             self._spin_once(0.05)
