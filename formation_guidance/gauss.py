@@ -1,0 +1,42 @@
+"""Gauss's variational equations for velocity impulses in classical (mean) elements.
+
+Sengupta 2003 Eq. 2.21 and Sec. 5.2.1 (Vadali 1999 Eq. 26, B(e)): an impulse dv = u dt in
+the spacecraft's own (r, theta, h) axes changes the elements by d(a, e, i, RAAN, argp, M) =
+G(e) dv. The matrix is the one of the mean-element feedback law
+(``mean_oe_feedback.gauss_matrix``: one implementation); this module gives it the impulse
+reading and the mean-element coasting with the secular rates (``mean_elements.propagate_mean``,
+Sengupta Eqs 2.15) between impulses. G is evaluated at the mean elements, as Vadali 1999 and
+Sengupta Sec. 5.2.3 do ("this may not be precise but proves useful").
+
+The rows for argp and M carry 1 / e (singular for circular orbits; their sum is regular).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from formation_guidance.constants import MU_EARTH
+from formation_guidance.elements import OrbitalElements
+from formation_guidance.formation_design import add_differences
+from formation_guidance.frames import dcm_lvlh_eci
+from formation_guidance.mean_oe_feedback import gauss_matrix
+
+
+def gauss_matrix_classical(el: OrbitalElements, mu: float = MU_EARTH) -> NDArray:
+    """G (6 x 3): d(a_m, e, i, RAAN, argp, M) per RTN velocity impulse (m/s) at ``el``
+    (Sengupta 2003 Eq. 2.21, Vadali 1999 Eq. 26; the same matrix as the acceleration form)."""
+    return gauss_matrix(el, mu)
+
+
+def apply_impulse_mean(
+    el: OrbitalElements, dv_rtn_mps: NDArray, mu: float = MU_EARTH
+) -> OrbitalElements:
+    """Elements just after an RTN impulse, to first order: el + G(el) dv (Sec. 5.2.1)."""
+    return add_differences(el, gauss_matrix_classical(el, mu) @ np.asarray(dv_rtn_mps, float))
+
+
+def dcm_rtn_eci(r_eci_m: NDArray, v_eci_mps: NDArray) -> NDArray:
+    """ECI -> a spacecraft's own (r, theta, h) axes, rows in ECI: the LVLH construction of
+    ``frames.dcm_lvlh_eci`` applied to that spacecraft's state."""
+    return dcm_lvlh_eci(r_eci_m, v_eci_mps)
