@@ -59,6 +59,12 @@ METHODS: dict[str, Method] = {
             "Vadali 1999 / Gauss equations",
             "mean orbital element feedback control",
         ),
+        Method(
+            "vadali_multi_impulse",
+            "impulsive",
+            "Vadali 1999 Fuel-Optimal Multi-Impulse Control",
+            "up to six mean-element impulses with initial and final coasts, SLSQP (Table 1)",
+        ),
         Method("none", "coast", "-", "no guidance: every spacecraft coasts", node=False),
     )
 }

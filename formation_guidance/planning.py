@@ -427,12 +427,20 @@ def _plan_baseline(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: 
     return plan_from_impulses(problem, spec, "baseline", impulses, info)
 
 
+def _plan_vadali(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float) -> Plan:
+    """Vadali 1999 multi-impulse establishment in mean elements (``vadali_impulsive``)."""
+    from formation_guidance.vadali_impulsive import plan_vadali
+
+    return plan_vadali(spec, chief0, deputy0, t0_s)
+
+
 # One planner per impulsive method of the registry (methods.py); test_planning checks that
 # every impulsive registered method has one.
 PLANNERS: dict[str, Callable[[GuidanceSpec, NDArray, NDArray, float], Plan]] = {
     "stm": _plan_stm,
     "stm_corrected": _plan_stm_corrected,
     "baseline": _plan_baseline,
+    "vadali_multi_impulse": _plan_vadali,
 }
 
 

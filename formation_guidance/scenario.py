@@ -340,7 +340,7 @@ SECTIONS: dict[str, Section] = {
                     "target",
                     "formation",
                     "the relative orbit to reach (ato, pco, lvlh, pco_elements; "
-                    "elements_delta for continuous methods); needed "
+                    "elements_delta for continuous methods and vadali_multi_impulse); needed "
                     "unless maneuver.method is none",
                 ),
                 Key("thruster", "mapping", "its thruster", section="thruster", shown="{}"),
@@ -418,6 +418,21 @@ SECTIONS: dict[str, Section] = {
                     lo=0.0,
                 ),
                 Key(
+                    "impulses",
+                    "integer",
+                    "vadali_multi_impulse: number of impulses (Vadali 1999: up to six)",
+                    6,
+                    lo=1.0,
+                    hi=6.0,
+                ),
+                Key(
+                    "starts",
+                    "integer",
+                    "vadali_multi_impulse: SLSQP starts (the cheapest feasible is kept)",
+                    3,
+                    lo=1.0,
+                ),
+                Key(
                     "converged_dwell_s",
                     "number",
                     "continuous methods: time within tolerance before the status says "
@@ -493,7 +508,7 @@ FORMATIONS: dict[str, Section] = {
         Section(
             "elements_delta",
             "element offsets from the chief: osculating as initial, mean as a target "
-            "(continuous methods)",
+            "(continuous methods, vadali_multi_impulse)",
             (
                 Key("da_m", "number", "semi-major axis offset", 0.0),
                 Key("de", "number", "eccentricity offset", 0.0),
