@@ -1,4 +1,5 @@
-"""Continuous-control guidance executive (no ROS): methods ``lyapunov`` and ``mean_oe_feedback``.
+"""Continuous-control guidance executive (no ROS): methods ``lyapunov``, ``mean_oe_feedback``
+and ``low_thrust`` (an open-loop arc solved at the first synchronized states, low_thrust.py).
 
 Fed ECI states and sim time, it answers with a thrust-acceleration command (ECI, m/s^2,
 held by the sim until the next one) plus a status with V, its terms and the error states.
@@ -40,6 +41,7 @@ from formation_guidance.formation_design import (
 from formation_guidance.frames import lvlh_from_eci
 from formation_guidance.gravity import gravity_accel
 from formation_guidance.guidance_status import GuidanceStatus
+from formation_guidance.low_thrust import LowThrustConfig, LowThrustGuidance, config_from_spec
 from formation_guidance.lyapunov import GAIN_KEYS, LyapunovGains, lyapunov_control
 from formation_guidance.mean_elements import mean_elements_from_eci
 from formation_guidance.mean_oe_feedback import (
@@ -73,6 +75,7 @@ class ContinuousConfig:
     accel_max_mps2: float
     stale_after_s: float
     converged_dwell_s: float | None = None  # None: DWELL_ORBITS of the chief's period
+    low_thrust: LowThrustConfig | None = None  # method low_thrust: its thruster (low_thrust.py)
 
     @classmethod
     def from_spec(cls, spec: GuidanceSpec, stale_after_s: float = 60.0) -> ContinuousConfig:
@@ -122,6 +125,7 @@ class ContinuousConfig:
                 if "converged_dwell_s" in opts
                 else None
             ),
+            low_thrust=config_from_spec(spec) if method == "low_thrust" else None,
         )
 
     def dwell_s(self, chief_x0: NDArray, mu: float) -> float:
@@ -192,6 +196,9 @@ class ContinuousGuidanceExecutive:
         self._j2 = spec.gravity.zonals.get(2, 0.0)
         self.dwell_s = math.inf  # fixed with ``desired``
         self._inside_since: float | None = None  # errors within tolerance since then
+        self.low_thrust = (
+            None if config.low_thrust is None else LowThrustGuidance(spec, config.low_thrust)
+        )
 
     def on_state(self, name: str, t_s: float, x: NDArray) -> None:
         self.gate.on_state(name, t_s, x)
@@ -227,7 +234,9 @@ class ContinuousGuidanceExecutive:
             self.gains = self.config.gains_for(xc, self.spec.gravity.mu)
             self.dwell_s = self.config.dwell_s(xc, self.spec.gravity.mu)
         x_des = self.desired.state(tc)
-        if self.config.method == "lyapunov":
+        if self.low_thrust is not None:
+            u_eci, values = self.low_thrust.command(tc, xc, xd)
+        elif self.config.method == "lyapunov":
             u_eci, values = self._lyapunov(xd, x_des)
         else:
             u_eci, values = self._mean_oe(tc, xd)

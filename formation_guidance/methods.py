@@ -65,6 +65,12 @@ METHODS: dict[str, Method] = {
             "Vadali 1999 Fuel-Optimal Multi-Impulse Control",
             "up to six mean-element impulses with initial and final coasts, SLSQP (Table 1)",
         ),
+        Method(
+            "low_thrust",
+            "continuous",
+            "Vadali 1999 Eqs 29-41",
+            "power-limited variable-Isp low-thrust arc (costate shooting), flown open loop",
+        ),
         Method("none", "coast", "-", "no guidance: every spacecraft coasts", node=False),
     )
 }

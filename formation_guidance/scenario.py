@@ -433,6 +433,26 @@ SECTIONS: dict[str, Section] = {
                     lo=1.0,
                 ),
                 Key(
+                    "isp_min_s",
+                    "number",
+                    "low_thrust: least specific impulse (Vadali 1999 Eq. 32)",
+                    1200.0,
+                    **_POS,
+                ),
+                Key(
+                    "isp_max_s", "number", "low_thrust: greatest specific impulse", 2500.0, **_POS
+                ),
+                Key("power_w", "number", "low_thrust: electric power P (W)", 1000.0, **_POS),
+                Key(
+                    "efficiency",
+                    "number",
+                    "low_thrust: efficiency eps of Eq. 30 (thrust = 2 eps P / (g Isp))",
+                    0.5,
+                    lo=0.0,
+                    lo_open=True,
+                    hi=1.0,
+                ),
+                Key(
                     "converged_dwell_s",
                     "number",
                     "continuous methods: time within tolerance before the status says "
