@@ -113,18 +113,10 @@ class LowThrustProblem:
     target: NDArray  # [da_m, de, di, draan, dargp, dM]
     config: LowThrustConfig
     model: GravityModel
-    rtol: float = 1e-10
-    # Absolute tolerances per component: chief, deputy (m, m/s), mass (kg), costates.
-    atol: tuple[float, ...] = (
-        (1e-4,) * 3
-        + (1e-7,) * 3
-        + (1e-4,) * 3
-        + (1e-7,) * 3
-        + (1e-10,)
-        + (1e-12,) * 3
-        + (1e-9,) * 3
-        + (1e-9,)
-    )
+    # Tight: SLSQP and the least-squares start difference the flown arc, and the adaptive
+    # steps' noise must stay far below what a 1e-4 change of the unknowns does.
+    rtol: float = 1e-12
+    atol: float = 1e-6
 
     def fly(self, lam0: NDArray, tf_s: float, dense: bool = False):
         """Integrate state and costates from t0 (= 0) to tf_s; solve_ivp's result."""
@@ -135,7 +127,7 @@ class LowThrustProblem:
             y0,
             method="DOP853",
             rtol=self.rtol,
-            atol=np.array(self.atol),
+            atol=self.atol,
             dense_output=dense,
         )
 
@@ -265,14 +257,19 @@ def _guess(problem: LowThrustProblem, fill: float = 0.9, n_grid: int = 40):
         return np.concatenate([z[:3] * scale / T, z[3:6] * scale, [-1.0]])
 
     def f(z: NDArray) -> NDArray:
-        y = problem.fly(full(z), T).y[:, -1]
+        y = problem.fly(full(z), z[6] * T).y[:, -1]
         return problem.lengths_km(problem.mean_residual(y))
 
-    z0 = np.concatenate([lam6[:3] * T / scale, lam6[3:] / scale])
-    sol = least_squares(f, z0, method="lm", xtol=1e-12, ftol=1e-12, max_nfev=100)
-    lam = full(sol.x)
-    lam[6] -= problem.fly(lam, T).y[19, -1] + 1.0
-    return lam, T
+    # Seven unknowns for six conditions (t_f free: at Isp_min the control only has the
+    # five degrees of freedom of its direction): trust-region least squares.
+    z0 = np.concatenate([lam6[:3] * T / scale, lam6[3:] / scale, [1.0]])
+    sol = least_squares(
+        f, z0, method="trf", bounds=(np.r_[[-np.inf] * 6, 0.1], np.r_[[np.inf] * 6, 10.0]),
+        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200, diff_step=1e-4,
+    )  # fmt: skip
+    lam, tf = full(sol.x), float(sol.x[6] * T)
+    lam[6] -= problem.fly(lam, tf).y[19, -1] + 1.0
+    return lam, tf
 
 
 def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 60) -> LowThrustSolution:
@@ -308,7 +305,7 @@ def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 60) -> LowThrustS
         method="SLSQP",
         bounds=[(None, None)] * 7 + [(0.05, 5.0)],
         constraints=[{"type": "eq", "fun": cons}],
-        options={"maxiter": maxiter, "ftol": 1e-9, "eps": 1e-7},
+        options={"maxiter": maxiter, "ftol": 1e-9, "eps": 1e-4},
     )
     z = res.x
     lam, tf = z[:7] * sc, float(z[7] * T)

@@ -384,8 +384,13 @@ def plan_vadali(spec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0):
         start = max(t0_s, t0_s + t - dur / 2)
         burns.append(Burn(1, start, dur, a_max * dir_eci, dv_lvlh))
         el, t_prev = impulse(el, dv, mu), t
-    chief_f = eci(coast(chief_m.as_array(), sol.tf_s, mu, j2, re_m))
-    dep_f = eci(coast(chief_m.as_array(), sol.tf_s, mu, j2, re_m) + d)
+    # The plan ends with the window: the deputy's mean elements reach the chief's plus the
+    # differences at t_f, then coast with their own rates (equal to the chief's when the
+    # differences are rate matched) to the window's end.
+    t_end = max(problem.window_s, sol.tf_s)
+    chief_f = eci(coast(chief_m.as_array(), t_end, mu, j2, re_m))
+    dep_tf = coast(chief_m.as_array(), sol.tf_s, mu, j2, re_m) + d
+    dep_f = eci(coast(dep_tf, t_end - sol.tf_s, mu, j2, re_m))
     # The target about the chief's true state: the difference of two mean-to-osculating maps,
     # so the map's own error cancels (``formation_design.desired_initial``'s rule).
     x_target = relative_state(chief_f, dep_f, g)
@@ -396,7 +401,7 @@ def plan_vadali(spec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0):
         x0_lvlh=relative_state(chief0, deputy0, g),
         x_target=x_target,
         t0_s=t0_s,
-        tf_s=t0_s + sol.tf_s,
+        tf_s=t0_s + t_end,
         n=n,
         accel_max_mps2=a_max,
         model=g,
@@ -417,4 +422,59 @@ def plan_vadali(spec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0):
             "wall_s": sol.wall_s,
         }
     }
+    if opts.get("correct", True) and burns:
+        burns, history = correct_burns(tp, burns)
+        info["vadali"]["correction_Ex_m"] = history
     return plan_from_burns(tp, spec, "vadali_multi_impulse", burns, info)
+
+
+def _burns_from(centres: NDArray, dvs: NDArray, a_max: float, t0_s: float, old: list) -> list:
+    from formation_guidance.propagator import Burn
+
+    out = []
+    for c, dv, b in zip(centres, dvs, old, strict=True):
+        mag = float(np.linalg.norm(dv))
+        dur = mag / a_max
+        dv_lvlh = np.asarray(b.dv_lvlh_mps) * (mag / max(np.linalg.norm(b.dv_lvlh_mps), 1e-300))
+        out.append(Burn(1, max(t0_s, c - dur / 2), dur, a_max * dv / mag, dv_lvlh))
+    return out
+
+
+def correct_burns(problem, burns: list, tol_m: float = 0.1, max_iter: int = 4):
+    """Beyond Vadali 1999: the burns' ECI dv vectors (centres kept) corrected by minimum-norm
+    Newton steps against the nonlinear finite-burn model so the deputy's LVLH state at the
+    window's end is the target's (the mean-element model's own error, tens of metres on a km
+    orbit, removed). Finite-difference Jacobian, one ensemble propagation per iteration.
+    Returns (burns, Ex history in m); the input burns when no step improves."""
+    a = problem.accel_max_mps2
+    centres = np.array([b.t_start_s + b.duration_s / 2 for b in burns])
+    dvs = np.array([np.asarray(b.accel_eci_mps2) * b.duration_s for b in burns])
+    # Velocity errors weighted as the position error they make in ~1/n.
+    w = np.r_[np.ones(3), np.full(3, 1.0 / problem.n)]
+    h = 1e-4
+    best = burns
+    ev = problem.evaluate([burns])[0]
+    history = [ev.Ex_m]
+    best_cost = float(np.linalg.norm(ev.err * w))
+    for _ in range(max_iter):
+        if history[-1] < tol_m:
+            break
+        flat = dvs.ravel()
+        sets = [_burns_from(centres, dvs, a, problem.t0_s, burns)]
+        for k in range(flat.size):
+            x = flat.copy()
+            x[k] += h
+            sets.append(_burns_from(centres, x.reshape(dvs.shape), a, problem.t0_s, burns))
+        evs = problem.evaluate(sets)
+        e0 = evs[0].err * w
+        J = np.column_stack([(e.err * w - e0) / h for e in evs[1:]])
+        step = np.linalg.lstsq(J, -e0, rcond=None)[0]
+        trial = (flat + step).reshape(dvs.shape)
+        new = _burns_from(centres, trial, a, problem.t0_s, burns)
+        ev = problem.evaluate([new])[0]
+        cost = float(np.linalg.norm(ev.err * w))
+        if not cost < best_cost:
+            break
+        dvs, best, best_cost = trial, new, cost
+        history.append(ev.Ex_m)
+    return best, history
