@@ -433,6 +433,13 @@ SECTIONS: dict[str, Section] = {
                     lo=1.0,
                 ),
                 Key(
+                    "correct",
+                    "bool",
+                    "vadali_multi_impulse: correct the burns against the nonlinear model "
+                    "(beyond Vadali 1999)",
+                    True,
+                ),
+                Key(
                     "isp_min_s",
                     "number",
                     "low_thrust: least specific impulse (Vadali 1999 Eq. 32)",

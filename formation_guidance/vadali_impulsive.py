@@ -268,7 +268,7 @@ def solve_multi_impulse(
 
 
 def table1_problem(
-    window_s: float | None = None, printed_deputy: bool = False
+    window_s: float | None = None, printed_deputy: bool = False, n_impulses: int = N_IMPULSES
 ) -> MultiImpulseProblem:
     """Vadali 1999's establishment example (Table 1): chief mean elements [7555 km, 0.05,
     48 deg, 0, 10 deg, 120 deg]; desired di = 0.006 deg, draan = dargp = dM = 0 with da, de rate
@@ -297,7 +297,7 @@ def table1_problem(
         )
     target = np.array([da, de, di, 0.0, 0.0, 0.0])
     T = 2 * math.pi * math.sqrt(chief.a_m**3 / MU_EARTH)
-    return MultiImpulseProblem(chief, deputy, target, window_s or 2 * T)
+    return MultiImpulseProblem(chief, deputy, target, window_s or 2 * T, n_impulses=n_impulses)
 
 
 # Impulses closer than this in time are flown as one burn (SLSQP splits an optimal impulse

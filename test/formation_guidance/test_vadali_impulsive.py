@@ -55,8 +55,10 @@ def test_returned_solution_meets_the_terminal_constraints_and_window():
 
 @pytest.mark.slow
 def test_table1_total_within_5_percent_with_two_normal_impulses_near_theta_pi():
-    p = table1_problem()
-    sol = solve_multi_impulse(p, starts=2)
+    # Three of the six impulses and one start keep the test short; the report solves six
+    # from several starts (reports/vadali_report.py).
+    p = table1_problem(n_impulses=3)
+    sol = solve_multi_impulse(p, starts=1)
     assert sol.residual_km < 1e-6
     assert sol.dv_total_mps == pytest.approx(6.204, rel=0.05)
     big = np.linalg.norm(sol.dv_rtn_mps, axis=1) > 0.5
