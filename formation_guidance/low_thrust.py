@@ -41,6 +41,7 @@ from formation_guidance.vadali_impulsive import wrap
 
 G0_MPS2 = 9.80665
 GRAD_STEP_M = 1.0  # central-difference step of the gravity gradient
+FEASIBLE_KM = 1e-3  # terminal mean-element conditions met: every length within 1 m
 
 
 @dataclass(frozen=True)
@@ -272,7 +273,7 @@ def _guess(problem: LowThrustProblem, fill: float = 0.9, n_grid: int = 40):
     return lam, tf
 
 
-def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 60) -> LowThrustSolution:
+def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 40) -> LowThrustSolution:
     """Direct shooting on (lambda_r0, lambda_v0, lambda_m0, t_f) by SLSQP (Vadali 1999: NPOPT):
     minimise -m(t_f) subject to the six mean-element conditions and lambda_m(t_f) = -1.
     PlanningError when the constraints are not met."""
@@ -294,11 +295,17 @@ def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 60) -> LowThrustS
     def cost(z: NDArray) -> float:
         return (m0 - run(z)[12]) / 1e-3  # fuel in g
 
+    feasible: list[tuple[float, NDArray]] = []  # (fuel, z) of every point meeting them
+
     def cons(z: NDArray) -> NDArray:
         y = run(z)
-        return np.concatenate([problem.lengths_km(problem.mean_residual(y)), [y[19] + 1.0]])
+        c = np.concatenate([problem.lengths_km(problem.mean_residual(y)), [y[19] + 1.0]])
+        if np.max(np.abs(c[:6])) < FEASIBLE_KM and abs(c[6]) < 1e-4:
+            feasible.append((m0 - y[12], z.copy()))
+        return c
 
     z0 = np.concatenate([lam0 / sc, [1.0]])
+    cons(z0)
     res = minimize(
         cost,
         z0,
@@ -307,13 +314,16 @@ def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 60) -> LowThrustS
         constraints=[{"type": "eq", "fun": cons}],
         options={"maxiter": maxiter, "ftol": 1e-9, "eps": 1e-4},
     )
-    z = res.x
+    # SLSQP's last iterate can end just outside the constraints: keep the cheapest point
+    # seen that meets them (the start does, when its least squares converged).
+    cons(res.x)
+    z = min(feasible, key=lambda fz: fz[0])[1] if feasible else res.x
     lam, tf = z[:7] * sc, float(z[7] * T)
     arc = problem.fly(lam, tf, dense=True)
     y = arc.y[:, -1]
     r = problem.mean_residual(y)
     r_km = float(np.max(np.abs(problem.lengths_km(r))))
-    ok = r_km < 1e-3 and abs(y[19] + 1.0) < 1e-4
+    ok = r_km < FEASIBLE_KM and abs(y[19] + 1.0) < 1e-4
     sol = LowThrustSolution(
         lam0=lam,
         tf_s=tf,

@@ -42,8 +42,9 @@ def test_control_law_stays_within_the_isp_bounds_and_opposes_lambda_v(lam_m):
 
 @pytest.fixture(scope="module")
 def small():
-    p = example_problem(pos_m=5.0, vel_mps=0.005)
-    return p, solve_low_thrust(p)
+    # A tenth of the paper's disturbance and a few SLSQP iterations keep it short.
+    p = example_problem(pos_m=10.0, vel_mps=0.01)
+    return p, solve_low_thrust(p, maxiter=5)
 
 
 @pytest.mark.slow
