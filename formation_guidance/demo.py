@@ -145,6 +145,8 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
         rel = relative_state(xc, xd, scenario.gravity)
         if continuous:
             target = _desired_lvlh(scenario, d.name, xc, td)
+        elif d.target.type in ("pco_elements", "elements_delta"):  # vadali_multi_impulse
+            target = _mean_target_lvlh(scenario, d.name, xc, td)
         else:
             target = d.target.lvlh_state(scenario.mean_motion, td)
         err = rel - target
@@ -207,6 +209,18 @@ def _desired_lvlh(scenario: Scenario, deputy: str, chief_x: np.ndarray, t_s: flo
     spec = scenario.guidance_spec(deputy)
     x0 = scenario.initial_states()[0]
     x_des = desired_trajectory(spec, ContinuousConfig.from_spec(spec), 0.0, x0).state(t_s)
+    return relative_state(chief_x, x_des, scenario.gravity)
+
+
+def _mean_target_lvlh(scenario: Scenario, deputy: str, chief_x: np.ndarray, t_s: float):
+    """A mean-element target's desired relative state at t_s: its natural motion from the
+    scenario's start (``formation_design.desired_initial``), propagated in the truth model."""
+    from formation_guidance.formation_design import DesiredTrajectory, desired_initial
+    from formation_guidance.frames import relative_state
+
+    spec = scenario.guidance_spec(deputy)
+    mean0, x0 = desired_initial(scenario.initial_states()[0], spec.target, 0.0, spec.gravity)
+    x_des = DesiredTrajectory(mean0, 0.0, spec.gravity, "truth", x0).state(t_s)
     return relative_state(chief_x, x_des, scenario.gravity)
 
 

@@ -23,21 +23,25 @@ needed mean-element change through Gauss's equations, turned into costates.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
-from formation_guidance.elements import OrbitalElements
 from formation_guidance.errors import PlanningError
 from formation_guidance.gauss import dcm_rtn_eci, gauss_matrix_classical
 from formation_guidance.gravity import GravityModel, gravity_accel
 from formation_guidance.mean_elements import mean_elements_from_eci
 from formation_guidance.vadali_impulsive import wrap
+
+if TYPE_CHECKING:
+    from formation_guidance.problem import GuidanceSpec
 
 G0_MPS2 = 9.80665
 GRAD_STEP_M = 1.0  # central-difference step of the gravity gradient
@@ -342,7 +346,7 @@ def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 40) -> LowThrustS
     ts = np.linspace(0.0, tf, 201)
     acc = np.array([np.linalg.norm(sol.accel_eci_mps2(t)) for t in ts])
     isp = np.array([1.0 / np.linalg.norm(sol.control(t)) for t in ts])
-    sol = _replace(
+    sol = dataclasses.replace(
         sol,
         peak_accel_mps2=float(acc.max()),
         isp_range_s=(float(isp.min()), float(isp.max())),
@@ -354,12 +358,6 @@ def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 40) -> LowThrustS
             f"{r_km * 1e3:.3g} m, lambda_m(t_f) = {y[19]:.4g}) after {res.nit} iterations"
         )
     return sol
-
-
-def _replace(sol: LowThrustSolution, **kw) -> LowThrustSolution:
-    import dataclasses
-
-    return dataclasses.replace(sol, **kw)
 
 
 def example_problem(
@@ -391,18 +389,11 @@ def example_problem(
     return LowThrustProblem(chief0, deputy0, target, LowThrustConfig(), g)
 
 
-def chief_elements(problem: LowThrustProblem) -> OrbitalElements:
-    g = problem.model
-    return mean_elements_from_eci(
-        problem.chief0[:3], problem.chief0[3:], g.mu, g.zonals.get(2, 0.0), g.re_m
-    )
-
-
 # maneuver options of the low_thrust method and their defaults (Vadali 1999's Techsat-21 values)
 OPTION_DEFAULTS = {"isp_min_s": 1200.0, "isp_max_s": 2500.0, "power_w": 1000.0, "efficiency": 0.5}
 
 
-def config_from_spec(spec) -> LowThrustConfig:
+def config_from_spec(spec: GuidanceSpec) -> LowThrustConfig:
     """The low_thrust thruster of a guidance task: mass from ``thruster.mass_kg``, the Isp
     bounds, power and efficiency from the maneuver options. ScenarioError naming the key."""
     from formation_guidance.errors import ScenarioError
@@ -440,7 +431,7 @@ class LowThrustGuidance:
     is solved (the deputy's target as mean differences at t_f), then the command at each
     control step is the solved arc's acceleration at that time (open loop), zero after t_f."""
 
-    spec: object
+    spec: GuidanceSpec
     config: LowThrustConfig
     solution: LowThrustSolution | None = None
     t0_s: float = 0.0

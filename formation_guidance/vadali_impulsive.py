@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +29,12 @@ from formation_guidance.elements import OrbitalElements
 from formation_guidance.errors import PlanningError
 from formation_guidance.gauss import gauss_matrix_classical
 from formation_guidance.mean_elements import J2_EARTH, mean_rates
+
+if TYPE_CHECKING:
+    from formation_guidance.planning import Plan
+    from formation_guidance.problem import GuidanceSpec
+    from formation_guidance.relative_orbits import FormationSpec
+    from formation_guidance.two_impulse import TwoImpulseProblem
 
 N_IMPULSES = 6
 # |dv| smoothed as sqrt(|dv|^2 + eps^2) so SLSQP's gradients exist at a vanishing impulse.
@@ -108,6 +115,9 @@ class MultiImpulseProblem:
     re_m: float = R_EARTH
     n_impulses: int = N_IMPULSES
     accel_max_mps2: float = math.inf  # finite: consecutive burns (centred) may not overlap
+    # Drift of the target differences (per s): a target given at t0 whose differences are not
+    # rate matched is reached at t_f where its natural motion has carried it.
+    target_rate: NDArray = field(default_factory=lambda: np.zeros(6))
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -138,7 +148,7 @@ class MultiImpulseProblem:
         coasts, _, _ = self.unpack(x)
         tf = float(np.sum(coasts))
         chief = coast(self.chief0.as_array(), tf, self.mu, self.j2, self.re_m)
-        d = self.final_deputy(x) - chief - self.target
+        d = self.final_deputy(x) - chief - self.target - self.target_rate * tf
         d[3:] = wrap(d[3:])
         return d
 
@@ -318,7 +328,9 @@ def merged_impulses(sol: MultiImpulseSolution) -> list[tuple[float, NDArray]]:
     return [(t, dv) for t, dv in out if np.linalg.norm(dv) >= MIN_DV_MPS]
 
 
-def target_differences(spec_target, chief_mean0: OrbitalElements, j2: float, re_m: float):
+def target_differences(
+    spec_target: FormationSpec, chief_mean0: OrbitalElements, j2: float, re_m: float
+) -> NDArray:
     """Desired mean differences [da, de, di, draan, dargp, dM] of a mean-element target:
     elements_delta as given, pco_elements by Sengupta 2003 Table 3.2 at the chief's mean
     elements at t0; PlanningError for targets given as LVLH states."""
@@ -335,16 +347,17 @@ def target_differences(spec_target, chief_mean0: OrbitalElements, j2: float, re_
     )
 
 
-def plan_vadali(spec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0):
+def plan_vadali(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0) -> Plan:
     """The ``vadali_multi_impulse`` plan (``planning.Plan``) of a guidance task from the chief
     and deputy ECI states at t0: the mean-element optimum (``solve_multi_impulse``), each
     impulse flown as a burn of the thruster's acceleration centred on its time, along the
     deputy's RTN direction of the impulse at that time (mean-element model), fixed in ECI."""
+    from formation_guidance.formation_design import DesiredTrajectory, desired_initial
     from formation_guidance.frames import dcm_lvlh_eci, relative_state
     from formation_guidance.gauss import dcm_rtn_eci
     from formation_guidance.mean_elements import eci_from_mean_elements, mean_elements_from_eci
     from formation_guidance.planning import PLAN_INTEGRATOR, plan_from_burns
-    from formation_guidance.propagator import Burn
+    from formation_guidance.propagator import Burn, propagate
     from formation_guidance.two_impulse import TwoImpulseProblem
 
     g = spec.gravity
@@ -353,6 +366,8 @@ def plan_vadali(spec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0):
     dep_m = mean_elements_from_eci(deputy0[:3], deputy0[3:], mu, j2, re_m)
     d = target_differences(spec.target, chief_m, j2, re_m)
     opts = spec.options
+    rc = mean_rates(chief_m, mu, j2, re_m)
+    rd = mean_rates(OrbitalElements(*(chief_m.as_array() + d)), mu, j2, re_m)
     problem = MultiImpulseProblem(
         chief_m,
         dep_m,
@@ -363,6 +378,7 @@ def plan_vadali(spec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0):
         re_m,
         int(opts.get("impulses", N_IMPULSES)),
         spec.accel_max_mps2,
+        target_rate=np.r_[0.0, 0.0, 0.0, np.subtract(rd, rc)],
     )
     sol = solve_multi_impulse(problem, starts=int(opts.get("starts", 3)))
     a_max = spec.accel_max_mps2
@@ -384,16 +400,14 @@ def plan_vadali(spec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0):
         start = max(t0_s, t0_s + t - dur / 2)
         burns.append(Burn(1, start, dur, a_max * dir_eci, dv_lvlh))
         el, t_prev = impulse(el, dv, mu), t
-    # The plan ends with the window: the deputy's mean elements reach the chief's plus the
-    # differences at t_f, then coast with their own rates (equal to the chief's when the
-    # differences are rate matched) to the window's end.
+    # The plan ends with the window, on the target's natural motion from t0 in the truth
+    # model (``formation_design.desired_initial``, the continuous methods' and the demo's
+    # translation of a mean-element target), which the mean-element solution reaches at t_f.
     t_end = max(problem.window_s, sol.tf_s)
-    chief_f = eci(coast(chief_m.as_array(), t_end, mu, j2, re_m))
-    dep_tf = coast(chief_m.as_array(), sol.tf_s, mu, j2, re_m) + d
-    dep_f = eci(coast(dep_tf, t_end - sol.tf_s, mu, j2, re_m))
-    # The target about the chief's true state: the difference of two mean-to-osculating maps,
-    # so the map's own error cancels (``formation_design.desired_initial``'s rule).
-    x_target = relative_state(chief_f, dep_f, g)
+    mean0, x0_des = desired_initial(np.asarray(chief0, float), spec.target, t0_s, g)
+    x_des = DesiredTrajectory(mean0, t0_s, g, "truth", x0_des).state(t0_s + t_end)
+    chief_f = propagate(np.asarray(chief0, float), t0_s, t0_s + t_end, g).final[0]
+    x_target = relative_state(chief_f, x_des, g)
     n = chief_m.mean_motion(mu)
     tp = TwoImpulseProblem(
         chief0=np.asarray(chief0, float),
@@ -429,6 +443,7 @@ def plan_vadali(spec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0):
 
 
 def _burns_from(centres: NDArray, dvs: NDArray, a_max: float, t0_s: float, old: list) -> list:
+    """Burns of ECI dv vectors centred on ``centres`` at the thruster's acceleration."""
     from formation_guidance.propagator import Burn
 
     out = []
@@ -440,7 +455,9 @@ def _burns_from(centres: NDArray, dvs: NDArray, a_max: float, t0_s: float, old: 
     return out
 
 
-def correct_burns(problem, burns: list, tol_m: float = 0.1, max_iter: int = 4):
+def correct_burns(
+    problem: TwoImpulseProblem, burns: list, tol_m: float = 0.1, max_iter: int = 4
+) -> tuple[list, list[float]]:
     """Beyond Vadali 1999: the burns' ECI dv vectors (centres kept) corrected by minimum-norm
     Newton steps against the nonlinear finite-burn model so the deputy's LVLH state at the
     window's end is the target's (the mean-element model's own error, tens of metres on a km
