@@ -15,6 +15,7 @@ here t_f <= ``window_s``, the scenario's window.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -316,15 +317,23 @@ MERGE_S = 1.0
 MIN_DV_MPS = 1e-6  # impulses below this are dropped (the paper: "can be eliminated")
 
 
-def merged_impulses(sol: MultiImpulseSolution) -> list[tuple[float, NDArray]]:
-    """(time from t0, RTN dv) of the solution with same-time impulses summed, tiny ones
-    dropped."""
+def merged_impulses(
+    sol: MultiImpulseSolution, accel_max_mps2: float = math.inf
+) -> list[tuple[float, NDArray]]:
+    """(time from t0, RTN dv) of the solution with impulses summed (at their dv-weighted
+    time) where they are within MERGE_S or their centred burns would come within MERGE_S of
+    each other; tiny ones dropped."""
     out: list[tuple[float, NDArray]] = []
     for t, dv in zip(sol.times_s, sol.dv_rtn_mps, strict=True):
-        if out and t - out[-1][0] < MERGE_S:
-            out[-1] = (out[-1][0], out[-1][1] + dv)
-        else:
-            out.append((float(t), np.array(dv, float)))
+        dv = np.array(dv, float)
+        if out:
+            t_prev, dv_prev = out[-1]
+            m0, m1 = float(np.linalg.norm(dv_prev)), float(np.linalg.norm(dv))
+            if t - t_prev < MERGE_S + (m0 + m1) / (2 * accel_max_mps2):
+                tm = (t_prev * m0 + t * m1) / (m0 + m1) if m0 + m1 > 0 else t_prev
+                out[-1] = (tm, dv_prev + dv)
+                continue
+        out.append((float(t), dv))
     return [(t, dv) for t, dv in out if np.linalg.norm(dv) >= MIN_DV_MPS]
 
 
@@ -388,7 +397,7 @@ def plan_vadali(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: flo
 
     burns = []
     el, t_prev = dep_m.as_array(), 0.0
-    imps = merged_impulses(sol)
+    imps = merged_impulses(sol, a_max)
     for t, dv in imps:
         el = coast(el, t - t_prev, mu, j2, re_m)
         x_dep = eci(el)
@@ -488,6 +497,8 @@ def correct_burns(
         step = np.linalg.lstsq(J, -e0, rcond=None)[0]
         trial = (flat + step).reshape(dvs.shape)
         new = _burns_from(centres, trial, a, problem.t0_s, burns)
+        if any(b0.t_end_s > b1.t_start_s for b0, b1 in itertools.pairwise(new)):
+            break  # the corrected burns would overlap: keep the last valid set
         ev = problem.evaluate([new])[0]
         cost = float(np.linalg.norm(ev.err * w))
         if not cost < best_cost:
