@@ -331,6 +331,7 @@ def run_demo(
                 "min_subscribers": 2 + len(guided),
                 "hold_until_schedule": bool(guided) and not continuous,
                 "hold_until_command": bool(guided) and continuous,
+                "hold_timeout_s": methods.METHODS[scenario.maneuver.method].hold_s,
                 "exit_at_end": True,
                 "real_time_factor": pacing,
                 # lockstep ids default to formation_guidance/<deputy> of each guided deputy

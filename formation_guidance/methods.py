@@ -23,6 +23,9 @@ class Method:
     source: str  # paper and section
     summary: str
     node: bool = True  # the guidance node can fly it
+    # How long (wall s) the sim may hold for its first schedule or command: the planning or
+    # shooting time of methods that solve an optimisation before the first burn.
+    hold_s: float = 60.0
 
 
 METHODS: dict[str, Method] = {
@@ -64,12 +67,14 @@ METHODS: dict[str, Method] = {
             "impulsive",
             "Vadali 1999 Fuel-Optimal Multi-Impulse Control",
             "up to six mean-element impulses with initial and final coasts, SLSQP (Table 1)",
+            hold_s=450.0,
         ),
         Method(
             "low_thrust",
             "continuous",
             "Vadali 1999 Eqs 29-41",
             "power-limited variable-Isp low-thrust arc (costate shooting), flown open loop",
+            hold_s=450.0,
         ),
         Method("none", "coast", "-", "no guidance: every spacecraft coasts", node=False),
     )
