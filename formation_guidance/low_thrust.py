@@ -234,11 +234,12 @@ def _energy_optimal(problem: LowThrustProblem, arc, T: float) -> tuple[NDArray, 
     return lam, peak
 
 
-def _guess(problem: LowThrustProblem, fill: float = 0.9, n_grid: int = 40):
+def _guess(problem: LowThrustProblem, fill: float = 0.9, n_grid: int = 40, tries: int = 4):
     """A start: the shortest t_f on a grid (up to one chief orbit) whose linearised
     energy-optimal control (``_energy_optimal``) peaks below ``fill`` of the Isp_min
-    acceleration; Levenberg-Marquardt on (lambda_r0, lambda_v0) at that t_f with the full
-    control law (Eqs 37-40) for the six conditions; lambda_m0 from lambda_m(t_f) = -1.
+    acceleration (then the next ``tries`` - 1 grid values while the least squares stall);
+    trust-region least squares on (lambda_r0, lambda_v0, t_f) with the full control law
+    (Eqs 37-40) for the six conditions; lambda_m0 from lambda_m(t_f) = -1.
     Returns (lambda0, t_f)."""
     from scipy.optimize import least_squares
 
@@ -247,34 +248,41 @@ def _guess(problem: LowThrustProblem, fill: float = 0.9, n_grid: int = 40):
     period = el.period_s(problem.model.mu)
     arc = _coast_with_adjoint(problem, period)
     cap = fill * cfg.accel_max_mps2()
-    best = None
-    for T in np.linspace(period / n_grid, period, n_grid):
-        lam, peak = _energy_optimal(problem, arc, float(T))
-        if best is None or peak < best[2]:
-            best = (lam, float(T), peak)
-        if peak <= cap:
-            best = (lam, float(T), peak)
+    grid = [
+        (lam, float(T), peak)
+        for T in np.linspace(period / n_grid, period, n_grid)
+        for lam, peak in [_energy_optimal(problem, arc, float(T))]
+    ]
+    ok = [g for g in grid if g[2] <= cap]
+    # The shortest admissible t_f first, then the next ones: at the Isp bounds the least
+    # squares can stall a few metres short (the control sits on its Isp_max floor).
+    candidates = ok[:tries] if ok else sorted(grid, key=lambda g: g[2])[:1]
+    best: tuple[float, NDArray, float] | None = None
+    for lam6, T, _ in candidates:
+        scale = float(np.linalg.norm(lam6[3:]))
+
+        def full(z: NDArray, T: float = T, scale: float = scale) -> NDArray:
+            return np.concatenate([z[:3] * scale / T, z[3:6] * scale, [-1.0]])
+
+        def f(z: NDArray, T: float = T, full=full) -> NDArray:
+            y = problem.fly(full(z), z[6] * T).y[:, -1]
+            return problem.lengths_km(problem.mean_residual(y))
+
+        # Seven unknowns for six conditions (t_f free: at Isp_min the control only has the
+        # five degrees of freedom of its direction): trust-region least squares.
+        z0 = np.concatenate([lam6[:3] * T / scale, lam6[3:] / scale, [1.0]])
+        sol = least_squares(
+            f, z0, method="trf", bounds=(np.r_[[-np.inf] * 6, 0.1], np.r_[[np.inf] * 6, 10.0]),
+            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200, diff_step=1e-4, x_scale="jac",
+        )  # fmt: skip
+        miss = float(np.max(np.abs(sol.fun)))
+        if best is None or miss < best[0]:
+            lam, tf = full(sol.x), float(sol.x[6] * T)
+            lam[6] -= problem.fly(lam, tf).y[19, -1] + 1.0
+            best = (miss, lam, tf)
+        if miss < FEASIBLE_KM:
             break
-    lam6, T, _ = best
-    scale = float(np.linalg.norm(lam6[3:]))
-
-    def full(z: NDArray) -> NDArray:
-        return np.concatenate([z[:3] * scale / T, z[3:6] * scale, [-1.0]])
-
-    def f(z: NDArray) -> NDArray:
-        y = problem.fly(full(z), z[6] * T).y[:, -1]
-        return problem.lengths_km(problem.mean_residual(y))
-
-    # Seven unknowns for six conditions (t_f free: at Isp_min the control only has the
-    # five degrees of freedom of its direction): trust-region least squares.
-    z0 = np.concatenate([lam6[:3] * T / scale, lam6[3:] / scale, [1.0]])
-    sol = least_squares(
-        f, z0, method="trf", bounds=(np.r_[[-np.inf] * 6, 0.1], np.r_[[np.inf] * 6, 10.0]),
-        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200, diff_step=1e-4,
-    )  # fmt: skip
-    lam, tf = full(sol.x), float(sol.x[6] * T)
-    lam[6] -= problem.fly(lam, tf).y[19, -1] + 1.0
-    return lam, tf
+    return best[1], best[2]
 
 
 def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 40) -> LowThrustSolution:

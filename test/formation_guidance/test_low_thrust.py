@@ -44,7 +44,7 @@ def test_control_law_stays_within_the_isp_bounds_and_opposes_lambda_v(lam_m):
 def small():
     # A tenth of the paper's disturbance and a few SLSQP iterations keep it short.
     p = example_problem(pos_m=10.0, vel_mps=0.01)
-    return p, solve_low_thrust(p, maxiter=5)
+    return p, solve_low_thrust(p, maxiter=10)
 
 
 @pytest.mark.slow
@@ -94,3 +94,29 @@ def test_scenario_errors_name_the_key():
     opts = dataclasses.replace(spec, options={**spec.options, "isp_min_s": 3000.0})
     with pytest.raises(ScenarioError, match="isp_min_s"):
         ContinuousConfig.from_spec(opts)
+
+
+@pytest.mark.slow
+def test_continuous_executive_commands_the_solved_arc_on_sim_time(small):
+    """The method through the continuous executive: the arc's acceleration at the sim time
+    since the arc's start, zero after t_f (the arc here is the small case's, solved once)."""
+    from formation_guidance.continuous_guidance import (
+        ContinuousConfig,
+        ContinuousGuidanceExecutive,
+    )
+    from formation_guidance.scenario import load_scenario
+
+    _, s = small
+    spec = load_scenario("vadali_low_thrust_example").guidance_spec("deputy1")
+    ex = ContinuousGuidanceExecutive(spec, ContinuousConfig.from_spec(spec))
+    t0 = 100.0
+    ex.low_thrust.solution, ex.low_thrust.t0_s = s, t0
+    for tau in (0.0, 0.37 * s.tf_s, s.tf_s - 1.0, s.tf_s + 10.0):
+        y = s.arc.sol(min(tau, s.tf_s))
+        ex.on_state("chief", t0 + tau, y[0:6])
+        ex.on_state("deputy1", t0 + tau, y[6:12])
+        step = ex.step(t0 + tau)
+        assert step.level == "ok"
+        np.testing.assert_allclose(step.accel_eci_mps2, s.accel_eci_mps2(tau), rtol=1e-12)
+        assert step.values["thrusting"] == (1.0 if tau <= s.tf_s else 0.0)
+    assert np.all(step.accel_eci_mps2 == 0.0)
