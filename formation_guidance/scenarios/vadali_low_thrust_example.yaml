@@ -27,7 +27,7 @@ deputies:
     thruster: {accel_max_mps2: 0.0012, mass_kg: 77}
 maneuver:
   method: low_thrust
-  duration_s: 3000
+  duration_s: 3600
   control_period_s: 5
   pos_tol_m: 50
   vel_tol_mps: 0.05
