@@ -236,6 +236,8 @@ class ContinuousGuidanceExecutive:
         x_des = self.desired.state(tc)
         if self.low_thrust is not None:
             u_eci, values = self.low_thrust.command(tc, xc, xd)
+            if self.low_thrust.failure:
+                return self._hold(tc, self.low_thrust.failure, "error")
         elif self.config.method == "lyapunov":
             u_eci, values = self._lyapunov(xd, x_des)
         else:

@@ -24,6 +24,7 @@ needed mean-element change through Gauss's equations, turned into costates.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -150,11 +151,15 @@ class LowThrustProblem:
         """A residual (or the columns of a 6 x k matrix) as lengths (km): da, a de, a di,
         a sin i draan, a e dargp and a (dargp + dM) (the along-track angle; argp and M alone
         carry 1 / e)."""
+        return self._length_matrix @ res / 1e3
+
+    @functools.cached_property
+    def _length_matrix(self) -> NDArray:
         el = mean_elements_from_eci(self.chief0[:3], self.chief0[3:], self.model.mu)
         a, e, si = el.a_m, el.e, math.sin(el.i_rad)
         L = np.diag([1.0, a, a, a * si, a * e, a])
         L[5, 4] = a
-        return L @ res / 1e3
+        return L
 
 
 @dataclass(frozen=True)
