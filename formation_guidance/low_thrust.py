@@ -278,7 +278,7 @@ def _guess(problem: LowThrustProblem, fill: float = 0.9, n_grid: int = 40, tries
         z0 = np.concatenate([lam6[:3] * T / scale, lam6[3:] / scale, [1.0]])
         sol = least_squares(
             f, z0, method="trf", bounds=(np.r_[[-np.inf] * 6, 0.1], np.r_[[np.inf] * 6, 10.0]),
-            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200, diff_step=1e-4, x_scale="jac",
+            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=60, diff_step=1e-4, x_scale="jac",
         )  # fmt: skip
         miss = float(np.max(np.abs(sol.fun)))
         if best is None or miss < best[0]:
