@@ -383,18 +383,16 @@ def example_problem(
     rate matched (Eqs 19-21); the deputy at those mean elements disturbed by 100 m and 0.1 m/s
     along each ECI axis (``pos_m``, ``vel_mps``). J2 only, as the paper's Eqs 5-6."""
     from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
-    from formation_guidance.formation_design import add_differences
     from formation_guidance.mean_elements import eci_from_mean_elements
-    from formation_guidance.vadali_impulsive import rate_matched_differences
+    from formation_guidance.vadali_design import GeometricDifferences, method1_mean_elements
 
     g = model or GravityModel(mu=MU_EARTH, re_m=R_EARTH, zonals={2: J_ZONAL[2]})
     j2 = g.zonals.get(2, 0.0)
     chief0 = np.array([5883.7397e3, 2274.2509e3, 2524.0672e3, -3.9273e3, 4.5469e3, 5.0533e3])
     chief_m = mean_elements_from_eci(chief0[:3], chief0[3:], g.mu, j2, g.re_m)
-    di = 0.00057
-    da, de = rate_matched_differences(chief_m, di, g.mu, j2, g.re_m)
-    target = np.array([da, de, di, 0.01, 0.01, -0.01])
-    dep_m = add_differences(chief_m, target)
+    # The desired deputy: method 1 (Eqs 20-21) for the geometric differences.
+    dep_m = method1_mean_elements(chief_m, GeometricDifferences(0.00057, 0.01, 0.01, -0.01), g)
+    target = dep_m.as_array() - chief_m.as_array()
     # About the chief's true state by the difference of the two mean-to-osculating maps.
     x_dep = np.concatenate(eci_from_mean_elements(dep_m, g.mu, j2, g.re_m))
     x_chief = np.concatenate(eci_from_mean_elements(chief_m, g.mu, j2, g.re_m))

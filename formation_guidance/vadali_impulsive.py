@@ -7,7 +7,7 @@ constant; RAAN, argp, M linear, Eqs 1-3). Up to six impulses with an initial and
 1 + 6 x (3 components + the coast after it) = 25 parameters. The cost is sum |dv_i|; the six
 terminal equality constraints put the deputy's mean elements at t_f on the chief's plus the
 desired differences (da and de from the rate-matching conditions Eqs 20-21 for the given di,
-``rate_matched_differences``). SLSQP from several starts (the paper used NPOPT).
+``vadali_design.method1_mean_elements``). SLSQP from several starts (the paper used NPOPT).
 
 The paper leaves unspecified the bound on t_f (its solution has t_f = 11960 s, ~1.8 orbits):
 here t_f <= ``window_s``, the scenario's window.
@@ -40,37 +40,6 @@ if TYPE_CHECKING:
 N_IMPULSES = 6
 # |dv| smoothed as sqrt(|dv|^2 + eps^2) so SLSQP's gradients exist at a vanishing impulse.
 DV_SMOOTH_MPS = 1e-5
-
-
-def rate_matched_differences(
-    chief: OrbitalElements,
-    di_rad: float,
-    mu: float = MU_EARTH,
-    j2: float = J2_EARTH,
-    re_m: float = R_EARTH,
-) -> tuple[float, float]:
-    """(da_m, de) giving equal mean RAAN rates and equal mean argp + M rates for an inclination
-    difference di (Vadali 1999 Eqs 19-21), by Newton's method on ``mean_rates``."""
-    x = np.zeros(2)
-
-    def resid(d: NDArray) -> NDArray:
-        dep = OrbitalElements(
-            chief.a_m + d[0], chief.e + d[1], chief.i_rad + di_rad, 0.0, 0.0, 0.0
-        )
-        rc, rd = mean_rates(chief, mu, j2, re_m), mean_rates(dep, mu, j2, re_m)
-        return np.array([rd[0] - rc[0], (rd[1] + rd[2]) - (rc[1] + rc[2])])
-
-    steps = np.array([1e-3 * chief.a_m * 1e-3, 1e-6])
-    for _ in range(20):
-        f = resid(x)
-        jac = np.column_stack(
-            [(resid(x + s * e) - f) / s for s, e in zip(steps, np.eye(2), strict=True)]
-        )
-        dx = np.linalg.solve(jac, -f)
-        x += dx
-        if abs(dx[0]) < 1e-9 and abs(dx[1]) < 1e-15:
-            break
-    return float(x[0]), float(x[1])
 
 
 def coast(el: NDArray, dt_s: float, mu: float, j2: float, re_m: float) -> NDArray:
@@ -289,10 +258,15 @@ def table1_problem(
     deputy vector has e = 0.05057 = e0 + de (and e = e0 would cost ~2 m/s more in-plane).
     ``printed_deputy``: the printed vector [7555 km - 101.93 m, 0.05057, 48.054 deg, -0.01 deg,
     9.9981 deg, 119.9774 deg] instead. Window (the bound on t_f): two orbits."""
+    from formation_guidance.gravity import GravityModel
+    from formation_guidance.vadali_design import GeometricDifferences, method1_mean_elements
+
     d2r = math.radians
     chief = OrbitalElements(7555e3, 0.05, d2r(48.0), 0.0, d2r(10.0), d2r(120.0))
     di = d2r(0.006)
-    da, de = rate_matched_differences(chief, di)
+    model = GravityModel(mu=MU_EARTH, re_m=R_EARTH, zonals={2: J2_EARTH})
+    matched = method1_mean_elements(chief, GeometricDifferences(di=di), model)  # Eqs 20-21
+    da, de = matched.a_m - chief.a_m, matched.e - chief.e
     if printed_deputy:
         deputy = OrbitalElements(
             chief.a_m + da - 100.0, 0.05057, d2r(48.054), d2r(-0.01), d2r(9.9981), d2r(119.9774)

@@ -1,7 +1,7 @@
 # Vadali, Schaub & Alfriend 1999, "Orbit Maintenance Using Power-Limited, Electric Propulsion":
 # the chief of Example 1; the deputy at the desired mean differences (di = 0.00057 rad,
 # draan = dargp = 0.01 rad, dM = -0.01 rad; da, de rate matched, Eqs 19-21, computed by
-# vadali_impulsive.rate_matched_differences) disturbed by 100 m and 0.1 m/s along each ECI
+# vadali_design.method1_mean_elements) disturbed by 100 m and 0.1 m/s along each ECI
 # axis (its ECI state below is low_thrust.example_problem().deputy0). Isp 1200-2500 s,
 # P = 1 kW, eps = 0.5 and 77 kg are the paper's Techsat-21 class values (eps chosen: it gives
 # the paper's 0.085 N at Isp 1200 s). J2 only, as the paper.

@@ -12,18 +12,17 @@ import pytest
 from formation_guidance.elements import OrbitalElements
 from formation_guidance.vadali_impulsive import (
     MultiImpulseProblem,
-    rate_matched_differences,
     solve_multi_impulse,
     table1_problem,
 )
 
 
-def test_rate_matched_differences_match_the_papers_da_and_de():
+def test_table1_targets_the_papers_rate_matched_da_and_de():
     # Vadali 1999, Fuel-Optimal Multi-Impulse Control example: da = -0.00193 km, de = .0005767.
-    chief = OrbitalElements(7555e3, 0.05, math.radians(48), 0.0, math.radians(10), 0.0)
-    da, de = rate_matched_differences(chief, math.radians(0.006))
-    assert da == pytest.approx(-1.93, rel=0.01)
-    assert de == pytest.approx(0.0005767, rel=0.01)
+    p = table1_problem()
+    assert p.target[0] == pytest.approx(-1.93, rel=0.01)
+    assert p.target[1] == pytest.approx(0.0005767, rel=0.01)
+    assert p.target[2] == pytest.approx(math.radians(0.006))
 
 
 def _inclination_problem(n_impulses: int = 2) -> MultiImpulseProblem:
