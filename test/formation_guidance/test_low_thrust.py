@@ -42,9 +42,9 @@ def test_control_law_stays_within_the_isp_bounds_and_opposes_lambda_v(lam_m):
 
 @pytest.fixture(scope="module")
 def small():
-    # A tenth of the paper's disturbance and a few SLSQP iterations keep it short.
+    # A tenth of the paper's disturbance (its t_f is the paper's) and 25 SLSQP iterations.
     p = example_problem(pos_m=10.0, vel_mps=0.01)
-    return p, solve_low_thrust(p, maxiter=10)
+    return p, solve_low_thrust(p, maxiter=25)
 
 
 @pytest.mark.slow
