@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
+from formation_guidance import dop853_tableau
 from formation_guidance.errors import PropagationError
 from formation_guidance.gravity import GravityModel, gravity_accel, zonal_coefficients
 
@@ -69,7 +69,7 @@ class Burn:
         return dataclasses.replace(self, t_start_s=lo, duration_s=hi - lo)
 
 
-METHODS = ("picard", "dop853", "rk4", "rk4_quantised", "scipy_dop853")
+METHODS = ("picard", "dop853", "rk4", "rk4_quantised", "scipy_dop853", "taylor")
 
 
 @dataclass(frozen=True)
@@ -87,6 +87,10 @@ class IntegratorSettings:
       fixed-step simulators do); for comparison only, it is off by the quantisation.
     - ``scipy_dop853``: scipy's solve_ivp DOP853, segment by segment; an independent
       reference for tests and benchmarks.
+    - ``taylor``: heyoka's compiled adaptive Taylor integrator (optional extra ``fast``,
+      ``taylor_kernel``) at tolerance ``rtol``, segment by segment, case by case: ~100x
+      faster than ``dop853`` on long single runs (a 20-orbit two-spacecraft coast in 3-15 ms
+      here, by load; benchmarks/bench_coast.py).
     """
 
     method: str = "picard"
@@ -109,6 +113,8 @@ class IntegratorSettings:
             return f"RK4 step={self.step_s:g}s, burns switched at step boundaries"
         if self.method == "picard":
             return f"Chebyshev-Picard rtol={self.rtol:g}, burns split exactly"
+        if self.method == "taylor":
+            return f"Taylor (heyoka) tol={self.rtol:g}, burns split exactly"
         name = "scipy DOP853" if self.method == "scipy_dop853" else "DOP853 (batched)"
         return f"{name} rtol={self.rtol:g} atol={self.atol:g}, burns split exactly"
 
@@ -200,10 +206,7 @@ def _segments(
 def _tableau(method: str) -> tuple[NDArray, NDArray, NDArray | None, NDArray | None]:
     """Butcher tableau (A, B) and DOP853's two error weightings (None for RK4)."""
     if method == "dop853":
-        from scipy.integrate._ivp import dop853_coefficients as dop
-
-        n = dop.N_STAGES
-        return dop.A[:n, :n], dop.B, dop.E5, dop.E3
+        return dop853_tableau.tableau()
     A = np.zeros((4, 4))
     A[1, 0] = A[2, 1] = 0.5
     A[3, 2] = 1.0
@@ -545,7 +548,12 @@ def _scipy_case(
     settings: IntegratorSettings,
     names: Sequence[str] | None = None,
 ) -> tuple[NDArray, int]:
-    """scipy DOP853 per segment, one case (seg has M = 1): the independent reference."""
+    """scipy DOP853 per segment, one case (seg has M = 1): the independent reference.
+
+    scipy.integrate is imported here, not at module load: it costs ~0.4 s of every process.
+    """
+    from scipy.integrate import solve_ivp
+
     n_sc = y0.shape[1]
     bounds, thrust = seg.bounds[0], seg.thrust[0]
     states = np.empty((1, bounds.size, n_sc, 6))
@@ -615,6 +623,27 @@ def _run(
     names = _check_input(y0, t0_s, t1_s, names)
     quantise = settings.step_s if settings.method == "rk4_quantised" else 0.0
     seg = _segments(y0.shape[1], t0_s, t1_s, burns_per_case, extra_cuts, quantise, names)
+    if settings.method == "taylor":
+        from formation_guidance import taylor_kernel  # heyoka is loaded only when asked for
+
+        runs = []
+        for m in range(y0.shape[0]):
+            st, steps, t_fail = taylor_kernel.propagate_segments(
+                y0[m], seg.bounds[m], seg.thrust[m], model, settings.rtol
+            )
+            if t_fail is not None:
+                # The spacecraft whose last state is not finite, else the stiffest one.
+                last = st[np.flatnonzero(~np.all(np.isnan(st), axis=(1, 2)))[-1]]
+                n = int(np.argmax(_stiffness(last, model)))
+                raise PropagationError(
+                    f"integration failed, the dynamics are not smooth or not finite: "
+                    f"{_who(names, y0.shape[0], m, n)} at t={t_fail:.3f}s",
+                    spacecraft=names[n] if names else n,
+                    t_s=t_fail,
+                )
+            runs.append((st, steps))
+        steps = sum(r[1] for r in runs)
+        return seg.bounds, np.stack([r[0] for r in runs]), steps, steps
     if settings.method == "scipy_dop853":
         runs = [
             _scipy_case(
