@@ -17,8 +17,9 @@ project's propagator carries no costates); the gravity gradient is a central dif
 
 What the paper leaves unspecified, and what is chosen here: the mass (77 kg, its Techsat-21
 estimate), the efficiency eps (0.5: with P = 1 kW and Isp = 1200 s it gives the paper's
-0.085 N peak thrust), g = 9.80665 m/s^2, and the start: a linear-in-time thrust fit to the
-needed mean-element change through Gauss's equations, turned into costates.
+0.085 N peak thrust), g = 9.80665 m/s^2, and the start: the linearised energy-optimal
+control for the needed mean-element change (Gauss's equations, the costate transition along
+the coast), then least squares on the costates and t_f (``_guess``).
 """
 
 from __future__ import annotations
