@@ -364,7 +364,7 @@ SECTIONS: dict[str, Section] = {
                     "target",
                     "formation",
                     "the relative orbit to reach (ato, pco, lvlh, pco_elements; "
-                    "elements_delta for continuous methods); needed "
+                    "elements_delta for continuous methods and vadali_multi_impulse); needed "
                     "unless maneuver.method is none",
                 ),
                 Key("thruster", "mapping", "its thruster", section="thruster", shown="{}"),
@@ -472,6 +472,48 @@ SECTIONS: dict[str, Section] = {
                     "included); a plan coming closer is re-timed or refused",
                     10.0,
                     lo=0.0,
+                ),
+                Key(
+                    "impulses",
+                    "integer",
+                    "vadali_multi_impulse: number of impulses (Vadali 1999: up to six)",
+                    6,
+                    lo=1.0,
+                    hi=6.0,
+                ),
+                Key(
+                    "starts",
+                    "integer",
+                    "vadali_multi_impulse: SLSQP starts (the cheapest feasible is kept)",
+                    3,
+                    lo=1.0,
+                ),
+                Key(
+                    "correct",
+                    "bool",
+                    "vadali_multi_impulse: correct the burns against the nonlinear model "
+                    "(beyond Vadali 1999)",
+                    True,
+                ),
+                Key(
+                    "isp_min_s",
+                    "number",
+                    "low_thrust: least specific impulse (Vadali 1999 Eq. 32)",
+                    1200.0,
+                    **_POS,
+                ),
+                Key(
+                    "isp_max_s", "number", "low_thrust: greatest specific impulse", 2500.0, **_POS
+                ),
+                Key("power_w", "number", "low_thrust: electric power P (W)", 1000.0, **_POS),
+                Key(
+                    "efficiency",
+                    "number",
+                    "low_thrust: efficiency eps of Eq. 30 (thrust = 2 eps P / (g Isp))",
+                    0.5,
+                    lo=0.0,
+                    lo_open=True,
+                    hi=1.0,
                 ),
                 Key(
                     "collocation_nodes",
@@ -599,7 +641,7 @@ FORMATIONS: dict[str, Section] = {
         Section(
             "elements_delta",
             "element offsets from the chief: osculating as initial, mean as a target "
-            "(continuous methods)",
+            "(continuous methods, vadali_multi_impulse)",
             (
                 Key("da_m", "number", "semi-major axis offset", 0.0),
                 Key("de", "number", "eccentricity offset", 0.0),
