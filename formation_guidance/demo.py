@@ -145,6 +145,10 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
         rel = relative_state(xc, xd, scenario.gravity)
         if continuous:
             target = _desired_lvlh(scenario, d.name, xc, td)
+        elif d.target.type == "pco_elements":  # gauss_impulsive: the PCO about the chief at t_f
+            from formation_guidance.gauss_impulsive import pco_target_lvlh
+
+            target = pco_target_lvlh(xc, d.target, scenario.gravity)
         else:
             target = d.target.lvlh_state(scenario.mean_motion, td)
         err = rel - target
@@ -233,6 +237,10 @@ def preflight(scenario: Scenario) -> list[str]:
             from formation_guidance.continuous_guidance import ContinuousConfig
 
             ContinuousConfig.from_spec(spec)
+        else:
+            from formation_guidance.planning import check_spec
+
+            check_spec(spec)
     return guided
 
 

@@ -19,6 +19,7 @@ analytic, the constraint Jacobian central differences (cheap: one evaluation is 
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -29,12 +30,25 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from formation_guidance.constants import MU_EARTH, R_EARTH
-from formation_guidance.elements import OrbitalElements
-from formation_guidance.formation_design import pco_element_differences
-from formation_guidance.gauss import apply_impulse_mean
+from formation_guidance.elements import OrbitalElements, eci_from_elements, elements_from_eci
+from formation_guidance.errors import PlanningError, ScenarioError
+from formation_guidance.formation_design import pco_element_differences, pco_mean_elements
+from formation_guidance.frames import dcm_lvlh_eci, relative_state
+from formation_guidance.gauss import apply_impulse_mean, dcm_rtn_eci
+from formation_guidance.gravity import GravityModel
 from formation_guidance.kepler import mean_from_true, true_from_mean
-from formation_guidance.mean_elements import J2_EARTH, mean_rates, propagate_mean
+from formation_guidance.mean_elements import (
+    J2_EARTH,
+    eci_from_mean_elements,
+    mean_elements_from_eci,
+    mean_rates,
+    propagate_mean,
+)
 from formation_guidance.mean_oe_feedback import element_error
+from formation_guidance.problem import GuidanceSpec
+from formation_guidance.propagator import Burn, propagate
+from formation_guidance.relative_orbits import FormationSpec
+from formation_guidance.two_impulse import PLAN_INTEGRATOR
 
 # Grid of first-impulse anomalies tried per orbit, and the starts refined by SLSQP.
 SEED_ANOMALIES = 16
@@ -42,6 +56,7 @@ N_STARTS = 4
 # Seeds space the impulses by these fractions of one orbit / N (Sengupta's impulses are ~180
 # deg apart at low e, ~45 deg apart about apogee at e = 0.82).
 SEED_SPREADS = (1.0, 0.5, 0.25)
+COASTS = ("free", "none", "window")
 # Constraint residual accepted as met (m, each nonsingular combination).
 FEASIBLE_M = 1e-3
 SLSQP_FTOL = 1e-8  # cost change (m/s) at convergence: tighter only spends iterations
@@ -86,9 +101,10 @@ class ReconfigurationProblem:
     """Sengupta 2003 Sec. 5.2.3: from the deputy's mean elements to the PCO (radius_m,
     phase_rad) about the chief, both given as mean elements at the epoch (t = 0).
 
-    ``span_rad`` bounds every anomaly: 0 <= phi_1 <= ... <= phi_N <= phi_f <= span_rad.
-    ``weights`` are the W_k of Eq. 5.1 (default all 1). Without ``free_coast`` the terminal
-    coast is dropped (phi_f = phi_N).
+    ``span_rad`` bounds every anomaly: phi_min <= phi_1 <= ... <= phi_N <= phi_f <= span_rad.
+    ``weights`` are the W_k of Eq. 5.1 (default all 1). ``coast``: "free" (the thesis's
+    terminal coast, phi_f an unknown), "none" (phi_f = phi_N) or "window" (phi_f = span_rad:
+    on the target at the window's end, what a guidance task asks).
     """
 
     chief0: OrbitalElements
@@ -98,7 +114,8 @@ class ReconfigurationProblem:
     n_impulses: int = 2
     span_rad: float = 2 * math.pi
     weights: tuple[float, ...] | None = None
-    free_coast: bool = True  # False: the constraints hold right at the last impulse
+    coast: str = "free"  # free | none | window
+    phi_min_rad: float = 0.0  # earliest impulse anomaly (room for a centred finite burn)
     mu: float = MU_EARTH
     j2: float = J2_EARTH
     re_m: float = R_EARTH
@@ -110,6 +127,8 @@ class ReconfigurationProblem:
         w = self.weights or (1.0,) * self.n_impulses
         if len(w) != self.n_impulses:
             raise ValueError(f"weights: need {self.n_impulses} values, got {len(w)}")
+        if self.coast not in COASTS:
+            raise ValueError(f"coast: must be one of {', '.join(COASTS)}, got {self.coast!r}")
         object.__setattr__(self, "_w", np.asarray(w, float))
 
     @property
@@ -210,8 +229,9 @@ class ReconfigurationProblem:
         n, span = self.n_impulses, self.span_rad
         orbit = min(span, 2 * math.pi)
         out = []
-        firsts = np.linspace(0.0, span, max(2, int(SEED_ANOMALIES * span / orbit)) + 1)
-        ends = (False, True) if self.free_coast else (False,)
+        lo = self.phi_min_rad
+        firsts = np.linspace(lo, span, max(2, int(SEED_ANOMALIES * (span - lo) / orbit)) + 1)
+        ends = {"free": (False, True), "none": (False,), "window": (True,)}[self.coast]
         for p1, spread, end in itertools.product(firsts, SEED_SPREADS, ends):
             phi = p1 + spread * orbit * np.arange(n) / n
             if phi[-1] > span:
@@ -225,7 +245,9 @@ class ReconfigurationProblem:
 
     def bounds(self) -> list[tuple[float, float]]:
         n = self.n_impulses
-        return [(0.0, self.span_rad)] * n + [(None, None)] * (3 * n) + [(0.0, self.span_rad)]
+        box = (self.phi_min_rad, self.span_rad)
+        end = (self.span_rad, self.span_rad) if self.coast == "window" else box
+        return [box] * n + [(None, None)] * (3 * n) + [end]
 
     def ordering(self) -> tuple[NDArray, NDArray]:
         """(A, b) of A x - b >= 0: phi_1 <= phi_2 <= ... <= phi_N <= phi_f."""
@@ -247,7 +269,7 @@ class ReconfigurationProblem:
             },
             {"type": "ineq", "fun": lambda x: A @ x - b, "jac": lambda x: A},
         ]
-        if not self.free_coast:
+        if self.coast == "none":
             cons.append({"type": "eq", "fun": lambda x: A[-1] @ x, "jac": lambda x: A[-1:]})
         return minimize(
             self.cost,
@@ -311,3 +333,223 @@ def metres(chief: OrbitalElements, d: NDArray) -> NDArray:
             e * d[5],
         ]
     )
+
+
+# --- execution: the thesis's impulses in the truth model, and finite burns -------------------
+
+# A finite burn is split into segments of at most this much of the chief's orbit, each fixed
+# in ECI along the impulse's direction in the deputy's RTN axes at the segment's midpoint.
+MAX_SEGMENT_RAD = math.radians(2.0)
+PCO_TARGET = "pco_elements"
+
+
+def _model_j2(model: GravityModel) -> float:
+    return model.zonals.get(2, 0.0)
+
+
+def apply_impulse_thesis(x_eci: NDArray, dv_rtn_mps: NDArray, model: GravityModel) -> NDArray:
+    """Sengupta 2003 Sec. 5.2.3 (last paragraph): osculating state -> mean elements -> the
+    mean position and velocity, dv added in that state's RTN axes, -> mean elements ->
+    osculating state. Returns the deputy's new ECI state (6,)."""
+    mu, j2, re_m = model.mu, _model_j2(model), model.re_m
+    mean = mean_elements_from_eci(x_eci[:3], x_eci[3:], mu, j2, re_m)
+    r, v = eci_from_elements(mean, mu)
+    new = elements_from_eci(r, v + dcm_rtn_eci(r, v).T @ np.asarray(dv_rtn_mps, float), mu)
+    return np.concatenate(eci_from_mean_elements(new, mu, j2, re_m))
+
+
+def fly_thesis_impulses(
+    states0: NDArray,
+    t0_s: float,
+    impulses: list[tuple[float, NDArray]],
+    t_end_s: float,
+    model: GravityModel,
+    t_eval: NDArray | None = None,
+):
+    """Fly [chief, deputy] from t0 to t_end in the truth model with the RTN impulses (t_s
+    absolute, dv) applied as the thesis does (``apply_impulse_thesis``); the Trajectory of the
+    last arc (from the last impulse, sampled at the ``t_eval`` inside it)."""
+    x, t = np.array(states0, float), t0_s
+    for t_k, dv in impulses:
+        if t_k > t:
+            x = propagate(x, t, t_k, model, (), PLAN_INTEGRATOR).final.copy()
+        x[1] = apply_impulse_thesis(x[1], dv, model)
+        t = max(t, t_k)
+    grid = None if t_eval is None else np.asarray(t_eval, float)
+    if grid is not None:
+        grid = grid[(grid >= t) & (grid <= t_end_s)]
+    return propagate(x, t, t_end_s, model, (), PLAN_INTEGRATOR, t_eval=grid)
+
+
+def impulse_burns(
+    problem: ReconfigurationProblem,
+    sol: ImpulsiveSolution,
+    accel_max_mps2: float,
+    t0_s: float,
+    window_s: float,
+) -> list[Burn]:
+    """Finite burns (the one Burn type) for the solution's RTN impulses: each centred on its
+    impulse time (moved inside [0, window] where it would stick out) at accel_max, split into
+    segments of at most MAX_SEGMENT_RAD of the chief's orbit, each fixed in ECI along dv in
+    the deputy's RTN axes at its midpoint (from the planned mean elements: the burn's own
+    effect on those axes is second order). ``dv_lvlh_mps`` is each segment's dv in the chief's
+    LVLH axes (mean elements likewise)."""
+    mu, j2, re_m = problem.mu, problem.j2, problem.re_m
+    n = problem.chief0.mean_motion(mu)
+    out: list[Burn] = []
+    for t_k, dv, dep_k in zip(sol.t_s, sol.dv_rtn_mps, sol.deputies_before, strict=True):
+        mag = float(np.linalg.norm(dv))
+        if mag == 0.0:
+            continue
+        T = mag / accel_max_mps2
+        start = min(max(t_k - T / 2, 0.0), max(window_s - T, 0.0))
+        m = max(1, math.ceil(n * T / MAX_SEGMENT_RAD))
+        h = T / m
+        for j in range(m):
+            t_mid = start + (j + 0.5) * h
+            dep = propagate_mean(dep_k, t_mid - t_k, mu, j2, re_m)
+            r, v = eci_from_mean_elements(dep, mu, j2, re_m)
+            accel = accel_max_mps2 * (dcm_rtn_eci(r, v).T @ (dv / mag))
+            chief = propagate_mean(problem.chief0, t_mid, mu, j2, re_m)
+            C = dcm_lvlh_eci(*eci_from_mean_elements(chief, mu, j2, re_m))
+            out.append(Burn(1, t0_s + start + j * h, h, accel, C @ accel * h))
+    return out
+
+
+@dataclass(frozen=True)
+class PcoFit:
+    """A relative orbit read as a PCO: (y + i z) a_C / r_C ~ rho exp(i (theta_C + alpha0))
+    (Sengupta 2003 Eqs 3.12, 3.30), least squares over the samples."""
+
+    radius_m: float
+    phase_rad: float
+    rms_m: float  # residual of the fit
+
+    @property
+    def phase_deg(self) -> float:
+        return math.degrees(self.phase_rad)
+
+
+def fit_pco(states: NDArray, model: GravityModel, a_chief_m: float) -> PcoFit:
+    """PCO radius and phase of [chief, deputy] ECI samples (K, 2, 6): theta_C is the chief's
+    osculating argument of latitude, (y, z) the deputy's LVLH position scaled by a_C / r_C."""
+    w = []
+    phase = []
+    for x in states:
+        rel = relative_state(x[0], x[1], model)
+        el = elements_from_eci(x[0, :3], x[0, 3:], model.mu)
+        theta = el.argp_rad + el.nu_rad
+        s = a_chief_m / float(np.linalg.norm(x[0, :3]))
+        w.append(complex(rel[1], rel[2]) * s)
+        phase.append(np.exp(-1j * theta))
+    w_arr, e_arr = np.array(w), np.array(phase)
+    c = complex(np.mean(w_arr * e_arr))
+    rms = float(np.sqrt(np.mean(np.abs(w_arr - c / e_arr) ** 2)))
+    return PcoFit(abs(c), math.atan2(c.imag, c.real), rms)
+
+
+# --- the planner of method gauss_impulsive -----------------------------------------------------
+
+
+def check_spec(spec: GuidanceSpec) -> None:
+    """ScenarioError naming the key unless the task's target is a PCO in mean elements."""
+    if spec.target.type != PCO_TARGET:
+        hint = " (the same radius_m, phase_deg)" if spec.target.type == "pco" else ""
+        raise ScenarioError(
+            f"target.type: method gauss_impulsive reconfigures to a PCO in mean elements, "
+            f"type {PCO_TARGET} with radius_m and phase_deg{hint}; deputy '{spec.deputy}' "
+            f"has a '{spec.target.type}' target"
+        )
+
+
+def pco_target_lvlh(chief_x: NDArray, target: FormationSpec, model: GravityModel) -> NDArray:
+    """LVLH state of the deputy on a pco_elements target about the chief's ECI state
+    ``chief_x``: the chief's mean elements plus Table 3.2 (``pco_mean_elements``), mapped to
+    ECI. What the plan's ``target_lvlh_final`` is and what the demo judges against."""
+    j2 = _model_j2(model)
+    dep = pco_mean_elements(chief_x[:3], chief_x[3:], target.params, model.mu, j2, model.re_m)
+    x_d = np.concatenate(eci_from_mean_elements(dep, model.mu, j2, model.re_m))
+    return relative_state(chief_x, x_d, model)
+
+
+def problem_from_states(
+    spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, n_impulses: int = 2
+) -> ReconfigurationProblem:
+    """The mean-element problem of a guidance task from the chief and deputy ECI states at
+    the plan epoch: both states' Brouwer mean elements, the target PCO reached at the window's
+    end (coast "window"), the impulses anywhere in the window."""
+    check_spec(spec)
+    g = spec.gravity
+    mu, j2, re_m = g.mu, _model_j2(g), g.re_m
+    chief = mean_elements_from_eci(chief0[:3], chief0[3:], mu, j2, re_m)
+    dep = mean_elements_from_eci(deputy0[:3], deputy0[3:], mu, j2, re_m)
+    p = spec.target.params
+    prob = ReconfigurationProblem(
+        chief, dep, float(p["radius_m"]), float(p["phase_rad"]), n_impulses,
+        coast="window", mu=mu, j2=j2, re_m=re_m,
+    )  # fmt: skip
+    return dataclasses.replace(prob, span_rad=prob.phi_of(spec.window_s(chief0)))
+
+
+def plan(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float):
+    """The gauss_impulsive plan (``planning.Plan``): the optimal impulses of the mean-element
+    problem flown as finite burns (``impulse_burns``), predicted in the truth model against
+    the target PCO about the chief's predicted state at t_f (``pco_target_lvlh``).
+    PlanningError when the optimiser finds no impulses meeting Eq. 5.2 or the burns do not
+    fit the window."""
+    from formation_guidance.planning import plan_from_burns
+    from formation_guidance.two_impulse import TwoImpulseProblem
+
+    prob = problem_from_states(spec, chief0, deputy0)
+    window = spec.window_s(chief0)
+    sol = prob.solve()
+    half = np.linalg.norm(sol.dv_rtn_mps, axis=1) / (2 * spec.accel_max_mps2)
+    if sol.t_s[0] < half[0] or sol.t_s[-1] + half[-1] > window:
+        # A centred burn would stick out of the window: keep every impulse half the longest
+        # burn inside it and solve again (moving a burn instead would misplace its dv).
+        margin = 1.05 * float(half.max())
+        if 2 * margin >= window:
+            raise PlanningError(
+                f"gauss_impulsive: burns of {2 * margin:.0f} s do not fit the "
+                f"{window:.0f} s window (thruster.accel_max_mps2 too small)"
+            )
+        prob = dataclasses.replace(
+            prob, phi_min_rad=prob.phi_of(margin), span_rad=prob.phi_of(window - margin)
+        )
+        sol = prob.solve()
+    if not sol.feasible:
+        raise PlanningError(
+            f"gauss_impulsive: no {prob.n_impulses}-impulse solution meets the PCO constraints "
+            f"(Sengupta Eq. 5.2) within the window: residual "
+            f"{np.max(np.abs(sol.residual_m)):.3g} m"
+        )
+    burns = impulse_burns(prob, sol, spec.accel_max_mps2, t0_s, window)
+    g = spec.gravity
+    chief_f = propagate(chief0, t0_s, t0_s + window, g, (), PLAN_INTEGRATOR).final[0]
+    two = TwoImpulseProblem(
+        chief0=chief0,
+        deputy0=deputy0,
+        x0_lvlh=relative_state(chief0, deputy0, g),
+        x_target=pco_target_lvlh(chief_f, spec.target, g),
+        t0_s=t0_s,
+        tf_s=t0_s + window,
+        n=prob.chief0.mean_motion(g.mu),
+        accel_max_mps2=spec.accel_max_mps2,
+        model=g,
+        pos_tol_m=spec.pos_tol_m,
+        vel_tol_mps=spec.vel_tol_mps,
+        settings=PLAN_INTEGRATOR,
+    )
+    info = {
+        "gauss_impulsive": {
+            "f_chief_deg": np.degrees(sol.f_chief_rad).tolist(),
+            "t_impulse_s": (t0_s + sol.t_s).tolist(),
+            "dv_rtn_mps": sol.dv_rtn_mps.tolist(),
+            "dv_impulsive_mps": sol.dv_total_mps,
+            "residual_m": sol.residual_m.tolist(),
+            "starts": sol.starts,
+            "iterations": sol.iterations,
+            "wall_s": sol.wall_s,
+        }
+    }
+    return plan_from_burns(two, spec, "gauss_impulsive", burns, info)

@@ -48,6 +48,13 @@ METHODS: dict[str, Method] = {
             node=False,
         ),
         Method(
+            "gauss_impulsive",
+            "impulsive",
+            "Sengupta 2003 Sec. 5.2",
+            "optimal two-impulse PCO reconfiguration in mean elements (Gauss's equations, "
+            "SLSQP over impulses and chief true anomalies), flown as finite burns",
+        ),
+        Method(
             "lyapunov",
             "continuous",
             "Sengupta 2003 Eqs 5.11-5.31",

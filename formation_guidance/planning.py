@@ -427,12 +427,31 @@ def _plan_baseline(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: 
     return plan_from_impulses(problem, spec, "baseline", impulses, info)
 
 
+def _plan_gauss_impulsive(
+    spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float
+) -> Plan:
+    """Sengupta 2003 Sec. 5.2: optimal impulses in mean elements (``gauss_impulsive.plan``)."""
+    from formation_guidance.gauss_impulsive import plan
+
+    return plan(spec, chief0, deputy0, t0_s)
+
+
+def check_spec(spec: GuidanceSpec) -> None:
+    """What a planner refuses before any state is known (the demo asks before it starts
+    processes): ScenarioError naming the key. Only gauss_impulsive checks anything yet."""
+    if spec.method == "gauss_impulsive":
+        from formation_guidance.gauss_impulsive import check_spec as check
+
+        check(spec)
+
+
 # One planner per impulsive method of the registry (methods.py); test_planning checks that
 # every impulsive registered method has one.
 PLANNERS: dict[str, Callable[[GuidanceSpec, NDArray, NDArray, float], Plan]] = {
     "stm": _plan_stm,
     "stm_corrected": _plan_stm_corrected,
     "baseline": _plan_baseline,
+    "gauss_impulsive": _plan_gauss_impulsive,
 }
 
 
@@ -440,8 +459,9 @@ def plan_maneuver(
     spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float = 0.0
 ) -> Plan:
     """Plan one deputy's manoeuvre with ``spec.method`` from the chief and deputy ECI states
-    at t0 (``PLANNERS``: stm, stm_corrected, baseline). With options ``t1_s`` and ``t2_s``
-    (relative to t0) stm and stm_corrected use those times instead of optimising them."""
+    at t0 (``PLANNERS``: stm, stm_corrected, baseline, gauss_impulsive). With options ``t1_s``
+    and ``t2_s`` (relative to t0) stm and stm_corrected use those times instead of optimising
+    them."""
     planner = PLANNERS.get(spec.method)
     if planner is None:
         known = ", ".join(methods.names("impulsive"))
