@@ -59,6 +59,12 @@ PAPER_FIGURES = {
         "Eyer & Damaren 2009, Table 4", "STM optimised (SQP)", 0.0849, 3.491
     ),
     **_sengupta_figures(),
+    "sengupta_lowe_pco1000_pco2000_a0_gauss_impulsive": PaperFigure(
+        "Sengupta 2003, Table 5.1",
+        "optimal two-impulse",
+        SENGUPTA_TWO_IMPULSE_MPS[("lowe", 0)],
+        None,
+    ),
 }
 
 

@@ -82,6 +82,7 @@ class ImpulsiveSolution:
     f0_rad: float  # the chief's mean true anomaly at the epoch
     deputy_final: OrbitalElements  # planned mean elements at t_final_s
     wall_s: float
+    cpu_s: float  # process time of the solve (wall time is noisy on a shared machine)
     starts: int
     iterations: int
     deputies_before: tuple[OrbitalElements, ...] = field(default=())  # mean, at each impulse
@@ -124,6 +125,7 @@ class ReconfigurationProblem:
         c = self.chief0
         object.__setattr__(self, "_f0", float(true_from_mean(c.M_rad, c.e)))
         object.__setattr__(self, "_M_dot", mean_rates(c, self.mu, self.j2, self.re_m)[2])
+        object.__setattr__(self, "_M0", float(mean_from_true(self._f0, c.e)))
         w = self.weights or (1.0,) * self.n_impulses
         if len(w) != self.n_impulses:
             raise ValueError(f"weights: need {self.n_impulses} values, got {len(w)}")
@@ -139,19 +141,19 @@ class ReconfigurationProblem:
     def f0_rad(self) -> float:
         return self._f0
 
-    def time_of(self, phi_rad: float) -> float:
+    def times_of(self, phi_rad: NDArray) -> NDArray:
         """Seconds after the epoch at which the chief's mean true anomaly has advanced by phi
-        (its mean anomaly runs at the secular rate of Eq. 2.15c)."""
-        c = self.chief0
-        M = float(mean_from_true(self._f0 + phi_rad, c.e))
-        M0 = float(mean_from_true(self._f0, c.e))
-        return (M - M0) / self._M_dot
+        (its mean anomaly runs at the secular rate of Eq. 2.15c); vectorised."""
+        M = mean_from_true(self._f0 + np.asarray(phi_rad, float), self.chief0.e)
+        return (M - self._M0) / self._M_dot
+
+    def time_of(self, phi_rad: float) -> float:
+        return float(self.times_of(phi_rad))
 
     def phi_of(self, t_s: float) -> float:
         """Inverse of ``time_of``."""
         c = self.chief0
-        M0 = float(mean_from_true(self._f0, c.e))
-        return float(true_from_mean(M0 + self._M_dot * t_s, c.e)) - self._f0
+        return float(true_from_mean(self._M0 + self._M_dot * t_s, c.e)) - self._f0
 
     # --- the decision vector x = [phi_1..phi_N, dv_1 (3) .. dv_N (3), phi_f] ------------------
 
@@ -165,14 +167,14 @@ class ReconfigurationProblem:
     def fly(self, x: NDArray) -> tuple[OrbitalElements, OrbitalElements, list[OrbitalElements]]:
         """(deputy, chief) mean elements at phi_f and the deputy's just before each impulse."""
         phi, dv, phi_f = self.unpack(x)
+        times = self.times_of(np.r_[phi, phi_f]).tolist()
         dep, t_prev, before = self.deputy0, 0.0, []
-        for p, d in zip(phi, dv, strict=True):
-            t = self.time_of(float(p))
+        for t, d in zip(times[:-1], dv, strict=True):
             dep = propagate_mean(dep, t - t_prev, self.mu, self.j2, self.re_m)
             before.append(dep)
             dep = apply_impulse_mean(dep, d, self.mu)
             t_prev = t
-        t_f = self.time_of(phi_f)
+        t_f = times[-1]
         dep = propagate_mean(dep, t_f - t_prev, self.mu, self.j2, self.re_m)
         chief = propagate_mean(self.chief0, t_f, self.mu, self.j2, self.re_m)
         return dep, chief, before
@@ -186,13 +188,15 @@ class ReconfigurationProblem:
         return metres(chief, d)
 
     def residual_jacobian(self, x: NDArray) -> NDArray:
-        """d residual / dx (6, 4N + 1), central differences."""
+        """d residual / dx (6, 4N + 1), forward differences (the residual is nearly linear in
+        dv; along the anomalies the truncation error is ~1e-3 of the entries)."""
         J = np.empty((6, x.size))
+        r0 = self.residual(x)
         for k in range(x.size):
             h = 1e-6 if k < self.n_impulses or k == x.size - 1 else 1e-5
             e = np.zeros_like(x)
             e[k] = h
-            J[:, k] = (self.residual(x + e) - self.residual(x - e)) / (2 * h)
+            J[:, k] = (self.residual(x + e) - r0) / h
         return J
 
     def cost(self, x: NDArray) -> float:
@@ -281,13 +285,13 @@ class ReconfigurationProblem:
             options={"maxiter": maxiter, "ftol": SLSQP_FTOL},
         )
 
-    def solution(self, x: NDArray, wall_s: float, starts: int, iterations: int):
+    def solution(self, x: NDArray, wall_s: float, cpu_s: float, starts: int, iterations: int):
         phi, dv, phi_f = self.unpack(x)
         dep, _, before = self.fly(x)
         norms = np.linalg.norm(dv, axis=1)
         return ImpulsiveSolution(
             phi_rad=phi.copy(),
-            t_s=np.array([self.time_of(float(p)) for p in phi]),
+            t_s=self.times_of(phi),
             dv_rtn_mps=dv.copy(),
             phi_final_rad=phi_f,
             t_final_s=self.time_of(phi_f),
@@ -297,6 +301,7 @@ class ReconfigurationProblem:
             f0_rad=self._f0,
             deputy_final=dep,
             wall_s=wall_s,
+            cpu_s=cpu_s,
             starts=starts,
             iterations=iterations,
             deputies_before=tuple(before),
@@ -305,7 +310,7 @@ class ReconfigurationProblem:
     def solve(self, n_starts: int = N_STARTS) -> ImpulsiveSolution:
         """The best feasible SLSQP solution from the ``n_starts`` cheapest seeds (the least
         infeasible one when none is feasible)."""
-        t_start = time.perf_counter()
+        t_start, cpu_start = time.perf_counter(), time.process_time()
         seeds = self.seeds()[:n_starts]
         best, best_key, iters = None, None, 0
         for x0 in seeds:
@@ -315,7 +320,13 @@ class ReconfigurationProblem:
             key = (viol > FEASIBLE_M, self.cost(res.x) if viol <= FEASIBLE_M else viol)
             if best_key is None or key < best_key:
                 best, best_key = res.x, key
-        return self.solution(best, time.perf_counter() - t_start, len(seeds), iters)
+        return self.solution(
+            best,
+            time.perf_counter() - t_start,
+            time.process_time() - cpu_start,
+            len(seeds),
+            iters,
+        )
 
 
 def metres(chief: OrbitalElements, d: NDArray) -> NDArray:
@@ -550,6 +561,7 @@ def plan(spec: GuidanceSpec, chief0: NDArray, deputy0: NDArray, t0_s: float):
             "starts": sol.starts,
             "iterations": sol.iterations,
             "wall_s": sol.wall_s,
+            "cpu_s": sol.cpu_s,
         }
     }
     return plan_from_burns(two, spec, "gauss_impulsive", burns, info)

@@ -107,9 +107,9 @@ def print_table(name: str) -> tuple[list[float], list[float]]:
     )
     print(
         "a0f | ours: f1     dv1 RTN (m/s)            f2     dv2 RTN (m/s)          total  "
-        "| paper: f1     f2     total | diff   | coast f | solve s"
+        "| paper: f1     f2     total | diff   | coast f | solve cpu/wall s"
     )
-    ours, paper = [], []
+    ours, paper, cpu, wall = [], [], [], []
     worst = 0.0
     for row in rows:
         a0f = row[0]
@@ -120,17 +120,21 @@ def print_table(name: str) -> tuple[list[float], list[float]]:
         if name == "5.1":
             worst = max(worst, abs(diff))
         ours.append(s.dv_total_mps)
+        cpu.append(s.cpu_s)
+        wall.append(s.wall_s)
         paper.append(tot_p)
         note = f" (as printed {paper_total(row):.3f})" if name == "5.1" and a0f in TYPO_5_1 else ""
         print(
             f"{a0f:3d} | {f1:7.2f} {fmt_dv(s.dv_rtn_mps[0])} {f2:7.2f} "
             f"{fmt_dv(s.dv_rtn_mps[1])} {s.dv_total_mps:6.3f} | {row[1]:7.2f} {row[3]:7.2f} "
             f"{tot_p:6.3f} | {100 * diff:+5.1f}% | "
-            f"{math.degrees(s.f0_rad + s.phi_final_rad) % 360:7.2f} | {s.wall_s:5.2f}"
+            f"{math.degrees(s.f0_rad + s.phi_final_rad) % 360:7.2f} | {s.cpu_s:5.2f} "
+            f"{s.wall_s:5.2f}"
             f"{'' if s.feasible else '  INFEASIBLE'}{note}"
         )
     if name == "5.1":
         print(f"  largest |total - paper| / paper: {100 * worst:.2f}% (target <= 5%)")
+    print(f"  largest solve time: {max(cpu):.2f} s cpu, {max(wall):.2f} s wall (target <= 2 s)")
     return ours, paper
 
 
