@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.constants import MU_EARTH
-from formation_guidance.elements import OrbitalElements
+from formation_guidance.elements import OrbitalElements, eci_from_elements, elements_from_eci
 from formation_guidance.formation_design import add_differences
 from formation_guidance.frames import dcm_lvlh_eci
 from formation_guidance.mean_oe_feedback import gauss_matrix
@@ -34,6 +34,19 @@ def apply_impulse_mean(
 ) -> OrbitalElements:
     """Elements just after an RTN impulse, to first order: el + G(el) dv (Sec. 5.2.1)."""
     return add_differences(el, gauss_matrix_classical(el, mu) @ np.asarray(dv_rtn_mps, float))
+
+
+def apply_impulse_kepler(
+    el: OrbitalElements, dv_rtn_mps: NDArray, mu: float = MU_EARTH
+) -> OrbitalElements:
+    """Elements just after an RTN impulse, exactly in two-body terms: the elements' ECI state
+    with dv added to its velocity (what Eq. 2.21 linearises; Sengupta 2003 Sec. 5.2.3 flies
+    mean-element impulses this way). Angles continue ``el``'s revolutions."""
+    r, v = eci_from_elements(el, mu)
+    new = elements_from_eci(r, v + dcm_rtn_eci(r, v).T @ np.asarray(dv_rtn_mps, float), mu)
+    d = new.as_array() - el.as_array()
+    d[2:] = (d[2:] + np.pi) % (2 * np.pi) - np.pi
+    return add_differences(el, d)
 
 
 def dcm_rtn_eci(r_eci_m: NDArray, v_eci_mps: NDArray) -> NDArray:

@@ -10,6 +10,7 @@ planner), with the achieved PCO radius and phase against the target. Usage:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -158,55 +159,85 @@ def paper_impulses_feasibility(name: str) -> None:
 
 
 def flights(name: str, a0f: float, accel_max: float) -> None:
-    """The optimal impulses of one row flown in J2-J6: thesis scheme and finite burns; the
-    relative orbit over the orbit after the coast end read as a PCO (``fit_pco``)."""
+    """The optimal impulses of one row flown in J2-J6: thesis scheme and finite burns, for
+    both impulse models of the optimiser (Eq. 2.21 as the thesis; exact two-body jumps, what
+    the planner uses); the relative orbit over the orbit after the coast end read as a PCO
+    (``fit_pco``) and against the target motion."""
     chief, rho_i, a0i, rho_f, _ = TABLES[name]
-    p = problem(chief, rho_i, a0i, rho_f, a0f)
-    s = p.solve()
-    mu, j2, re_m = p.mu, p.j2, p.re_m
-    x_c = np.concatenate(eci_from_mean_elements(chief, mu, j2, re_m))
-    x_d = np.concatenate(eci_from_mean_elements(p.deputy0, mu, j2, re_m))
-    states0 = np.array([x_c, x_d])
-    T = chief.period_s(mu)
-    t_a = max(s.t_final_s, s.t_s[-1]) + 60.0
-    t_b = t_a + T
-    grid = np.linspace(t_a, t_b, 721)
-    impulses = list(zip(s.t_s, s.dv_rtn_mps, strict=True))
-    thesis = fly_thesis_impulses(states0, 0.0, impulses, t_b, J2J6, t_eval=grid)
-    burns = impulse_burns(p, s, accel_max, 0.0, t_b)
-    finite = propagate(states0, 0.0, t_b, J2J6, burns, PLAN_INTEGRATOR, t_eval=grid)
-    # The target alone: a deputy on the target mean elements at the coast end, same chief.
-    dep_f = s.deputy_final
-    chief_f = propagate_mean(chief, s.t_final_s, mu, j2, re_m)
-    x_tf = np.array(
-        [
-            np.concatenate(eci_from_mean_elements(chief_f, mu, j2, re_m)),
-            np.concatenate(eci_from_mean_elements(dep_f, mu, j2, re_m)),
-        ]
-    )
-    ideal = propagate(x_tf, s.t_final_s, t_b, J2J6, (), PLAN_INTEGRATOR, t_eval=grid)
     print(
-        f"\n  Table {name} alpha0_f = {a0f:g}: J2-J6 flight, PCO read over the orbit after the "
-        f"coast (t = {t_a:.0f}..{t_b:.0f} s); target rho = {rho_f:g} m, alpha0 = {a0f:g} deg;"
-        f"\n  r_target: the target mean elements at the coast end flown alone (first line)"
+        f"\n  Table {name} alpha0_f = {a0f:g}: J2-J6 flights; target rho = {rho_f:g} m, alpha0 = "
+        f"{a0f:g} deg; PCO read over the orbit after the coast; r_target: the target mean "
+        f"elements at the coast end flown alone"
     )
-    n_seg = len(burns)
-    ref = relative_positions(ideal.states)
-    for label, traj in (
-        ("target mean elements alone", ideal),
-        ("thesis scheme (mean dv)", thesis),
-        (f"finite burns ({n_seg} at {accel_max:g} m/s^2)", finite),
-    ):
-        fit = fit_pco(traj.states, J2J6, chief.a_m)
-        d_phase = (fit.phase_deg - a0f + 180.0) % 360.0 - 180.0
-        dev = np.max(np.linalg.norm(relative_positions(traj.states) - ref, axis=1))
-        rel_err = 100 * (fit.radius_m / rho_f - 1)
-        print(
-            f"    {label:30s} rho {fit.radius_m:9.2f} m ({rel_err:+7.3f}%)"
-            f"  alpha0 {fit.phase_deg:7.3f} deg ({d_phase:+7.3f} deg = "
-            f"{100 * D(d_phase):+7.3f}% of rho)  fit rms {fit.rms_m:8.2f} m"
-            f"  max |r - r_target| {dev:8.2f} m ({100 * dev / rho_f:.3f}% of rho)"
+    for impulse in ("gauss", "kepler"):
+        p = dataclasses.replace(problem(chief, rho_i, a0i, rho_f, a0f), impulse=impulse)
+        s = p.solve()
+        mu, j2, re_m = p.mu, p.j2, p.re_m
+        x_c = np.concatenate(eci_from_mean_elements(chief, mu, j2, re_m))
+        x_d = np.concatenate(eci_from_mean_elements(p.deputy0, mu, j2, re_m))
+        states0 = np.array([x_c, x_d])
+        t_a = max(s.t_final_s, s.t_s[-1]) + 60.0
+        t_b = t_a + chief.period_s(mu)
+        grid = np.linspace(t_a, t_b, 721)
+        impulses = list(zip(s.t_s, s.dv_rtn_mps, strict=True))
+        thesis = fly_thesis_impulses(states0, 0.0, impulses, t_b, J2J6, t_eval=grid)
+        burns = impulse_burns(p, s, accel_max, 0.0, t_b)
+        finite = propagate(states0, 0.0, t_b, J2J6, burns, PLAN_INTEGRATOR, t_eval=grid)
+        chief_f = propagate_mean(chief, s.t_final_s, mu, j2, re_m)
+        x_tf = np.array(
+            [
+                np.concatenate(eci_from_mean_elements(chief_f, mu, j2, re_m)),
+                np.concatenate(eci_from_mean_elements(s.deputy_final, mu, j2, re_m)),
+            ]
         )
+        ideal = propagate(x_tf, s.t_final_s, t_b, J2J6, (), PLAN_INTEGRATOR, t_eval=grid)
+        ref = relative_positions(ideal.states)
+        model = "Eq. 2.21" if impulse == "gauss" else "exact dv"
+        print(f"    optimiser impulse model {model}: dv {s.dv_total_mps:.4f} m/s")
+        for label, traj in (
+            ("target mean elements alone", ideal),
+            ("thesis scheme (mean dv)", thesis),
+            (f"finite burns ({len(burns)} at {accel_max:g} m/s^2)", finite),
+        ):
+            fit = fit_pco(traj.states, J2J6, chief.a_m)
+            d_phase = (fit.phase_deg - a0f + 180.0) % 360.0 - 180.0
+            dev = np.max(np.linalg.norm(relative_positions(traj.states) - ref, axis=1))
+            rel_err = 100 * (fit.radius_m / rho_f - 1)
+            print(
+                f"      {label:30s} rho {fit.radius_m:9.2f} m ({rel_err:+7.3f}%)"
+                f"  alpha0 {fit.phase_deg:7.3f} deg ({d_phase:+7.3f} deg = "
+                f"{100 * D(d_phase):+7.3f}% of rho)  fit rms {fit.rms_m:8.2f} m"
+                f"  max |r - r_target| {dev:8.2f} m ({100 * dev / rho_f:.3f}% of rho)"
+            )
+
+
+def planner_flight(scenario: str) -> None:
+    """`formation plan` / `formation simulate` of a built-in gauss_impulsive scenario: the
+    plan's nonlinear error at t_f and the PCO flown over the next orbit."""
+    from formation_guidance.mean_elements import mean_elements_from_eci
+    from formation_guidance.offline import plan_scenario
+    from formation_guidance.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    t = time.perf_counter()
+    (plan,) = plan_scenario(sc)
+    wall = time.perf_counter() - t
+    ev = plan.predicted
+    x_f = propagate(sc.initial_states(), 0.0, sc.t_final_s, sc.gravity, plan.burns_on(1),
+                    PLAN_INTEGRATOR).final  # fmt: skip
+    grid = sc.t_final_s + np.linspace(0.0, sc.period_s, 361)
+    traj = propagate(x_f, sc.t_final_s, grid[-1], sc.gravity, (), PLAN_INTEGRATOR, t_eval=grid)
+    fit = fit_pco(traj.states, sc.gravity, mean_elements_from_eci(x_f[0, :3], x_f[0, 3:]).a_m)
+    tgt = sc.deputies[0].target.params
+    rho, a0 = tgt["radius_m"], math.degrees(tgt["phase_rad"])
+    print(
+        f"\n  planner on {scenario}: {len(plan.burns)} burns, dv {ev.dv_total_mps:.4f} m/s, "
+        f"Ex at t_f {ev.Ex_m:.2f} m (tol {sc.maneuver.pos_tol_m:g} m per axis), "
+        f"met {ev.meets(sc.maneuver.pos_tol_m, sc.maneuver.vel_tol_mps)}, plan {wall:.2f} s wall"
+        f"\n    next orbit read as a PCO: rho {fit.radius_m:.2f} m "
+        f"({100 * (fit.radius_m / rho - 1):+.3f}%), alpha0 {fit.phase_deg:.3f} deg "
+        f"({100 * D(fit.phase_deg - a0):+.3f}% of rho), fit rms {fit.rms_m:.2f} m"
+    )
 
 
 def relative_positions(states: np.ndarray) -> np.ndarray:
@@ -260,6 +291,7 @@ def main() -> None:
         for name in names:
             for a0f in (0.0, 90.0):
                 flights(name, a0f, args.accel_max)
+        planner_flight("sengupta_lowe_pco1000_pco2000_a0_gauss_impulsive")
     if not args.no_figures:
         out = Path(args.out)
         if "5.1" in names:

@@ -52,3 +52,20 @@ def test_apply_impulse_mean_is_first_order_in_dv():
         exact = elements_from_eci(r, v + C.T @ (s * d_rtn), MU_EARTH)
         errs.append(np.max(np.abs(_diff(apply_impulse_mean(el, s * d_rtn), exact))[1:]))
     assert errs[1] < errs[0] / 50
+
+
+@pytest.mark.parametrize("el", CASES)
+def test_apply_impulse_kepler_is_the_exact_jump_and_agrees_with_gauss_to_first_order(el):
+    from formation_guidance.gauss import apply_impulse_kepler
+
+    r, v = eci_from_elements(el, MU_EARTH)
+    d_rtn = np.array([0.3, -0.5, 0.8])
+    exact = elements_from_eci(r, v + dcm_rtn_eci(r, v).T @ d_rtn, MU_EARTH)
+    got = apply_impulse_kepler(el, d_rtn)
+    np.testing.assert_allclose(_diff(got, exact), 0.0, atol=1e-9)
+    assert abs(got.M_rad - el.M_rad) < np.pi  # the revolution of el is kept
+    small = 1e-3 * d_rtn
+    lin = _diff(apply_impulse_mean(el, small), el)
+    np.testing.assert_allclose(
+        _diff(apply_impulse_kepler(el, small), el), lin, rtol=1e-3, atol=1e-12
+    )

@@ -110,3 +110,23 @@ def test_time_and_anomaly_are_inverse():
     for phi in (0.0, 0.7, 2.0, 4.5, 6.2):
         assert p.phi_of(p.time_of(phi)) == pytest.approx(phi, abs=1e-9)
     assert p.time_of(2 * math.pi) == pytest.approx(2 * math.pi / p._M_dot, rel=1e-12)
+
+
+def test_exact_impulse_model_costs_the_same_and_meets_its_constraints():
+    """impulse="kepler" (exact two-body jumps, the planner's model): same optimum to 0.1%
+    at 1 -> 2 km, constraints met in its own model."""
+    gauss = _problem(LOW_E, 1000.0, 0.0, 2000.0, 90.0).solve()
+    p = _problem(LOW_E, 1000.0, 0.0, 2000.0, 90.0, impulse="kepler")
+    s = p.solve()
+    _check_constraints(p, s)
+    assert s.dv_total_mps == pytest.approx(gauss.dv_total_mps, rel=1e-3)
+    assert np.max(np.abs(p.residual(p.pack(s.phi_rad, s.dv_rtn_mps, s.phi_final_rad)))) < 1e-3
+
+
+def test_bad_options_are_refused():
+    with pytest.raises(ValueError, match="coast"):
+        _problem(LOW_E, 1000.0, 0.0, 2000.0, 0.0, coast="sometimes")
+    with pytest.raises(ValueError, match="impulse"):
+        _problem(LOW_E, 1000.0, 0.0, 2000.0, 0.0, impulse="magic")
+    with pytest.raises(ValueError, match="weights"):
+        _problem(LOW_E, 1000.0, 0.0, 2000.0, 0.0, weights=(1.0,))
