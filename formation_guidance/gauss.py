@@ -16,10 +16,15 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from formation_guidance.constants import MU_EARTH
+from formation_guidance.constants import MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements, eci_from_elements, elements_from_eci
 from formation_guidance.formation_design import add_differences
 from formation_guidance.frames import dcm_lvlh_eci
+from formation_guidance.mean_elements import (
+    J2_EARTH,
+    eci_from_mean_elements,
+    mean_elements_from_eci,
+)
 from formation_guidance.mean_oe_feedback import gauss_matrix
 
 
@@ -44,6 +49,25 @@ def apply_impulse_kepler(
     mean-element impulses this way). Angles continue ``el``'s revolutions."""
     r, v = eci_from_elements(el, mu)
     new = elements_from_eci(r, v + dcm_rtn_eci(r, v).T @ np.asarray(dv_rtn_mps, float), mu)
+    d = new.as_array() - el.as_array()
+    d[2:] = (d[2:] + np.pi) % (2 * np.pi) - np.pi
+    return add_differences(el, d)
+
+
+def apply_impulse_osculating(
+    el: OrbitalElements,
+    dv_rtn_mps: NDArray,
+    mu: float = MU_EARTH,
+    j2: float = J2_EARTH,
+    re_m: float = R_EARTH,
+) -> OrbitalElements:
+    """Mean elements just after a physical impulse: the osculating (Brouwer) state of the
+    mean elements ``el``, dv added to its velocity in its own RTN axes, back to mean
+    elements. What a burn does to mean elements; Eq. 2.21 and ``apply_impulse_kepler`` act on
+    the mean state instead (the thesis's model), which differs by O(J2) of the jump."""
+    r, v = eci_from_mean_elements(el, mu, j2, re_m)
+    kick = dcm_rtn_eci(r, v).T @ np.asarray(dv_rtn_mps, float)
+    new = mean_elements_from_eci(r, v + kick, mu, j2, re_m)
     d = new.as_array() - el.as_array()
     d[2:] = (d[2:] + np.pi) % (2 * np.pi) - np.pi
     return add_differences(el, d)

@@ -34,7 +34,12 @@ from formation_guidance.elements import OrbitalElements, eci_from_elements, elem
 from formation_guidance.errors import PlanningError, ScenarioError
 from formation_guidance.formation_design import pco_element_differences, pco_mean_elements
 from formation_guidance.frames import dcm_lvlh_eci, relative_state
-from formation_guidance.gauss import apply_impulse_kepler, apply_impulse_mean, dcm_rtn_eci
+from formation_guidance.gauss import (
+    apply_impulse_kepler,
+    apply_impulse_mean,
+    apply_impulse_osculating,
+    dcm_rtn_eci,
+)
 from formation_guidance.gravity import GravityModel
 from formation_guidance.kepler import mean_from_true, true_from_mean
 from formation_guidance.mean_elements import (
@@ -60,7 +65,8 @@ COASTS = ("free", "none", "window")
 # How an impulse jumps the mean elements: Eq. 2.21 (first order; the thesis's model), or the
 # exact two-body velocity change of the mean state (Sec. 5.2.3's execution): at e = 0.005 the
 # first-order error is ~|dv / v|^2 / e in e, ~20 m of a 2 km PCO for 1.3 m/s impulses.
-IMPULSE_MODELS = ("gauss", "kepler")
+# "osculating": the physical impulse (Brouwer osculating state + dv -> mean elements).
+IMPULSE_MODELS = ("gauss", "kepler", "osculating")
 # Constraint residual accepted as met (m, each nonsingular combination).
 FEASIBLE_M = 1e-3
 SLSQP_FTOL = 1e-8  # cost change (m/s) at convergence: tighter only spends iterations
@@ -120,7 +126,7 @@ class ReconfigurationProblem:
     span_rad: float = 2 * math.pi
     weights: tuple[float, ...] | None = None
     coast: str = "free"  # free | none | window
-    impulse: str = "gauss"  # gauss (Eq. 2.21, first order) | kepler (exact two-body jump)
+    impulse: str = "gauss"  # gauss (Eq. 2.21) | kepler (exact two-body) | osculating
     phi_min_rad: float = 0.0  # earliest impulse anomaly (room for a centred finite burn)
     mu: float = MU_EARTH
     j2: float = J2_EARTH
@@ -179,11 +185,12 @@ class ReconfigurationProblem:
         for t, d in zip(times[:-1], dv, strict=True):
             dep = propagate_mean(dep, t - t_prev, self.mu, self.j2, self.re_m)
             before.append(dep)
-            dep = (
-                apply_impulse_mean(dep, d, self.mu)
-                if self.impulse == "gauss"
-                else apply_impulse_kepler(dep, d, self.mu)
-            )
+            if self.impulse == "gauss":
+                dep = apply_impulse_mean(dep, d, self.mu)
+            elif self.impulse == "kepler":
+                dep = apply_impulse_kepler(dep, d, self.mu)
+            else:
+                dep = apply_impulse_osculating(dep, d, self.mu, self.j2, self.re_m)
             t_prev = t
         t_f = times[-1]
         dep = propagate_mean(dep, t_f - t_prev, self.mu, self.j2, self.re_m)
@@ -320,10 +327,10 @@ class ReconfigurationProblem:
 
     def solve(self, n_starts: int = N_STARTS) -> ImpulsiveSolution:
         """The best feasible SLSQP solution from the ``n_starts`` cheapest seeds (the least
-        infeasible one when none is feasible). With the kepler impulse model the starts are
-        searched with Gauss's equations (3x cheaper) and the best one refined exactly."""
+        infeasible one when none is feasible). With another impulse model than Eq. 2.21 the
+        starts are searched with Eq. 2.21 (3x-20x cheaper) and the best one refined."""
         t_start, cpu_start = time.perf_counter(), time.process_time()
-        if self.impulse == "kepler":
+        if self.impulse != "gauss":
             first = dataclasses.replace(self, impulse="gauss").solve(n_starts)
             seeds = [self.pack(first.phi_rad, first.dv_rtn_mps, first.phi_final_rad)]
             iters = first.iterations
@@ -514,7 +521,7 @@ def problem_from_states(
     p = spec.target.params
     prob = ReconfigurationProblem(
         chief, dep, float(p["radius_m"]), float(p["phase_rad"]), n_impulses,
-        coast="window", impulse="kepler", mu=mu, j2=j2, re_m=re_m,
+        coast="window", impulse="osculating", mu=mu, j2=j2, re_m=re_m,
     )  # fmt: skip
     return dataclasses.replace(prob, span_rad=prob.phi_of(spec.window_s(chief0)))
 

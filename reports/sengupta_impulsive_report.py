@@ -21,6 +21,7 @@ from formation_guidance.elements import OrbitalElements
 from formation_guidance.formation_design import desired_deputy_mean_elements
 from formation_guidance.frames import relative_state
 from formation_guidance.gauss_impulsive import (
+    IMPULSE_MODELS,
     ReconfigurationProblem,
     fit_pco,
     fly_thesis_impulses,
@@ -160,8 +161,9 @@ def paper_impulses_feasibility(name: str) -> None:
 
 def flights(name: str, a0f: float, accel_max: float) -> None:
     """The optimal impulses of one row flown in J2-J6: thesis scheme and finite burns, for
-    both impulse models of the optimiser (Eq. 2.21 as the thesis; exact two-body jumps, what
-    the planner uses); the relative orbit over the orbit after the coast end read as a PCO
+    every impulse model of the optimiser (Eq. 2.21 as the thesis; exact two-body jumps of the
+    mean state; the physical jump of the osculating state, what the planner uses); the
+    relative orbit over the orbit after the coast end read as a PCO
     (``fit_pco``) and against the target motion."""
     chief, rho_i, a0i, rho_f, _ = TABLES[name]
     print(
@@ -169,7 +171,7 @@ def flights(name: str, a0f: float, accel_max: float) -> None:
         f"{a0f:g} deg; PCO read over the orbit after the coast; r_target: the target mean "
         f"elements at the coast end flown alone"
     )
-    for impulse in ("gauss", "kepler"):
+    for impulse in IMPULSE_MODELS:
         p = dataclasses.replace(problem(chief, rho_i, a0i, rho_f, a0f), impulse=impulse)
         s = p.solve()
         mu, j2, re_m = p.mu, p.j2, p.re_m
@@ -192,7 +194,9 @@ def flights(name: str, a0f: float, accel_max: float) -> None:
         )
         ideal = propagate(x_tf, s.t_final_s, t_b, J2J6, (), PLAN_INTEGRATOR, t_eval=grid)
         ref = relative_positions(ideal.states)
-        model = "Eq. 2.21" if impulse == "gauss" else "exact dv"
+        model = {"gauss": "Eq. 2.21", "kepler": "exact dv on the mean state"}.get(
+            impulse, "dv on the osculating state (physical)"
+        )
         print(f"    optimiser impulse model {model}: dv {s.dv_total_mps:.4f} m/s")
         for label, traj in (
             ("target mean elements alone", ideal),

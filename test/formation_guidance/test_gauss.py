@@ -69,3 +69,16 @@ def test_apply_impulse_kepler_is_the_exact_jump_and_agrees_with_gauss_to_first_o
     np.testing.assert_allclose(
         _diff(apply_impulse_kepler(el, small), el), lin, rtol=1e-3, atol=1e-12
     )
+
+
+def test_apply_impulse_osculating_differs_from_the_mean_state_jump_by_order_j2():
+    """The physical jump (dv on the Brouwer osculating state) against the mean-state jump:
+    the same to ~J2 of the jump, not identical (the thesis's model is an approximation)."""
+    from formation_guidance.gauss import apply_impulse_kepler, apply_impulse_osculating
+
+    el = CASES[1]
+    dv = np.array([0.3, -0.5, 0.8])
+    jump = _diff(apply_impulse_kepler(el, dv), el)
+    gap = _diff(apply_impulse_osculating(el, dv), el) - jump
+    rel = np.abs(gap[:4]) / np.abs(jump[:4]).clip(1e-12)
+    assert np.all(rel < 2e-2) and np.max(rel) > 1e-5

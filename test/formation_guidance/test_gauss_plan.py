@@ -54,6 +54,9 @@ def test_plan_meets_its_constraints(planned):
     assert all(a.t_end_s <= b.t_start_s + 1e-9 for a, b in itertools.pairwise(burns))
     assert sum(b.dv_mps for b in burns) == pytest.approx(info["dv_impulsive_mps"], rel=1e-9)
     assert plan.predicted.meets(sc.maneuver.pos_tol_m, sc.maneuver.vel_tol_mps)
+    # The optimiser's impulse model is the physical one (dv on the osculating state), so the
+    # finite burns land within 0.1% of rho of the target (Eq. 2.21 alone: ~0.5-1%).
+    assert plan.predicted.Ex_m < 0.001 * sc.deputies[0].target.params["radius_m"]
 
 
 def test_plan_json_and_simulate_round_trip(planned):
@@ -138,3 +141,23 @@ def test_demo_preflight_refuses_a_bad_target():
     with pytest.raises(ScenarioError, match=r"target\.type"):
         preflight(sc)
     assert preflight(load_scenario(SCENARIO)) == ["deputy1"]
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_demo_flies_it_over_dds_as_scheduled_burns(tmp_path):
+    """`formation demo` with the guidance node planning gauss_impulsive and the sim flying its
+    burn schedule (no node change): the flight meets the scenario's tolerances."""
+    import yaml
+    from common import run_demo
+
+    from formation_guidance.scenario import builtin_scenarios
+
+    data = yaml.safe_load(builtin_scenarios()[SCENARIO].read_text())
+    data["maneuver"]["periods"] = 0.55  # impulses ~180 deg apart fit in just over half an orbit
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text(yaml.safe_dump(data))
+    proc = run_demo(scenario, tmp_path / "bag", tmp_path, "--no-plots")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "method gauss_impulsive" in proc.stdout
+    assert "constraints       met" in proc.stdout
