@@ -5,16 +5,21 @@ components dv_k (in the deputy's own r, theta, h axes), the anomalies phi_k at w
 applied (measured from the chief's anomaly at the epoch, f_C = f_C0 + phi) and the end of a
 terminal coast phi_f, 4N + 1 in all. Both spacecraft coast on the secular J2 rates (Eqs 2.15,
 ``mean_elements.propagate_mean``); each impulse jumps the deputy's mean elements by Gauss's
-equations (Eq. 2.21, ``gauss.apply_impulse_mean``). Cost J = sum W_k |dv_k| (Eq. 5.1); six
-equality constraints e_D(f_f) - e_C(f_f) = delta_e(rho_f, alpha0_f) (Eq. 5.2) with delta_e of
-Table 3.2 (``formation_design.pco_element_differences``) at the chief's elements at f_f.
+equations (Eq. 2.21, ``gauss.apply_impulse_mean``) or exactly (IMPULSE_MODELS). Cost
+J = sum W_k |dv_k| (Eq. 5.1); six equality constraints e_D(f_f) - e_C(f_f) =
+delta_e(rho_f, alpha0_f) (Eq. 5.2) with delta_e of Table 3.2
+(``formation_design.pco_element_differences``) at the chief's elements at f_f.
 
 The constraints are imposed in metres, as the nonsingular combinations a [da / a, de, di,
 sin i dRAAN, dargp + dM + cos i dRAAN, e dM] of the element errors (an invertible map for
 e > 0, sin i > 0), which keeps the 1 / e of the argp and M rows out of the solver's scaling.
 SLSQP (scipy; the thesis used NPOPT) from the best starts of a grid of impulse anomalies, each
 start's dv the minimum-norm solution of the constraints linearised in dv; the cost gradient is
-analytic, the constraint Jacobian central differences (cheap: one evaluation is ~0.2 ms).
+analytic, the constraint Jacobian forward differences (cheap: one evaluation is ~0.2 ms).
+
+Then execution in the truth model: the thesis's impulse scheme (``apply_impulse_thesis``,
+``fly_thesis_impulses``), finite burns (``impulse_burns``), the PCO read back from a flight
+(``fit_pco``), and the planner of method gauss_impulsive (``plan``).
 """
 
 from __future__ import annotations
