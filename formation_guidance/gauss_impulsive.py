@@ -381,6 +381,9 @@ def metres(chief: OrbitalElements, d: NDArray) -> NDArray:
 # in ECI along the impulse's direction in the deputy's RTN axes at the segment's midpoint.
 MAX_SEGMENT_RAD = math.radians(2.0)
 PCO_TARGET = "pco_elements"
+# Table 3.2's dM = rho / (2 a e) cos(argp + alpha0) is a small-angle result (Sec. 3.4): refuse
+# chiefs so circular that it is not small.
+MAX_DM_RAD = 0.2
 
 
 def _model_j2(model: GravityModel) -> float:
@@ -524,6 +527,13 @@ def problem_from_states(
     chief = mean_elements_from_eci(chief0[:3], chief0[3:], mu, j2, re_m)
     dep = mean_elements_from_eci(deputy0[:3], deputy0[3:], mu, j2, re_m)
     p = spec.target.params
+    small = float(p["radius_m"]) / (2 * chief.a_m * max(chief.e, 1e-300))
+    if small > MAX_DM_RAD:
+        raise PlanningError(
+            f"gauss_impulsive: Table 3.2 needs rho / (2 a e) << 1 (Sengupta 2003 Sec. 3.4; "
+            f"its dM); the chief's mean e = {chief.e:.3g} makes it {small:.3g} for a "
+            f"{p['radius_m']:g} m PCO"
+        )
     prob = ReconfigurationProblem(
         chief, dep, float(p["radius_m"]), float(p["phase_rad"]), n_impulses,
         coast="window", impulse="osculating", mu=mu, j2=j2, re_m=re_m,

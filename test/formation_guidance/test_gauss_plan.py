@@ -161,3 +161,16 @@ def test_demo_flies_it_over_dds_as_scheduled_burns(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "method gauss_impulsive" in proc.stdout
     assert "constraints       met" in proc.stdout
+
+
+def test_a_nearly_circular_chief_is_refused_with_the_reason():
+    """Table 3.2's dM = rho / (2 a e) must be small (Sec. 3.4): e = 1e-5 is refused."""
+    from formation_guidance.elements import OrbitalElements, eci_from_elements
+    from formation_guidance.errors import PlanningError
+
+    spec = load_scenario(SCENARIO).guidance_spec()
+    r, v = eci_from_elements(OrbitalElements(7.1e6, 1e-5, np.radians(70.0), 0.0, 0.0, 0.0))
+    chief0 = np.r_[r, v]
+    deputy0 = chief0 + np.r_[0.0, 0.0, 1000.0, 0.0, 0.0, 0.0]
+    with pytest.raises(PlanningError, match=r"rho / \(2 a e\)"):
+        plan_maneuver(spec, chief0, deputy0)
