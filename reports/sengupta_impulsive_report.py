@@ -4,7 +4,8 @@ values, with solve times; then the impulses executed in the J2-J6 simulator, as 
 does (osculating -> mean, add dv, -> osculating) and as finite burns (the Burn schedule of the
 planner), with the achieved PCO radius and phase against the target. Usage:
     python reports/sengupta_impulsive_report.py [--tables 5.1,5.2,5.3] [--no-flights]
-                                                [--accel-max A] [--out DIR]
+                                                [--no-figures] [--accel-max A] [--out DIR]
+                                                [--check-starts N]
 """
 
 from __future__ import annotations
@@ -138,6 +139,16 @@ def print_table(name: str) -> tuple[list[float], list[float]]:
         print(f"  largest |total - paper| / paper: {100 * worst:.2f}% (target <= 5%)")
     print(f"  largest solve time: {max(cpu):.2f} s cpu, {max(wall):.2f} s wall (target <= 2 s)")
     return ours, paper
+
+
+def more_starts(name: str, n_starts: int) -> None:
+    """Each row solved again from ``n_starts`` seeds: how much cheaper (m/s) it gets."""
+    chief, rho_i, a0i, rho_f, rows = TABLES[name]
+    gain = []
+    for row in rows:
+        p = problem(chief, rho_i, a0i, rho_f, row[0])
+        gain.append(p.solve().dv_total_mps - p.solve(n_starts=n_starts).dv_total_mps)
+    print(f"  {n_starts} starts instead of the default: largest saving {max(gain):.2e} m/s")
 
 
 def paper_impulses_feasibility(name: str) -> None:
@@ -285,12 +296,15 @@ def main() -> None:
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--accel-max", type=float, default=0.01, help="finite burns, m/s^2")
     ap.add_argument("--out", default="out/sengupta_impulsive")
+    ap.add_argument("--check-starts", type=int, default=0, help="re-solve from N starts")
     args = ap.parse_args()
     t0 = time.perf_counter()
     names = [t.strip() for t in args.tables.split(",") if t.strip()]
     for name in names:
         print_table(name)
         paper_impulses_feasibility(name)
+        if args.check_starts:
+            more_starts(name, args.check_starts)
     if not args.no_flights:
         for name in names:
             for a0f in (0.0, 90.0):
