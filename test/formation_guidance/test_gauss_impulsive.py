@@ -130,3 +130,13 @@ def test_bad_options_are_refused():
         _problem(LOW_E, 1000.0, 0.0, 2000.0, 0.0, impulse="magic")
     with pytest.raises(ValueError, match="weights"):
         _problem(LOW_E, 1000.0, 0.0, 2000.0, 0.0, weights=(1.0,))
+
+
+def test_a_third_impulse_never_costs_more_than_two():
+    """The 2-impulse optimum is a point of the 3-impulse problem (one impulse zero), so N = 3
+    is at most as costly; for 1 -> 1.5 km the thesis's two impulses are already optimal."""
+    two = _problem(LOW_E, 1000.0, 0.0, 1500.0, 30.0).solve()
+    three = _problem(LOW_E, 1000.0, 0.0, 1500.0, 30.0, n_impulses=3).solve()
+    assert three.feasible
+    assert three.dv_total_mps <= two.dv_total_mps * (1 + 1e-6)
+    assert three.dv_total_mps == pytest.approx(two.dv_total_mps, rel=1e-3)
