@@ -170,7 +170,7 @@ def paper_impulses_feasibility(name: str) -> None:
     print(f"  paper's impulses in our model, min |Eq. 5.2 residual| (m) by a0f: {', '.join(out)}")
 
 
-def flights(name: str, a0f: float, accel_max: float) -> None:
+def flights(name: str, a0f: float, accel_max: float, out: Path | None = None) -> None:
     """The optimal impulses of one row flown in J2-J6: thesis scheme and finite burns, for
     every impulse model of the optimiser (Eq. 2.21 as the thesis; exact two-body jumps of the
     mean state; the physical jump of the osculating state, what the planner uses); the
@@ -224,6 +224,10 @@ def flights(name: str, a0f: float, accel_max: float) -> None:
                 f"{100 * D(d_phase):+7.3f}% of rho)  fit rms {fit.rms_m:8.2f} m"
                 f"  max |r - r_target| {dev:8.2f} m ({100 * dev / rho_f:.3f}% of rho)"
             )
+        if out is not None and impulse == "osculating":
+            whole = np.linspace(0.0, t_b, 1441)
+            traj = propagate(states0, 0.0, t_b, J2J6, burns, PLAN_INTEGRATOR, t_eval=whole)
+            theta_h_figure(name, a0i, a0f, relative_positions(traj.states), whole, s, out)
 
 
 def planner_flight(scenario: str) -> None:
@@ -253,6 +257,33 @@ def planner_flight(scenario: str) -> None:
         f"({100 * (fit.radius_m / rho - 1):+.3f}%), alpha0 {fit.phase_deg:.3f} deg "
         f"({100 * D(fit.phase_deg - a0):+.3f}% of rho), fit rms {fit.rms_m:.2f} m"
     )
+
+
+def theta_h_figure(name, a0i, a0f, rel, t_s, sol, out: Path) -> None:
+    """The flight's theta-h (y-z) projection, impulses marked (cf. Figs 5.2, 5.4)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.plot(rel[:, 1], rel[:, 2], lw=1)
+    k = np.searchsorted(t_s, sol.t_s)
+    ax.plot(rel[k, 1], rel[k, 2], "o", label="impulses")
+    ax.plot(rel[[0, -1], 1], rel[[0, -1], 2], "s", label="start, end")
+    ax.plot(0, 0, "kx")
+    ax.set_aspect("equal")
+    ax.set_xlabel("y along-track (m)")
+    ax.set_ylabel("z orbit normal (m)")
+    ax.set_title(f"Table {name}: alpha0 {a0i:g} -> {a0f:g} deg, finite burns, J2-J6")
+    ax.legend(loc="upper right")
+    ax.grid(True, alpha=0.3)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"theta_h_{name.replace('.', '_')}_a{a0f:g}.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"    wrote {path}")
 
 
 def relative_positions(states: np.ndarray) -> np.ndarray:
@@ -308,7 +339,7 @@ def main() -> None:
     if not args.no_flights:
         for name in names:
             for a0f in (0.0, 90.0):
-                flights(name, a0f, args.accel_max)
+                flights(name, a0f, args.accel_max, None if args.no_figures else Path(args.out))
         planner_flight("sengupta_lowe_pco1000_pco2000_a0_gauss_impulsive")
     if not args.no_figures:
         out = Path(args.out)
