@@ -1,7 +1,10 @@
 """``formation demo``: sim, guidance and recorder as three processes over DDS, then a summary.
 
 A shell, like the nodes: it starts processes, shows progress from /clock, and reads the
-bag back (with an rclpy-independent decoder) to judge the flight.
+bag back (with an rclpy-independent decoder) to judge the flight. The sim, guidance and
+recorder run as managed nodes (``managed`` true): the demo is their supervisor, configuring
+every one and then activating them, recorder and guidance before the sim, through the
+standard lifecycle services (msgs_py/lifecycle_client.py).
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from formation_guidance.problem import within_tolerance
 from formation_guidance.scenario import Scenario, load_scenario
 from formation_guidance.state_gate import same_time
 from msgs_py import qos, topics
+from msgs_py.lifecycle_client import LifecycleError
+from msgs_py.node_common import take_pending
 from msgs_py.processes import NodeProcess, start_node
 from msgs_py.ros_env import ensure_localhost_discovery
 
@@ -77,19 +82,18 @@ class _ClockWatcher:
         ctx = Context()
         rclpy.init(context=ctx)
         node = rclpy.create_node("formation_demo_monitor", context=ctx)
-        spec = next(s for s in topics.topic_table("c", []) if s.name == topics.CLOCK)
 
         def on_clock(msg: Clock) -> None:
             self.t = seconds_from_clock(msg)
 
-        node.create_subscription(Clock, topics.CLOCK, on_clock, qos.rclpy_qos(spec.qos))
-        from rclpy.executors import SingleThreadedExecutor
-
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
+        # Only the latest sim time matters: a depth-1 best-effort reader, taken 10 times a
+        # second (node_common.take_pending), costs next to nothing however fast the sim runs.
+        latest = topics.QosSpec(depth=1, reliability="best_effort")
+        sub = node.create_subscription(Clock, topics.CLOCK, on_clock, qos.requested_qos(latest))
         try:
             while not self._stop.is_set():
-                ex.spin_once(timeout_sec=0.1)
+                take_pending([sub])
+                self._stop.wait(0.1)
         finally:
             node.destroy_node()
             rclpy.try_shutdown(context=ctx)
@@ -229,6 +233,11 @@ def preflight(scenario: Scenario) -> list[str]:
             f"maneuver.method: the guidance node cannot fly '{method}' (it flies {flies}); "
             f"try `formation plan` or `formation simulate` for it"
         )
+    if kind == "formation":  # the demo judges each deputy against its own target
+        raise ScenarioError(
+            f"maneuver.method: the demo does not fly '{method}' yet; try `formation plan` or "
+            f"`formation simulate` for it"
+        )
     guided = [d.name for d in scenario.deputies if d.target is not None]
     for dep in guided:
         spec = scenario.guidance_spec(dep)
@@ -244,6 +253,45 @@ def preflight(scenario: Scenario) -> list[str]:
     return guided
 
 
+LIFECYCLE_TIMEOUT_S = 60.0  # wall s for a node process to start and answer a transition
+
+
+class _Supervisor:
+    """Drives the managed nodes through configure, then activate (Nav2's lifecycle manager
+    in miniature), in its own rclpy context."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._ctx = Context()
+        rclpy.init(context=self._ctx)
+        self._node = rclpy.create_node("formation_demo_supervisor", context=self._ctx)
+        self._ex = SingleThreadedExecutor(context=self._ctx)
+        self._ex.add_node(self._node)
+
+    def bring_up(self, managed: list[tuple[str, NodeProcess]]) -> None:
+        """configure every (node name, process), then activate them in the same order;
+        LifecycleError naming the node on a refusal, a timeout or an exit."""
+        from msgs_py.lifecycle_client import LifecycleClient
+
+        clients = [
+            LifecycleClient(self._node, self._ex, name, alive=proc.running)
+            for name, proc in managed
+        ]
+        for transition in ("configure", "activate"):
+            for c in clients:
+                c.change_state(transition, LIFECYCLE_TIMEOUT_S)
+
+    def close(self) -> None:
+        import rclpy
+
+        self._ex.shutdown()
+        self._node.destroy_node()
+        rclpy.try_shutdown(context=self._ctx)
+
+
 def _first_failure(procs: dict[str, NodeProcess]) -> str | None:
     """The node that ended with a non-zero code on its own, if any (the sim included)."""
     return next((n for n, p in procs.items() if p.poll() not in (None, 0)), None)
@@ -254,13 +302,15 @@ def run_demo(
     bag: str | None,
     sim_step_s: float = SIM_STEP_S,
     plots: bool = True,
-    lockstep: bool = False,
+    lockstep: bool | None = None,
     real_time_factor: float = 0.0,
 ) -> int:
     """Fly a scenario over DDS; exit code 0 only when every manoeuvre met its constraints.
 
     ``lockstep``: the sim waits for every guidance node's ack each step (deterministic);
-    otherwise it runs as fast as possible or at ``real_time_factor``.
+    otherwise it runs as fast as possible or at ``real_time_factor``. None: lockstep for
+    continuous methods (a command every step, as fast as the loop closes) unless a
+    ``real_time_factor`` is given.
     """
     if not sim_step_s > 0:
         print(f"error: --sim-step must be > 0, got {sim_step_s}", file=sys.stderr)
@@ -271,6 +321,8 @@ def run_demo(
     ensure_localhost_discovery()
     scenario = load_scenario(scenario_name)
     guided = preflight(scenario)
+    if lockstep is None:
+        lockstep = real_time_factor == 0 and methods.is_continuous(scenario.maneuver.method)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     bag_path = Path(bag) if bag else Path("out") / f"{scenario.name}_{stamp}"
     if bag_path.exists():
@@ -289,9 +341,23 @@ def run_demo(
     print(f"  bag: {bag_path}   logs: {log_dir}")
     wall0 = time.monotonic()
     procs: dict[str, NodeProcess] = {}
+    lifecycle_error = ""
 
-    def start(name: str, module: str, params: dict[str, object]) -> None:
-        procs[name] = start_node(name, module, params, log_path=log_dir / f"{name}.log")
+    managed: list[tuple[str, NodeProcess]] = []  # (node name, process), activation order
+
+    def start(
+        name: str, module: str, params: dict[str, object], node: str = "", rename: bool = False
+    ) -> None:
+        params = {**params, "managed": True} if node else params
+        procs[name] = start_node(
+            name,
+            module,
+            params,
+            log_path=log_dir / f"{name}.log",
+            node_name=node if rename else None,
+        )
+        if node:
+            managed.append((node, procs[name]))
 
     continuous = methods.is_continuous(scenario.maneuver.method)
     # Continuous control without lockstep is paced so each command lands in its own step.
@@ -306,6 +372,7 @@ def run_demo(
             "recorder",
             "msgs_py.recorder_node",
             {"bag": str(bag_path), "chief": scenario.chief_name, "deputies": deputies},
+            "formation_recorder",
         )
         for dep in guided:
             params: dict[str, object] = {"scenario": scen_arg, "deputy": dep, "lockstep": lockstep}
@@ -313,7 +380,10 @@ def run_demo(
                 params["min_cmd_subscribers"] = 2  # the sim and the recorder
             else:
                 params["min_schedule_subscribers"] = 3  # the sim, the recorder and the viz
-            start(f"guidance_{dep}", "formation_guidance.guidance_node", params)
+            # Several guidance nodes need one node name each (their lifecycle services).
+            several = len(guided) > 1
+            name = f"formation_guidance_{dep}" if several else "formation_guidance"
+            start(f"guidance_{dep}", "formation_guidance.guidance_node", params, name, several)
         start("viz", "formation_guidance.viz_node", {"scenario": scen_arg})
         start(
             "sim",
@@ -330,10 +400,23 @@ def run_demo(
                 # lockstep ids default to formation_guidance/<deputy> of each guided deputy
                 "lockstep": lockstep and bool(guided),
             },
+            "formation_sim",
         )
+        supervisor = _Supervisor()
+        try:
+            supervisor.bring_up(managed)
+        except LifecycleError as exc:
+            failed_node = dict(managed).get(exc.target)
+            lifecycle_error = str(exc)
+            if failed_node is not None:
+                lifecycle_error += f": {failed_node.last_error_line()}; see {failed_node.log_path}"
+        finally:
+            supervisor.close()
         with _ClockWatcher(scenario.t_final_s) as watch:
             deadline = time.monotonic() + PROCESS_TIMEOUT_S
-            while procs["sim"].poll() is None and time.monotonic() < deadline:
+            while (
+                not lifecycle_error and procs["sim"].poll() is None and time.monotonic() < deadline
+            ):
                 watch.draw()
                 if _first_failure(procs) is not None:
                     break
@@ -341,7 +424,7 @@ def run_demo(
             watch.draw(final=True)
         # A node that failed on its own is the reason; the others are stopped below.
         first = _first_failure(procs)
-        if first is None and procs["sim"].poll() is None:
+        if first is None and procs["sim"].poll() is None and not lifecycle_error:
             print("error: the sim did not finish in time", file=sys.stderr)
     finally:
         codes = {}
@@ -359,6 +442,10 @@ def run_demo(
             file=sys.stderr,
         )
         print(f"  result            FAILED ({first} exited)")
+        return 1
+    if lifecycle_error:
+        print(f"error: {lifecycle_error}", file=sys.stderr)
+        print("  result            FAILED (lifecycle)")
         return 1
     for n, c in failed.items():
         print(

@@ -1,0 +1,193 @@
+"""Campaign benchmark (issue 14 item 6): the CanX-4&5 1000 m ATO -> 500 m ATO manoeuvre
+(one orbit, J2-J6, stm_corrected), dispersed as in docs/campaign.md's example.
+
+Prints:
+1. N samples (default 10,000) without replanning, executor local (one process, vectorised
+   chunks): wall time of the run (the nominal plan is made once before, timed apart);
+   target <= 20 s.
+2. M samples (default 1,000) replanned from each sample's dispersed navigation states with
+   ``replan: correct`` (stm_corrected's chord correction at the nominal times, batched),
+   executor local; target <= 90 s. Then ``--full-replan-samples`` (default 20) with
+   ``replan: true`` (the stm_corrected planner per sample, times re-optimised), executor
+   processes with 2 workers: the measured rate and the time it implies for 1,000.
+3. A Dask LocalCluster with 1 and then 2 workers on the same campaign as 1 (``--dask-samples``,
+   default 4,000): wall times (cluster start-up excluded) and the speed-up; the process pool
+   with 1 and 2 workers beside it (what the machine gives two processes at that moment);
+   the data per task (pickled context shipped once, one chunk's result) and task count.
+
+Run: ``.venv/bin/python benchmarks/bench_campaign.py [--samples 10000] [--replan-samples 1000]
+[--dask-samples 4000] [--runs 1]`` (0 skips a part). On a shared machine compare the ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pickle
+import statistics
+import time
+
+import numpy as np
+
+from formation_sim.campaign import (
+    Context,
+    local_cluster,
+    nominal_plan,
+    parse_campaign,
+    run_campaign,
+    run_chunk,
+)
+
+DISPERSIONS = {
+    "burn_start_s": 2.0,
+    "thrust_magnitude_frac": 0.01,
+    "pointing_deg": 0.1,
+    "nav_pos_m": 0.5,
+    "nav_vel_mps": 0.0005,
+}
+
+
+def _campaign(samples: int, replan: bool, chunk: int):
+    return parse_campaign(
+        {
+            "campaign": {
+                "scenario": "canx45_ato1000_ato500",
+                "method": "stm_corrected",
+                "samples": samples,
+                "seed": 7,
+                "dispersions": DISPERSIONS,
+                "replan": replan,
+                "chunk": chunk,
+            }
+        }
+    )
+
+
+def _quiet(_n: int) -> None:
+    pass
+
+
+def _timed(fn, runs: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(runs):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=10_000)
+    ap.add_argument("--replan-samples", type=int, default=1_000)
+    ap.add_argument("--full-replan-samples", type=int, default=20)
+    ap.add_argument("--dask-samples", type=int, default=4_000)
+    ap.add_argument("--runs", type=int, default=1, help="runs per timing (median)")
+    args = ap.parse_args()
+
+    camp = _campaign(max(args.samples, 1), False, 500)
+    t = time.perf_counter()
+    nominal = nominal_plan(camp)
+    print(
+        f"nominal stm_corrected plan: {time.perf_counter() - t:.2f} s, "
+        f"dv {nominal.predicted.dv_total_mps:.5f} m/s, Ex {nominal.predicted.Ex_m:.2e} m"
+    )
+
+    if args.samples:
+        wall, res = _timed(
+            lambda: run_campaign(camp, "local", nominal=nominal, progress=_quiet), args.runs
+        )
+        s = res.summary
+        print(
+            f"\n1. {args.samples} samples, no replanning, local: {wall:.2f} s "
+            f"({args.samples / wall:.0f} samples/s; target <= 20 s for 10,000)\n"
+            f"   Ex p50 {s['Ex_m']['p50']:.3f} m, p95 {s['Ex_m']['p95']:.3f} m; "
+            f"within tolerances {100 * s['fraction_met']:.1f}%"
+        )
+
+    if args.replan_samples:
+        rc = _campaign(args.replan_samples, "correct", 500)
+        wall, res = _timed(
+            lambda: run_campaign(rc, "local", nominal=nominal, progress=_quiet), args.runs
+        )
+        s = res.summary
+        print(
+            f"\n2. {args.replan_samples} samples replanned (replan: correct), local: {wall:.2f} s "
+            f"(target <= 90 s for 1,000)\n"
+            f"   planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
+            f"p95 {s['Ex_m']['p95']:.3f} m; within tolerances {100 * s['fraction_met']:.1f}%"
+        )
+    if args.full_replan_samples:
+        rc = _campaign(args.full_replan_samples, True, 2)
+        wall, res = _timed(
+            lambda: run_campaign(rc, "processes", 2, nominal=nominal, progress=_quiet), 1
+        )
+        s = res.summary
+        per = wall / args.full_replan_samples
+        print(
+            f"   {args.full_replan_samples} samples replanned (replan: true, the stm_corrected "
+            f"planner), processes x2: {wall:.1f} s ({per:.2f} s per sample; 1,000 samples: "
+            f"{1000 * per:.0f} s at this rate)\n"
+            f"   planning time per sample: median {statistics.median(res.rows['plan_time_s']):.2f}"
+            f" s; planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
+            f"p95 {s['Ex_m']['p95']:.3f} m; within tolerances {100 * s['fraction_met']:.1f}%"
+        )
+
+    if args.dask_samples:
+        from dask.distributed import Client
+
+        dc = _campaign(args.dask_samples, False, 500)
+        runs = max(3, args.runs)
+        # Both clusters up at once and the runs interleaved (1, 2, 1, 2, ...): on a shared
+        # machine the load drifts, and interleaving spreads the drift over both.
+        clusters = {n: local_cluster(n) for n in (1, 2)}
+        try:
+            for n, cluster in clusters.items():
+                with Client(cluster.scheduler_address) as client:
+                    client.wait_for_workers(n)
+            times: dict[str, list[float]] = {"dask1": [], "dask2": [], "pool1": [], "pool2": []}
+            rows = {}
+            for _ in range(runs):
+                for n in (1, 2):
+                    addr = clusters[n].scheduler_address
+                    t = time.perf_counter()
+                    rows[f"dask{n}"] = run_campaign(
+                        dc, "dask", scheduler=addr, nominal=nominal, progress=_quiet
+                    ).rows
+                    times[f"dask{n}"].append(time.perf_counter() - t)
+                    t = time.perf_counter()
+                    rows[f"pool{n}"] = run_campaign(
+                        dc, "processes", n, nominal=nominal, progress=_quiet
+                    ).rows
+                    times[f"pool{n}"].append(time.perf_counter() - t)
+        finally:
+            for cluster in clusters.values():
+                cluster.close()
+        med = {k: statistics.median(v) for k, v in times.items()}
+        print(
+            f"\n3. {args.dask_samples} samples, medians of {runs} interleaved runs: Dask "
+            f"LocalCluster 1 worker {med['dask1']:.2f} s, 2 workers {med['dask2']:.2f} s, "
+            f"speed-up {med['dask1'] / med['dask2']:.2f}x; process pool {med['pool1']:.2f} s / "
+            f"{med['pool2']:.2f} s, {med['pool1'] / med['pool2']:.2f}x "
+            f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
+        )
+        local = run_campaign(dc, "local", nominal=nominal, progress=_quiet).rows
+        same = {
+            k: all(np.array_equal(r[c], local[c], equal_nan=True) for c in local)
+            for k, r in rows.items()
+        }
+        print(f"   rows identical to the local executor's: {same}")
+        sc = dc.scenario
+        ctx = Context(dc, nominal, sc.initial_states(), sc.deputy_index(dc.deputy))
+        t = time.perf_counter()
+        rows = run_chunk(ctx, 0, dc.chunk)
+        task_s = time.perf_counter() - t
+        print(
+            f"   per task: {dc.chunk} samples in {task_s:.2f} s; context {len(pickle.dumps(ctx))} "
+            f"bytes (scattered once), result {len(pickle.dumps(rows))} bytes; "
+            f"{-(-dc.samples // dc.chunk)} tasks"
+        )
+
+
+if __name__ == "__main__":
+    main()
