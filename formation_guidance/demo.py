@@ -149,6 +149,10 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
         rel = relative_state(xc, xd, scenario.gravity)
         if continuous:
             target = _desired_lvlh(scenario, d.name, xc, td)
+        elif scenario.maneuver.method == "gauss_impulsive":  # the PCO about the chief at t_f
+            from formation_guidance.gauss_impulsive import pco_target_lvlh
+
+            target = pco_target_lvlh(xc, d.target, scenario.gravity)
         elif d.target.type in ("pco_elements", "elements_delta"):  # vadali_multi_impulse
             target = _mean_target_lvlh(scenario, d.name, xc, td)
         else:
@@ -256,6 +260,10 @@ def preflight(scenario: Scenario) -> list[str]:
             from formation_guidance.continuous_guidance import ContinuousConfig
 
             ContinuousConfig.from_spec(spec)
+        else:
+            from formation_guidance.planning import check_spec
+
+            check_spec(spec)
     return guided
 
 
