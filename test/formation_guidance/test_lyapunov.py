@@ -234,7 +234,12 @@ def test_brouwer_round_trip_and_mean_a_constant():
 
 
 def test_scenarios_of_table_5_4_load():
-    names = [n for n in builtin_scenarios() if n.startswith("sengupta_")]
+    # Table 5.4's cases: {low, high} e x {a0, a90} x {j2j6, kepler}.
+    names = [
+        n
+        for n in builtin_scenarios()
+        if n.startswith("sengupta_") and n.endswith(("_j2j6", "_kepler"))
+    ]
     assert len(names) == 8
     for n in names:
         sc = load_scenario(n)
