@@ -1,8 +1,8 @@
 """Cost of the unit-sphere relative motion model (Sengupta 2003 Eqs 3.31-3.43): 10 orbits at
 1000 points, median of runs, per model variant. Target (issue 11): <= 0.05 s.
 
-The osculating variant calls the scalar Brouwer map (mean_elements.osculating_from_mean)
-once per point and spacecraft; the others are vectorised throughout.
+Every variant is vectorised; the osculating one evaluates the Brouwer map on all points at
+once (mean_elements.osculating_from_mean_arrays).
 Usage: python benchmarks/bench_unit_sphere.py [--runs N]
 """
 
@@ -55,7 +55,7 @@ def main() -> None:
             unit_sphere_motion_true_anomaly(high, high_d, f)
         ),
         "geometric model (Eq. 3.17), mean elements": lambda: geometric_motion(chief, deputy, t),
-        "unit sphere, osculating elements (Brouwer per point)": lambda: unit_sphere_motion(
+        "unit sphere, osculating elements (Brouwer, arrays)": lambda: unit_sphere_motion(
             chief, deputy, t, elements="osculating"
         ),
     }

@@ -5,7 +5,8 @@ Lyddane form of Schaub & Junkins, *Analytical Mechanics of Space Systems*, Appen
 (Eqs F.1-F.22). Osculating -> mean: the exact inverse of that map, found by fixed-point
 iteration in non-singular (equinoctial) elements, started from the one-shot inverse (the map
 with the sign of J2 flipped, Sengupta 2003 Sec. 2.4.3; up to ~60 m off in a in LEO,
-benchmarks/bench_mean_elements.py).
+benchmarks/bench_mean_elements.py). ``osculating_from_mean_arrays``: the forward map on
+numpy arrays, the same equations (``_brouwer_core``) with numpy functions in place of math's.
 Rates: Sengupta 2003 Eqs 2.15 (Vadali 1999 Eqs 1-2). Option ``j3``: the first-order J3
 long-period terms (``_j3_long_period``, derived in docs/formation_design.md); J2 only by
 default; J4, J5 long-period terms are not implemented.
@@ -29,7 +30,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements, eci_from_elements, elements_from_eci
@@ -67,6 +68,23 @@ def _check(el: OrbitalElements, long_period: bool) -> None:
         )
 
 
+class _SCALAR:  # a namespace: the math functions of the scalar path
+    cos, sin, sqrt, atan2, hypot, asin = (
+        math.cos,
+        math.sin,
+        math.sqrt,
+        math.atan2,
+        math.hypot,
+        math.asin,
+    )
+    min1 = staticmethod(lambda x: min(1.0, x))
+
+
+class _ARRAY:  # their numpy counterparts, elementwise
+    cos, sin, sqrt, atan2, hypot, asin = np.cos, np.sin, np.sqrt, np.arctan2, np.hypot, np.arcsin
+    min1 = staticmethod(lambda x: np.minimum(1.0, x))
+
+
 def _brouwer_map(
     el: OrbitalElements,
     j2: float,
@@ -77,45 +95,66 @@ def _brouwer_map(
 ) -> OrbitalElements:
     """Schaub & Junkins App. F: sign = +1 mean -> osculating, -1 the one-shot inverse;
     ``j3`` adds the first-order J3 long-period terms (``_j3_long_period``)."""
-    a, e, i, raan, argp, M = el.a_m, el.e, el.i_rad, el.raan_rad, el.argp_rad, el.M_rad
-    f = float(true_from_mean(M, e))
+    f = float(true_from_mean(el.M_rad, el.e))
+    return OrbitalElements(
+        *_brouwer_core(
+            _SCALAR,
+            el.a_m,
+            el.e,
+            el.i_rad,
+            el.raan_rad,
+            el.argp_rad,
+            el.M_rad,
+            f,
+            j2,
+            re_m,
+            sign,
+            long_period,
+            j3,
+        )
+    )
+
+
+def _brouwer_core(xp, a, e, i, raan, argp, M, f, j2, re_m, sign, long_period, j3):
+    """F.1-F.22 on floats (xp = _SCALAR: the math module, the scalar path's bits) or on
+    numpy arrays (xp = _ARRAY): one text of the equations for both."""
     g2 = sign * j2 / 2.0 * (re_m / a) ** 2  # F.1-F.2
-    eta = math.sqrt(1.0 - e * e)
+    eta = xp.sqrt(1.0 - e * e)
     g2p = g2 / eta**4  # F.3
-    ar = (1.0 + e * math.cos(f)) / eta**2  # a / r, F.6
-    ci, si = math.cos(i), math.sin(i)
+    ar = (1.0 + e * xp.cos(f)) / eta**2  # a / r, F.6
+    ci, si = xp.cos(i), xp.sin(i)
     c2, c4, c6 = ci**2, ci**4, ci**6
     crit = 1.0 - 5.0 * c2  # vanishes at the critical inclination
     lp = 1.0 if long_period else 0.0
     # 1 - 11 c^2 - 40 c^4 / crit, factored: it vanishes like sin^2 i (regular F.10 at i -> 0)
     lp_factor = lp * si * si * (1 - 15 * c2) / crit
-    cf = math.cos(f)
+    cf = xp.cos(f)
     w2f2, w2f1, w2f3 = 2 * argp + 2 * f, 2 * argp + f, 2 * argp + 3 * f
-    f_minus_M = f - M + e * math.sin(f)  # equation of the centre plus e sin f
+    f_minus_M = f - M + e * xp.sin(f)  # equation of the centre plus e sin f
 
     a_p = a + a * g2 * (
-        (3 * c2 - 1) * (ar**3 - 1 / eta**3) + 3 * (1 - c2) * ar**3 * math.cos(w2f2)
+        (3 * c2 - 1) * (ar**3 - 1 / eta**3) + 3 * (1 - c2) * ar**3 * xp.cos(w2f2)
     )  # F.7
-    long_e = g2p / 8 * e * eta**2 * lp_factor * math.cos(2 * argp)  # F.8
+    long_e = g2p / 8 * e * eta**2 * lp_factor * xp.cos(2 * argp)  # F.8
     poly = 3 * cf + 3 * e * cf**2 + e * e * cf**3
     de = long_e + eta**2 / 2 * (
         g2 * ((3 * c2 - 1) / eta**6 * (e * eta + e / (1 + eta) + poly))
-        + g2 * (3 * (1 - c2) / eta**6 * (e + poly) * math.cos(w2f2))
-        - g2p * (1 - c2) * (3 * math.cos(w2f1) + math.cos(w2f3))
+        + g2 * (3 * (1 - c2) / eta**6 * (e + poly) * xp.cos(w2f2))
+        - g2p * (1 - c2) * (3 * xp.cos(w2f1) + xp.cos(w2f3))
     )  # F.9
     # F.10: -e long_e / (eta^2 tan i) with the sin^2 i of lp_factor cancelled against tan i
-    di = -g2p / 8 * e * e * lp * si * ci * (1 - 15 * c2) / crit * math.cos(
+    di = -g2p / 8 * e * e * lp * si * ci * (1 - 15 * c2) / crit * xp.cos(
         2 * argp
-    ) + g2p / 2 * ci * si * (3 * math.cos(w2f2) + 3 * e * math.cos(w2f1) + e * math.cos(w2f3))
-    short_sin = 3 * math.sin(w2f2) + 3 * e * math.sin(w2f1) + e * math.sin(w2f3)
-    d_raan = -lp * g2p / 8 * e * e * ci * (11 + 80 * c2 / crit + 200 * c4 / crit**2) * math.sin(
+    ) + g2p / 2 * ci * si * (3 * xp.cos(w2f2) + 3 * e * xp.cos(w2f1) + e * xp.cos(w2f3))
+    short_sin = 3 * xp.sin(w2f2) + 3 * e * xp.sin(w2f1) + e * xp.sin(w2f3)
+    d_raan = -lp * g2p / 8 * e * e * ci * (11 + 80 * c2 / crit + 200 * c4 / crit**2) * xp.sin(
         2 * argp
     ) - g2p / 2 * ci * (6 * f_minus_M - short_sin)  # F.13
     lam = (
         M
         + argp
         + raan
-        + g2p / 8 * eta**3 * lp_factor * math.sin(2 * argp)
+        + g2p / 8 * eta**3 * lp_factor * xp.sin(2 * argp)
         - lp
         * g2p
         / 16
@@ -126,47 +165,46 @@ def _brouwer_map(
             - 40 * (2 + 5 * e * e) * c4 / crit
             - 400 * e * e * c6 / crit**2
         )
-        * math.sin(2 * argp)
+        * xp.sin(2 * argp)
         + g2p / 4 * (-6 * crit * f_minus_M + (3 - 5 * c2) * short_sin)
         + d_raan
     )  # F.11 (its last two terms are F.13)
     are = (ar * eta) ** 2
-    e_dM = g2p / 8 * e * eta**3 * lp_factor * math.sin(2 * argp) - g2p / 4 * eta**3 * (
-        2 * (3 * c2 - 1) * (are + ar + 1) * math.sin(f)
-        + 3 * (1 - c2) * ((-are - ar + 1) * math.sin(w2f1) + (are + ar + 1 / 3) * math.sin(w2f3))
+    e_dM = g2p / 8 * e * eta**3 * lp_factor * xp.sin(2 * argp) - g2p / 4 * eta**3 * (
+        2 * (3 * c2 - 1) * (are + ar + 1) * xp.sin(f)
+        + 3 * (1 - c2) * ((-are - ar + 1) * xp.sin(w2f1) + (are + ar + 1 / 3) * xp.sin(w2f3))
     )  # F.12
-    si2, ci2 = math.sin(i / 2), math.cos(i / 2)
+    si2, ci2 = xp.sin(i / 2), xp.cos(i / 2)
     si2_d_raan = si2 * d_raan
     if j3 and long_period and j2:
-        d = _j3_long_period(e, eta, si, ci, argp, sign * 0.5 * (j3 / j2) * (re_m / a))
+        d = _j3_long_period(xp, e, eta, si, ci, argp, sign * 0.5 * (j3 / j2) * (re_m / a))
         de, di, lam, e_dM = de + d[0], di + d[1], lam + d[2], e_dM + d[3]
         si2_d_raan += d[4] / (2 * ci2)  # sin(i/2) dW = (sin i dW) / (2 cos(i/2))
-    d1 = (e + de) * math.sin(M) + e_dM * math.cos(M)  # F.14
-    d2 = (e + de) * math.cos(M) - e_dM * math.sin(M)  # F.15
-    M_p = math.atan2(d1, d2)  # F.16
-    e_p = math.hypot(d1, d2)  # F.17
-    d3 = (si2 + ci2 * di / 2) * math.sin(raan) + si2_d_raan * math.cos(raan)  # F.18
-    d4 = (si2 + ci2 * di / 2) * math.cos(raan) - si2_d_raan * math.sin(raan)  # F.19
-    raan_p = math.atan2(d3, d4)  # F.20
-    i_p = 2 * math.asin(min(1.0, math.hypot(d3, d4)))  # F.21
+    d1 = (e + de) * xp.sin(M) + e_dM * xp.cos(M)  # F.14
+    d2 = (e + de) * xp.cos(M) - e_dM * xp.sin(M)  # F.15
+    M_p = xp.atan2(d1, d2)  # F.16
+    e_p = xp.hypot(d1, d2)  # F.17
+    d3 = (si2 + ci2 * di / 2) * xp.sin(raan) + si2_d_raan * xp.cos(raan)  # F.18
+    d4 = (si2 + ci2 * di / 2) * xp.cos(raan) - si2_d_raan * xp.sin(raan)  # F.19
+    raan_p = xp.atan2(d3, d4)  # F.20
+    i_p = 2 * xp.asin(xp.min1(xp.hypot(d3, d4)))  # F.21
     argp_p = lam - M_p - raan_p  # F.22
     two_pi = 2 * math.pi
-    return OrbitalElements(a_p, e_p, i_p, raan_p % two_pi, argp_p % two_pi, M_p % two_pi)
+    return a_p, e_p, i_p, raan_p % two_pi, argp_p % two_pi, M_p % two_pi
 
 
-def _j3_long_period(
-    e: float, eta: float, si: float, ci: float, argp: float, k: float
-) -> tuple[float, float, float, float, float]:
+def _j3_long_period(xp, e, eta, si, ci, argp, k):
     """First-order J3 long-period terms (de, di, d lambda, e dM, sin i dW), k = J3 Re / (2 J2 a).
 
     Lagrange's equations on the orbit-averaged J3 potential R = 3/2 mu J3 Re^3 / (a^4 eta^5)
     e sin i (1 - 5/4 sin^2 i) sin w, integrated over the J2 perigee rate (Brouwer 1959,
     Kozai 1959; derived in docs/formation_design.md): de = -k s sin w, di = k e c sin w /
     eta^2, and dM, dw, dW proportional to cos w, combined here into d lambda and e dM,
-    which are regular at e = 0 (the 1/e terms cancel) and at i = 0."""
+    which are regular at e = 0 (the 1/e terms cancel) and at i = 0. ``xp``: as in
+    ``_brouwer_core``."""
     q = 1 - 1.25 * si * si  # (4 - 5 s^2) / 4: vanishes at the critical inclination
     f15 = 1 - 3.75 * si * si
-    cw, sw = math.cos(argp), math.sin(argp)
+    cw, sw = xp.cos(argp), xp.sin(argp)
     t_half = si / (1 + ci)  # tan(i/2) = (1 - cos i) / sin i, regular at i = 0
     de = -k * si * sw
     di = k * e * ci / eta**2 * sw
@@ -270,6 +308,40 @@ def osculating_from_mean(
     ``j3``, plus the J3 long-period terms)."""
     _check(el, long_period)
     return _brouwer_map(el, j2, re_m, 1.0, long_period, j3)
+
+
+def osculating_from_mean_arrays(
+    a_m: ArrayLike,
+    e: ArrayLike,
+    i_rad: ArrayLike,
+    raan_rad: ArrayLike,
+    argp_rad: ArrayLike,
+    M_rad: ArrayLike,
+    j2: float = J2_EARTH,
+    re_m: float = R_EARTH,
+    *,
+    long_period: bool = True,
+    j3: float = 0.0,
+) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
+    """``osculating_from_mean`` elementwise on broadcast arrays of mean elements: the same
+    equations (``_brouwer_core`` with numpy functions, Kepler by kepler.true_from_mean), equal
+    to the scalar map to rounding (test_mean_elements.py). Returns (a, e, i, raan, argp, M),
+    angles in [0, 2 pi); raises MeanElementsError if any element set fails the scalar checks."""
+    a, e, i, raan, argp, M = (
+        np.asarray(x, dtype=float)
+        for x in np.broadcast_arrays(a_m, e, i_rad, raan_rad, argp_rad, M_rad)
+    )
+    finite = np.isfinite(a) & np.isfinite(e) & np.isfinite(i)
+    finite &= np.isfinite(raan) & np.isfinite(argp) & np.isfinite(M)
+    bad = ~finite | (a <= 0) | (e < 0) | (e >= 1) | (i > _RETROGRADE_LIMIT)
+    if long_period:
+        bad |= np.abs(1 - 5 * np.cos(i) ** 2) < CRITICAL_MARGIN
+    if np.any(bad):
+        k = np.flatnonzero(bad.ravel())[0]
+        el = OrbitalElements(*(float(x.ravel()[k]) for x in (a, e, i, raan, argp, M)))
+        _check(el, long_period)  # raises with the scalar message
+    f = true_from_mean(M, e)
+    return _brouwer_core(_ARRAY, a, e, i, raan, argp, M, f, j2, re_m, 1.0, long_period, j3)
 
 
 def mean_elements_from_eci(

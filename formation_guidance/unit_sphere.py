@@ -31,7 +31,7 @@ from formation_guidance.constants import MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements
 from formation_guidance.frames import dcm_from_euler_parameters
 from formation_guidance.kepler import mean_from_true, true_from_mean
-from formation_guidance.mean_elements import J2_EARTH, mean_rates, osculating_from_mean
+from formation_guidance.mean_elements import J2_EARTH, mean_rates, osculating_from_mean_arrays
 
 ELEMENT_KINDS = ("mean", "osculating")
 KEPLER_KINDS = ("exact", "series")
@@ -239,29 +239,21 @@ def osculating_angle_history(
     LVLH frame's exact angular velocity (r a_h / h, 0, h / r^2) (frames.py) with a_h the J2
     normal acceleration -3 J2 mu Re^2 / r^4 sin i cos i sin theta.
 
-    The Brouwer map is scalar (mean_elements.py), so this is one call per time point; the
-    rest is vectorised.
+    The Brouwer map is evaluated on all time points at once (mean_elements.
+    osculating_from_mean_arrays, equal to the scalar map to rounding).
     """
     t = np.asarray(t_s, dtype=float)
     raan_dot, argp_dot, M_dot = mean_rates(el, mu, j2, re_m)
-    osc = np.array(
-        [
-            osculating_from_mean(
-                OrbitalElements(
-                    el.a_m,
-                    el.e,
-                    el.i_rad,
-                    el.raan_rad + raan_dot * tk,
-                    el.argp_rad + argp_dot * tk,
-                    el.M_rad + M_dot * tk,
-                ),
-                j2,
-                re_m,
-            ).as_array()
-            for tk in t.ravel()
-        ]
-    ).reshape(*t.shape, 6)
-    a, e, i, raan, argp, M = np.moveaxis(osc, -1, 0)
+    a, e, i, raan, argp, M = osculating_from_mean_arrays(
+        el.a_m,
+        el.e,
+        el.i_rad,
+        el.raan_rad + raan_dot * t,
+        el.argp_rad + argp_dot * t,
+        el.M_rad + M_dot * t,
+        j2,
+        re_m,
+    )
     # Keep the angles continuous with the mean ones (the map wraps them to [0, 2 pi)).
     raan = _unwrap_near(raan, el.raan_rad + raan_dot * t)
     argp_f = argp + true_from_mean(M, e)

@@ -19,6 +19,7 @@ from formation_guidance.mean_elements import (
     mean_elements_from_eci,
     mean_from_osculating,
     osculating_from_mean,
+    osculating_from_mean_arrays,
 )
 
 TWO_PI = 2 * math.pi
@@ -199,3 +200,30 @@ def test_j3_map_round_trips_and_is_regular_at_e_and_i_zero(e, i):
     back = mean_from_osculating(osc, j3=J_ZONAL[3])
     assert abs(back.a_m - m.a_m) < 1e-3
     np.testing.assert_allclose(nonsingular(back), nonsingular(m), atol=1e-10)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    ms=st.lists(mean_orbits(), min_size=1, max_size=20),
+    long_period=st.booleans(),
+    j3=st.sampled_from([0.0, -2.53266e-6]),
+)
+def test_array_map_equals_the_scalar_map(ms, long_period, j3):
+    cols = np.array([m.as_array() for m in ms]).T
+    got = np.array(osculating_from_mean_arrays(*cols, long_period=long_period, j3=j3)).T
+    for m, g in zip(ms, got, strict=True):
+        want = osculating_from_mean(m, long_period=long_period, j3=j3)
+        g_el = OrbitalElements(*g)
+        assert abs(g_el.a_m - want.a_m) <= 1e-12 * want.a_m
+        np.testing.assert_allclose(nonsingular(g_el), nonsingular(want), rtol=1e-12, atol=1e-13)
+        assert abs(wrap(g_el.M_rad - want.M_rad)) <= 1e-12 * max(1.0, want.e**-1)
+
+
+def test_array_map_broadcasts_and_refuses_what_the_scalar_refuses():
+    out = osculating_from_mean_arrays(7e6, [0.0, 1e-9, 0.01], 1.0, 0.1, 0.2, np.linspace(0, 1, 3))
+    assert all(x.shape == (3,) and np.all(np.isfinite(x)) for x in out)
+    i_crit = math.acos(math.sqrt(0.2))
+    with pytest.raises(MeanElementsError, match="critical inclination"):
+        osculating_from_mean_arrays(7e6, 0.01, [1.0, i_crit], 0.1, 0.2, 0.3)
+    with pytest.raises(MeanElementsError):
+        osculating_from_mean_arrays(7e6, [0.1, 1.2], 1.0, 0.0, 0.0, 0.0)
