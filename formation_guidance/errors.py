@@ -31,5 +31,12 @@ class ParameterError(FormationError, ValueError):
     """A node parameter is invalid; the message names the parameter."""
 
 
+class MessageError(FormationError):
+    """A message from outside (a topic) is refused at the boundary; the message says why.
+
+    Deliberately not a ValueError: a bad message while running is counted and reported, never
+    mistaken for a bad parameter (which ends a node with exit code 2)."""
+
+
 class BagError(FormationError):
     """A bag cannot be written or read as asked (bad path, unknown topic, closed writer)."""

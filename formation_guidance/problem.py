@@ -24,11 +24,13 @@ from formation_guidance.relative_orbits import FormationSpec
 
 @dataclass(frozen=True)
 class Thruster:
-    """Thrust acceleration limit (m/s^2); optional mass (kg) and Isp (s)."""
+    """Thrust acceleration limit (m/s^2); optional mass (kg), Isp (s) and the delta-v budget
+    (m/s) beyond which the simulator delivers no thrust."""
 
     accel_max_mps2: float
     mass_kg: float | None = None
     isp_s: float | None = None
+    dv_budget_mps: float | None = None
 
 
 @dataclass(frozen=True)

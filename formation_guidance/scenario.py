@@ -354,6 +354,12 @@ SECTIONS: dict[str, Section] = {
                 Key("accel_max_mps2", "number", "thrust acceleration limit", 0.0008475, **_POS),
                 Key("mass_kg", "number", "wet mass (with isp_s: mass depletion)", **_POS),
                 Key("isp_s", "number", "specific impulse; needs mass_kg", **_POS),
+                Key(
+                    "dv_budget_mps",
+                    "number",
+                    "delta-v the sim delivers at most (then thrust stops); none: unlimited",
+                    **_POS,
+                ),
             ),
         ),
         Section(

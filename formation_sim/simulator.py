@@ -17,6 +17,11 @@ when the command or schedule arrives and held, i.e. piecewise constant per contr
 as m only decreases this is conservative, by a relative exp(|a| dt / (Isp g0)) - 1 (about
 1e-7 for 5 mN on 6 kg at Isp 100 s over 10 s). There is no dry mass: propellant never
 runs out.
+
+Delta-v budget (scenario ``thruster.dv_budget_mps``, or ``SimSettings.dv_budget_mps`` for
+every deputy): whatever is commanded or scheduled, the delivered delta-v (sum of |a| dt)
+never exceeds it; the burn that would cross it is cut where the budget is spent and later
+ones are dropped, each cut counted in the ledger (``budget_clipped``).
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from formation_guidance.errors import PropagationError
+from formation_guidance.errors import FormationError, PropagationError
 from formation_guidance.frames import dcm_lvlh_eci
 from formation_guidance.propagator import Burn, IntegratorSettings, propagate
 from formation_guidance.scenario import Scenario
@@ -45,6 +50,7 @@ class SimSettings:
     step_s: float = 10.0
     cmd_timeout_s: float = 20.0
     integrator: IntegratorSettings = SIM_INTEGRATOR
+    dv_budget_mps: float | None = None  # every deputy's budget (m/s); None: the scenario's
 
 
 @dataclass
@@ -65,6 +71,7 @@ class DeputyLedger:
     saturated: int = 0
     stale: int = 0
     late_burns: int = 0
+    budget_clipped: int = 0
 
 
 @dataclass
@@ -89,6 +96,31 @@ class Simulator:
         self._thrusters = {
             self.scenario.deputy_index(d.name): d.thruster for d in self.scenario.deputies
         }
+
+    def dv_budget(self, idx: int) -> float:
+        """Delta-v budget (m/s) of deputy ``idx``: the settings', else the scenario's, else inf."""
+        if self.settings.dv_budget_mps is not None:
+            return self.settings.dv_budget_mps
+        budget = self._thrusters[idx].dv_budget_mps
+        return math.inf if budget is None else budget
+
+    def _within_budget(self, burns: list[Burn]) -> list[Burn]:
+        """The burns as delivered: each deputy's, in time order, cut where its budget is spent."""
+        out: list[Burn] = []
+        spent = {idx: self.ledgers[self.names[idx]].dv_used_mps for idx in self._thrusters}
+        for b in sorted(burns, key=lambda b: (b.index, b.t_start_s)):
+            left = self.dv_budget(b.index) - spent[b.index]
+            if b.dv_mps <= left:
+                out.append(b)
+                spent[b.index] += b.dv_mps
+                continue
+            self.ledgers[self.names[b.index]].budget_clipped += 1
+            if left > 0.0:
+                part = b.within(b.t_start_s, b.t_start_s + left / (b.dv_mps / b.duration_s))
+                if part is not None:
+                    out.append(part)
+                    spent[b.index] += part.dv_mps
+        return out
 
     def accel_limit(self, idx: int) -> float:
         """Acceleration limit (m/s^2) of deputy ``idx`` now: F_max / m with a mass model."""
@@ -128,7 +160,13 @@ class Simulator:
         self.commands[idx] = _Command(float(t_s), self._saturate(idx, a))
 
     def _saturate(self, idx: int, a: NDArray) -> NDArray:
+        """``a`` cut to the acceleration limit along its direction; an infinite component
+        saturates along its own sign (not to NaN); NaN is refused (FormationError)."""
         limit = self.accel_limit(idx)
+        if np.any(np.isnan(a)):
+            raise FormationError(f"{self.names[idx]}: acceleration {a.tolist()} is NaN")
+        if np.any(np.isinf(a)):
+            a = np.where(np.isinf(a), np.sign(a), 0.0)
         big = float(np.max(np.abs(a)))
         # Scaled so that huge components do not overflow the norm to inf (and clip to 0).
         mag = big * float(np.linalg.norm(a / big)) if big > 0 else 0.0
@@ -159,7 +197,7 @@ class Simulator:
         """
         dt = self.settings.step_s if dt_s is None else dt_s
         t1 = self.t_s + dt
-        burns = self.burns_for(self.t_s, t1)
+        burns = self._within_budget(self.burns_for(self.t_s, t1))
         traj = propagate(
             self.states, self.t_s, t1, self.scenario.gravity, burns, self.settings.integrator
         )

@@ -13,15 +13,19 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
+import time
+from collections import Counter
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_guidance.errors import MessageError
 from formation_guidance.propagator import Burn
-from msgs_py.topics import ECI_FRAME, message_class
+from msgs_py.topics import ECI_FRAME, lvlh_frame, message_class
 
 # diagnostic_msgs/msg/DiagnosticStatus level constants (a ``byte`` field: rclpy holds it as
 # one-byte bytes, mcap_ros2 decodes it as an int).
@@ -245,3 +249,180 @@ def status_from_diagnostics(msg: Any) -> list[dict[str, object]]:
         }
         for s in msg.status
     ]
+
+
+# -- validation at the boundary --------------------------------------------------------------
+# The decoders above read what a message says; the ``checked_*`` decoders below also judge it
+# (finite values, known frames, sane stamps, well-formed schedules) and raise MessageError
+# with the reason. Node shells call these on everything they receive from a topic, count a
+# refusal in their ``Boundary`` and report it on /diagnostics; nothing refused reaches a core.
+
+FUTURE_SLACK_S = 1e-6  # a stamp up to this past "one step ahead" is the same step (ns rounding)
+
+
+def checked_seconds(stamp: Any, what: str) -> float:
+    """Seconds of a builtin_interfaces Time/Duration that must be finite and >= 0."""
+    sec, nanosec = stamp.sec, stamp.nanosec
+    if not (0 <= nanosec < 1_000_000_000):
+        raise MessageError(f"{what}: nanosec {nanosec} outside [0, 1e9)")
+    t = sec + nanosec * 1e-9
+    if not (math.isfinite(t) and t >= 0.0):
+        raise MessageError(f"{what}: {t} s is negative")
+    return t
+
+
+def _finite_vec(v: Any, what: str) -> NDArray:
+    a = _arr(v)
+    if not np.all(np.isfinite(a)):
+        raise MessageError(f"{what}: not finite ({a[0]}, {a[1]}, {a[2]})")
+    return a
+
+
+@dataclass
+class Boundary:
+    """A receiver's view for judging stamps, and its count of refused messages.
+
+    ``now_s`` is the receiver's sim time (-inf until it knows one: stamps are then only
+    checked for sign); a stamp more than ``step_s`` ahead of it (NaN: ``stale_s`` until a
+    step is learnt from two accepted times) or more than ``stale_s`` behind it is refused.
+    ``learn_step`` (a node that does not own the clock) takes the step as the largest
+    spacing of consecutive accepted times."""
+
+    stale_s: float
+    step_s: float = math.nan
+    now_s: float = -math.inf
+    learn_step: bool = False
+    refused: Counter = field(default_factory=Counter)  # topic -> messages refused
+    last_reason: dict[str, str] = field(default_factory=dict)
+    _reported: tuple[str, float] = ("", -math.inf)  # last reported reason, wall time
+
+    def advance(self, t_s: float) -> None:
+        """An accepted time (clock or stamp): moves ``now_s`` forward, never back."""
+        if self.learn_step and math.isfinite(self.now_s) and t_s > self.now_s:
+            gap = t_s - self.now_s
+            self.step_s = gap if math.isnan(self.step_s) else max(self.step_s, gap)
+        self.now_s = max(self.now_s, t_s)
+
+    def check_stamp(self, t_s: float, what: str) -> None:
+        """Refuse a stamp from the future (beyond one step) or older than the stale limit."""
+        if not math.isfinite(self.now_s):
+            return
+        ahead = self.stale_s if math.isnan(self.step_s) else self.step_s
+        if t_s > self.now_s + ahead + FUTURE_SLACK_S:
+            raise MessageError(
+                f"{what}: stamped t={t_s:.6g} s, {t_s - self.now_s:.6g} s ahead of "
+                f"t={self.now_s:.6g} s (more than {ahead:.6g} s)"
+            )
+        if t_s < self.now_s - self.stale_s:
+            raise MessageError(
+                f"{what}: stamped t={t_s:.6g} s, {self.now_s - t_s:.6g} s old "
+                f"(stale after {self.stale_s:.6g} s)"
+            )
+
+    def refuse(self, topic: str, exc: MessageError) -> bool:
+        """Count a refused message; True when it should be reported now (a new reason, or
+        one second of wall time since the last report: a flood is reported, not echoed)."""
+        self.refused[topic] += 1
+        reason = str(exc)
+        self.last_reason[topic] = reason
+        wall = time.monotonic()
+        if reason != self._reported[0] or wall - self._reported[1] >= 1.0:
+            self._reported = (reason, wall)
+            return True
+        return False
+
+    @property
+    def total(self) -> int:
+        return sum(self.refused.values())
+
+    def diagnostics(self, t_s: float, name: str, topic: str) -> Any:
+        """The WARN status of a refusal on ``topic`` (``<name>/input`` on /diagnostics)."""
+        values: dict[str, object] = {"refused_total": self.total}
+        values.update({f"refused.{k}": v for k, v in sorted(self.refused.items())})
+        stamp = t_s if math.isfinite(t_s) and t_s >= 0 else 0.0
+        return diagnostics_from_status(
+            stamp, f"{name}/input", "warn", f"refused {topic}: {self.last_reason[topic]}", values
+        )
+
+
+def checked_clock(msg: Any, boundary: Boundary | None = None) -> float:
+    """Sim time (s) of a /clock message: finite, >= 0 and, with a ``boundary``, not behind
+    its ``now_s`` (a clock going back is a second sim or a restarted one)."""
+    t = checked_seconds(msg.clock, "clock")
+    if boundary is not None and t < boundary.now_s - FUTURE_SLACK_S:
+        raise MessageError(f"clock: went back from t={boundary.now_s:.6g} s to t={t:.6g} s")
+    return t
+
+
+def checked_state(
+    msg: Any,
+    boundary: Boundary,
+    frames: Sequence[str] = (ECI_FRAME,),
+    latest_s: float = -math.inf,
+) -> StampedState:
+    """``state_from_odometry`` of a state that is usable: frame in ``frames``, a body name,
+    finite values, stamp per ``boundary`` and not older than ``latest_s`` (the newest state
+    already accepted for that body: states of one body arrive in time order)."""
+    frame = msg.header.frame_id
+    name = msg.child_frame_id
+    what = f"state of {name or '(no name)'}"
+    if frame not in frames:
+        raise MessageError(f"{what}: frame_id {frame!r} is not {' or '.join(map(repr, frames))}")
+    if not name:
+        raise MessageError("state: empty child_frame_id (the body's name)")
+    t = checked_seconds(msg.header.stamp, what)
+    boundary.check_stamp(t, what)
+    if t < latest_s - FUTURE_SLACK_S:
+        raise MessageError(f"{what}: stamped t={t:.6g} s, older than the last one t={latest_s}")
+    r = _finite_vec(msg.pose.pose.position, f"{what} position")
+    v = _finite_vec(msg.twist.twist.linear, f"{what} velocity")
+    return StampedState(t, frame, name, r, v)
+
+
+def checked_accel_cmd(msg: Any, boundary: Boundary, chief: str) -> tuple[float, str, NDArray]:
+    """``vector_from_accel_cmd`` of a usable command: frame ``eci`` or ``<chief>_lvlh``
+    (returned as ``eci`` or ``lvlh``), finite, stamp per ``boundary``."""
+    frame = msg.header.frame_id
+    frames = {ECI_FRAME: "eci", lvlh_frame(chief): "lvlh"}
+    if frame not in frames:
+        raise MessageError(
+            f"accel_cmd: frame_id {frame!r} is not {ECI_FRAME!r} or {lvlh_frame(chief)!r}"
+        )
+    t = checked_seconds(msg.header.stamp, "accel_cmd")
+    boundary.check_stamp(t, "accel_cmd")
+    return t, frames[frame], _finite_vec(msg.vector, "accel_cmd")
+
+
+def checked_schedule(msg: Any, deputy: str, max_burn_s: float) -> tuple[str, float, list[Burn]]:
+    """``burns_from_schedule`` of a well-formed schedule for ``deputy``: frame ``eci``,
+    points strictly in time order, each with an acceleration, finite, the last one zero (a
+    burn must end), each burn no longer than ``max_burn_s``. No points: a cancel."""
+    what = f"burn_schedule of {deputy}"
+    if msg.header.frame_id != ECI_FRAME:
+        raise MessageError(f"{what}: frame_id {msg.header.frame_id!r} is not {ECI_FRAME!r}")
+    if list(msg.joint_names) not in ([deputy], []):
+        raise MessageError(f"{what}: joint_names {list(msg.joint_names)} are not [{deputy!r}]")
+    t0 = checked_seconds(msg.header.stamp, what)
+    points = list(msg.points)
+    times, accels = [], []
+    for k, pt in enumerate(points):
+        if len(pt.accelerations) == 0:
+            raise MessageError(f"{what}: point {k} has no accelerations")
+        times.append(checked_seconds(pt.time_from_start, f"{what}: point {k} time_from_start"))
+        accels.append(_finite_vec(pt.accelerations[0].linear, f"{what}: point {k} acceleration"))
+    if any(b <= a for a, b in itertools.pairwise(times)):
+        raise MessageError(f"{what}: points are not in strictly increasing time order")
+    if accels and np.any(accels[-1] != 0.0):
+        raise MessageError(f"{what}: the last point's acceleration is not zero (no burn end)")
+    burns = []
+    for k in range(len(points) - 1):
+        if np.any(accels[k] != 0.0):
+            ta, tb = t0 + times[k], t0 + times[k + 1]  # as burns_from_schedule computes them
+            duration = tb - ta
+            if duration > max_burn_s:
+                raise MessageError(
+                    f"{what}: burn at point {k} lasts {duration:.6g} s "
+                    f"(more than {max_burn_s:.6g} s)"
+                )
+            burns.append(Burn(1, ta, duration, accels[k]))
+    return deputy, t0, burns
