@@ -44,7 +44,12 @@ from rclpy.parameter import Parameter
 from formation_guidance import methods
 from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
 from formation_guidance.continuous_guidance import ContinuousConfig, ContinuousGuidanceExecutive
-from formation_guidance.errors import FormationError, ParameterError, ScenarioError
+from formation_guidance.errors import (
+    FormationError,
+    MessageError,
+    ParameterError,
+    ScenarioError,
+)
 from formation_guidance.gravity import GravityModel
 from formation_guidance.guidance_status import GuidanceStatus
 from formation_guidance.impulsive_executive import GuidanceExecutive, Planner
@@ -442,6 +447,8 @@ class GuidanceNodeBase(Node):
         srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
         self.create_service(srv.srv_class, srv.name, self._on_start_service)
         self.status_name = f"{NODE_NAME}/{deputy}"
+        # Received stamps are judged against the latest accepted time: the step is learnt.
+        self.boundary = convert.Boundary(stale_s=self.cfg.stale_after_s, learn_step=True)
 
     def _publish_status(self, now: float, status: GuidanceStatus) -> None:
         self.diag_pub.publish(
@@ -452,16 +459,38 @@ class GuidanceNodeBase(Node):
 
     # -- callbacks: message -> core -> messages ---------------------------------------------
 
+    def _refuse(self, topic: str, exc: FormationError) -> None:
+        """Count and report a refused message (WARN ``<status name>/input``); never raise."""
+        if self.boundary.refuse(topic, exc):
+            self.diag_pub.publish(
+                self.boundary.diagnostics(self.boundary.now_s, self.status_name, topic)
+            )
+            self.get_logger().warn(f"refused {topic}: {exc}")
+
     def _on_state(self, msg) -> None:
-        s = convert.state_from_odometry(msg)
+        latest = self.executive.gate.latest(msg.child_frame_id)
+        try:
+            s = convert.checked_state(
+                msg, self.boundary, latest_s=latest[0] if latest else -math.inf
+            )
+        except MessageError as exc:
+            self._refuse(topics.state_topic(msg.child_frame_id or "?"), exc)
+            return
+        self.boundary.advance(s.t_s)
         if self.cfg.lockstep:
             self._on_state_lockstep(s)
         else:
             self._on_synced_state(s)
 
     def _on_clock(self, msg) -> None:
+        try:
+            t = convert.checked_clock(msg, self.boundary)
+        except MessageError as exc:
+            self._refuse(topics.CLOCK, exc)
+            return
+        self.boundary.advance(t)
         if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
-            self._on_sim_time(convert.seconds_from_clock(msg))
+            self._on_sim_time(t)
 
     def _on_start_service(self, _req, resp):
         resp.success, resp.message = self._start()

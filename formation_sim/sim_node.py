@@ -19,7 +19,7 @@ import numpy as np
 import rclpy
 from rclpy.node import Node
 
-from formation_guidance.errors import ParameterError, PropagationError
+from formation_guidance.errors import MessageError, ParameterError, PropagationError
 from formation_guidance.frames import relative_state
 from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
@@ -45,6 +45,7 @@ class SimNodeConfig:
     lockstep: bool = False
     lockstep_nodes: tuple[str, ...] = ()
     lockstep_timeout_s: float = 30.0
+    dv_budget_mps: float = -1.0  # < 0: the scenario's thruster.dv_budget_mps
 
 
 def default_lockstep_nodes(scenario) -> tuple[str, ...]:
@@ -84,6 +85,9 @@ class SimNode(Node):
             lockstep_timeout_s=float(
                 declare(self, "lockstep_timeout_s", 30.0, "wall s to wait for acks")
             ),
+            dv_budget_mps=float(
+                declare(self, "dv_budget_mps", -1.0, "every deputy's delta-v budget; <0: scenario")
+            ),
         )
         nodes = tuple(n for n in cfg.lockstep_nodes if n)
         cfg = dataclasses.replace(
@@ -101,14 +105,28 @@ class SimNode(Node):
             )
         if not cfg.step_s > 0 or not np.isfinite(cfg.step_s):
             raise ParameterError(f"parameter step_s: must be > 0, got {cfg.step_s}")
-        if cfg.real_time_factor < 0:
+        if not cfg.real_time_factor >= 0:
             raise ParameterError(
                 f"parameter real_time_factor: must be >= 0, got {cfg.real_time_factor}"
+            )
+        for key in ("t_end_s", "cmd_timeout_s", "dv_budget_mps"):  # < 0: the default
+            if not np.isfinite(getattr(cfg, key)):
+                raise ParameterError(f"parameter {key}: must be finite, got {getattr(cfg, key)}")
+        if not (cfg.hold_timeout_s > 0 and np.isfinite(cfg.hold_timeout_s)):
+            raise ParameterError(
+                f"parameter hold_timeout_s: must be > 0, got {cfg.hold_timeout_s}"
             )
         self.cfg = cfg
         self.t_end = cfg.t_end_s if cfg.t_end_s > 0 else self.scenario.t_final_s
         timeout = cfg.cmd_timeout_s if cfg.cmd_timeout_s > 0 else 2 * cfg.step_s
-        self.sim = Simulator(self.scenario, SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout))
+        budget = cfg.dv_budget_mps if cfg.dv_budget_mps >= 0 else None
+        self.sim = Simulator(
+            self.scenario,
+            SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout, dv_budget_mps=budget),
+        )
+        # Commands are judged against the sim's own time: not beyond one step ahead, not
+        # older than their timeout (they could have no effect); refusals go to /diagnostics.
+        self.boundary = convert.Boundary(stale_s=timeout, step_s=cfg.step_s, now_s=0.0)
         self.nav = NavigationError.from_scenario(self.scenario)
         self.barrier = LockstepBarrier(cfg.lockstep_nodes) if cfg.lockstep else None
         self.exit_code = 0
@@ -141,22 +159,36 @@ class SimNode(Node):
                 f"ack from unregistered id {node_id!r} ignored", throttle_duration_sec=5.0
             )
 
+    def _refuse(self, topic: str, exc: MessageError) -> None:
+        """Count and report a refused message (WARN ``formation_sim/input``); never raise."""
+        if self.boundary.refuse(topic, exc):
+            self._pubs[(topics.Role.DIAGNOSTICS, None)].publish(
+                self.boundary.diagnostics(self.sim.t_s, NODE_NAME, topic)
+            )
+            self.get_logger().warn(f"refused {topic}: {exc}")
+
     def _on_cmd(self, deputy: str, msg) -> None:
         self._callbacks_run += 1
-        t, frame, a = convert.vector_from_accel_cmd(msg)
-        if not np.all(np.isfinite(a)):
-            self.get_logger().warn(f"{deputy}: non-finite acceleration command ignored")
+        self.boundary.now_s = self.sim.t_s
+        try:
+            t, frame, a = convert.checked_accel_cmd(msg, self.boundary, self.scenario.chief_name)
+        except MessageError as exc:
+            self._refuse(topics.accel_cmd_topic(deputy), exc)
             return
         if t < self.sim.t_s - 5e-10 and self.barrier is not None:
             # In lockstep a command for t must arrive before the acks of t: say if not.
             self._late_cmds += 1
             self.get_logger().warn(f"{deputy}: command for t={t}s arrived late")
-        self.sim.set_command(deputy, t, a, "eci" if frame == topics.ECI_FRAME else "lvlh")
+        self.sim.set_command(deputy, t, a, frame)
         self._commanded.add(deputy)
 
     def _on_schedule(self, deputy: str, msg) -> None:
         self._callbacks_run += 1
-        _, _, burns = convert.burns_from_schedule(msg)
+        try:
+            _, _, burns = convert.checked_schedule(msg, deputy, max_burn_s=self.t_end)
+        except MessageError as exc:
+            self._refuse(topics.burn_schedule_topic(deputy), exc)
+            return
         late = self.sim.set_schedule(deputy, burns)
         self._scheduled.add(deputy)
         self.get_logger().info(
@@ -191,10 +223,12 @@ class SimNode(Node):
         values = {"t_s": self.sim.t_s, "t_end_s": self.t_end}
         if self.barrier is not None:
             values["late_commands"] = self._late_cmds
+        values["refused_messages"] = self.boundary.total
         for name, led in self.sim.ledgers.items():
             values[f"{name}.dv_used_mps"] = led.dv_used_mps
             values[f"{name}.saturated"] = led.saturated
             values[f"{name}.stale_commands"] = led.stale
+            values[f"{name}.budget_clipped"] = led.budget_clipped
             if np.isfinite(led.mass_kg):
                 values[f"{name}.mass_kg"] = led.mass_kg
         self._pubs[(topics.Role.DIAGNOSTICS, None)].publish(

@@ -154,15 +154,21 @@ class BagWriter:
         name = self.path.resolve().name
         if not name:
             raise BagError(f"bag path {str(self.path)!r} has no folder name")
-        self.path.mkdir(parents=True, exist_ok=True)
         self.file_name = f"{name}_0.mcap"
         self.mcap_path = self.path / self.file_name
         self._lock = threading.Lock()
         self._stats = _Stats()
         self._schemas: dict[str, int] = {}
-        self._closed = False
+        self._closed = True  # until the file is open: __del__ has nothing to finish
         self._summary: BagSummary | None = None
-        self._stream = self.mcap_path.open("wb")
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            self._stream = self.mcap_path.open("wb")
+        except OSError as exc:
+            raise BagError(
+                f"bag path {str(self.path)!r} cannot be written: {exc.strerror}"
+            ) from None
+        self._closed = False
         self._writer = Writer(
             self._stream,
             chunk_size=chunk_size,

@@ -40,15 +40,20 @@ from typing import Any
 # right before rclpy.init.
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterUninitializedException,
+)
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from formation_guidance.errors import BagError
+from formation_guidance.errors import BagError, ParameterError
 from msgs_py.bag import BagSummary, BagWriter
 from msgs_py.msg_definitions import message_definition_text
+from msgs_py.node_common import init_rclpy, refuse_unknown_parameters
 from msgs_py.qos import adapted_qos, offered_qos_from_graph, qos_profile_dict
 from msgs_py.ros_env import ensure_localhost_discovery
 from msgs_py.topics import QosSpec, TopicSpec, topic_table
@@ -144,7 +149,10 @@ class RecorderNode(Node):
         super().__init__(NODE_NAME)
 
         def param(name: str, default: Any, description: str) -> None:
-            self.declare_parameter(name, default, ParameterDescriptor(description=description))
+            try:
+                self.declare_parameter(name, default, ParameterDescriptor(description=description))
+            except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+                raise BagError(f"parameter {name!r}: {exc}") from None
 
         param("bag", "", "output bag folder; empty: bags/flight_<YYYYmmdd_HHMMSS>")
         param("scenario", "", "built-in name or path; sets chief and deputies")
@@ -169,6 +177,7 @@ class RecorderNode(Node):
             discovery_period_s=float(self._param("discovery_period_s")),
             exclude=tuple(self._param("exclude") or ()),
         )
+        refuse_unknown_parameters(self)  # before the bag exists: nothing is left behind
         self.add_on_set_parameters_callback(self._reject_changes)
 
         self._writer = BagWriter(self.config.bag, compression=self.config.compression)
@@ -276,7 +285,10 @@ def main(args: list[str] | None = None) -> int:
     ensure_localhost_discovery()
     # rclpy's own handlers would raise KeyboardInterrupt or shut the context down from inside a
     # callback, possibly mid-write; ours only set a flag that the spin loop checks.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    why = init_rclpy(args, signal_handler_options=SignalHandlerOptions.NO)
+    if why:
+        print(f"formation-recorder: {why}", file=sys.stderr)
+        return 2
     stop = threading.Event()
     previous = {
         s: signal.signal(s, lambda _signum, _frame: stop.set())
@@ -289,7 +301,7 @@ def main(args: list[str] | None = None) -> int:
         _spin_until_stopped(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except BagError as exc:
+    except (BagError, ParameterError) as exc:
         print(f"formation-recorder: {exc}", file=sys.stderr)
         code = 2
     finally:
