@@ -27,6 +27,11 @@ def add_bag_commands(parser: argparse.ArgumentParser) -> None:
     p.add_argument("bag", help="bag folder or .mcap file")
     p.add_argument("-o", "--output", default=None, help="folder (default <bag>_csv)")
     p.add_argument("--topics", nargs="*", default=[], help="only these topics")
+    p = sub.add_parser(
+        "recover", help="a valid bag of what is readable from a damaged one (a killed recorder)"
+    )
+    p.add_argument("bag", help="bag folder or .mcap file")
+    p.add_argument("-o", "--output", default=None, help="bag folder (default <bag>_recovered)")
     p = sub.add_parser("diff", help="compare two bags message by message; first divergence")
     p.add_argument("bag", help="bag A")
     p.add_argument("other", help="bag B")
@@ -51,10 +56,12 @@ def run_bag_command(args: argparse.Namespace) -> int:
             return 0
         if args.bag_command == "check":
             report = bag_check.check_bag(args.bag)
+            note = bag_tools.recovery_note(args.bag)
             if report.ok:
                 print(
                     f"{args.bag}: OK ({report.files} file(s), {report.schemas} schemas, "
                     f"{report.messages} messages decoded by mcap_ros2 and rosbags, CRCs valid)"
+                    + (f"; {note}" if note else "")
                 )
                 return 0
             print(f"{args.bag}: FAILED, {len(report.problems)} problem(s):", file=sys.stderr)
@@ -78,6 +85,10 @@ def run_bag_command(args: argparse.Namespace) -> int:
             out = args.output or _sibling(args.bag, "_csv")
             for path in bag_tools.export_csv(args.bag, out, args.topics):
                 print(path)
+            return 0
+        if args.bag_command == "recover":
+            out = args.output or _sibling(args.bag, "_recovered")
+            print(bag_tools.recover_bag(args.bag, out).describe())
             return 0
         if args.bag_command == "diff":
             diff = bag_tools.diff_bags(args.bag, args.other, args.topics, args.atol, args.rtol)

@@ -35,7 +35,13 @@ class MessageError(FormationError):
     """A message from outside (a topic) is refused at the boundary; the message says why.
 
     Deliberately not a ValueError: a bad message while running is counted and reported, never
-    mistaken for a bad parameter (which ends a node with exit code 2)."""
+    mistaken for a bad parameter (which ends a node with exit code 2). ``decoded`` is what the
+    message said when it is still worth acting on (a non-finite state: the state gate holds on
+    it), else None."""
+
+    def __init__(self, message: str, decoded: object = None) -> None:
+        super().__init__(message)
+        self.decoded = decoded
 
 
 class BagError(FormationError):

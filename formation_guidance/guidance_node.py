@@ -475,7 +475,9 @@ class GuidanceNodeBase(Node):
             )
         except MessageError as exc:
             self._refuse(topics.state_topic(msg.child_frame_id or "?"), exc)
-            return
+            if exc.decoded is None:
+                return
+            s = exc.decoded  # non-finite: the gate holds thrust at zero and says why
         self.boundary.advance(s.t_s)
         if self.cfg.lockstep:
             self._on_state_lockstep(s)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -136,6 +137,9 @@ class BagWriter:
     buffers including the 4-byte encapsulation header, as a raw subscription delivers them.
     Safe to use from several threads. From a signal handler, request a stop and close from
     the main flow instead (the recorder node does): closing mid-``write`` is not re-entrant.
+    Each finished chunk is flushed to the OS at once, and with ``chunk_period_s`` a chunk is
+    finished at least that often (wall s): a SIGKILLed writer loses at most the chunk it was
+    filling, and ``bag_tools.recover_bag`` makes a valid bag of the rest.
     """
 
     def __init__(
@@ -143,6 +147,8 @@ class BagWriter:
         path: str | os.PathLike[str],
         compression: Literal["none", "zstd"] = "zstd",
         chunk_size: int = 1024 * 1024,
+        custom_data: dict[str, str] | None = None,
+        chunk_period_s: float | None = None,
     ) -> None:
         if compression not in ("none", "zstd"):
             raise BagError(f"compression must be 'none' or 'zstd', got {compression!r}")
@@ -159,6 +165,10 @@ class BagWriter:
         self._lock = threading.Lock()
         self._stats = _Stats()
         self._schemas: dict[str, int] = {}
+        self.custom_data = dict(custom_data) if custom_data else None  # metadata.yaml's
+        # Wall s after which a chunk is finished even if not full (None: only when full).
+        self.chunk_period_s = chunk_period_s
+        self._chunk_wall_s = time.monotonic()
         self._closed = True  # until the file is open: __del__ has nothing to finish
         self._summary: BagSummary | None = None
         try:
@@ -257,6 +267,7 @@ class BagWriter:
             channel = self._stats.channels.get(topic)
             if channel is None:
                 raise BagError(f"topic {topic!r} was not added to bag {str(self.path)!r}")
+            before = self._stream.tell()
             self._writer.add_message(
                 channel_id=channel.channel_id,
                 log_time=log_time_ns,
@@ -264,6 +275,15 @@ class BagWriter:
                 publish_time=publish,
                 sequence=channel.count,
             )
+            now = time.monotonic()
+            if self.chunk_period_s is not None and now - self._chunk_wall_s >= self.chunk_period_s:
+                self._writer.flush()  # finishes the chunk in progress and flushes the stream
+                self._chunk_wall_s = now
+            elif self._stream.tell() != before:
+                # A chunk was finished: hand it to the OS now, so a killed process loses at
+                # most the chunk still being filled (formation bag recover reads the rest).
+                self._stream.flush()
+                self._chunk_wall_s = now
             channel.count += 1
             stats = self._stats
             stats.count += 1
@@ -360,7 +380,7 @@ class BagWriter:
                     "message_count": stats.count,
                 }
             ],
-            "custom_data": None,
+            "custom_data": self.custom_data,
             "ros_distro": ROS_DISTRO,
         }
 

@@ -373,3 +373,124 @@ def filter_bag(
                         channel.topic, message.data, message.log_time, message.publish_time
                     )
         return writer.counts()
+
+
+# ---------------------------------------------------------------------------------------------
+# recover
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """What ``recover_bag`` read from a damaged bag (a recorder killed mid-chunk, a cut file)
+    and wrote into a new one."""
+
+    source: Path
+    output: Path
+    counts: dict[str, int]
+    readable_bytes: int  # of the source files, up to the end of the last readable record
+    total_bytes: int
+    stopped: str  # why reading stopped before the end ("" when the file was whole)
+
+    @property
+    def messages(self) -> int:
+        return sum(self.counts.values())
+
+    def describe(self) -> str:
+        lost = self.total_bytes - self.readable_bytes
+        return (
+            f"recovered {self.messages} messages on {len(self.counts)} topics from "
+            f"{self.source} into {self.output}; {self.readable_bytes} of {self.total_bytes} "
+            f"bytes readable, {lost} bytes lost"
+            + (f" (stopped at: {self.stopped})" if self.stopped else "")
+        )
+
+
+RECOVERY_KEYS = ("recovered_from", "recovered_messages", "recovered_lost_bytes", "recovered_stop")
+
+
+def _readable_records(file: Path) -> Iterable[tuple[Any, int, str]]:
+    """(record, bytes read so far, "") for each record a stream reader gets from ``file``,
+    chunks opened and CRCs checked; last (None, bytes readable, why it stopped early or "")."""
+    with file.open("rb") as f:
+        reader = StreamReader(f, validate_crcs=True, record_size_limit=file.stat().st_size)
+        pos = f.tell()
+        try:
+            for record in reader.records:
+                yield record, f.tell(), ""
+                pos = f.tell()
+        except Exception as exc:  # a cut or damaged file fails in whichever layer reads it
+            yield None, pos, f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        else:
+            yield None, f.tell(), ""  # whole, to the closing magic
+
+
+def recover_bag(
+    src: str | os.PathLike[str], dst: str | os.PathLike[str], compression: str = "zstd"
+) -> Recovery:
+    """A valid bag at ``dst`` (summary, footer, metadata.yaml) of every message readable from
+    the bag ``src`` (log and publish times and recorded QoS kept); reading stops at the first
+    unreadable record (the chunk a killed recorder was filling). ``dst`` records what was
+    recovered in metadata.yaml ``custom_data`` (RECOVERY_KEYS), which ``bag check`` reports."""
+    from mcap.records import Chunk
+
+    from msgs_py.bag import BagWriter
+    from msgs_py.topics import QosSpec, TopicSpec
+
+    files = mcap_files(src)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    messages: list[tuple[str, str, dict | None, Message]] = []
+    readable = total = 0
+    stopped = ""
+    for file in files:
+        total += file.stat().st_size
+        done = 0
+        for record, done, why in _readable_records(file):
+            if record is None:
+                if why:
+                    stopped = stopped or f"{file.name} at byte {done}: {why}"
+            elif isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message) and record.channel_id in channels:
+                ch = channels[record.channel_id]
+                schema = schemas.get(ch.schema_id)
+                qos = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "") or "null")
+                messages.append((ch.topic, schema.name if schema else "", qos, record))
+            elif isinstance(record, Chunk):
+                pass  # opened by the reader: its records came before it
+        readable += done
+    lost = total - readable
+    custom = {
+        "recovered_from": str(Path(src)),
+        "recovered_messages": str(len(messages)),
+        "recovered_lost_bytes": str(lost),
+        "recovered_stop": stopped or "none: the source was whole",
+    }
+    with BagWriter(dst, compression=compression, custom_data=custom) as writer:  # type: ignore[arg-type]
+        for topic, type_name, qos, m in sorted(messages, key=lambda x: x[3].log_time):
+            if not writer.has_topic(topic):
+                writer.add_topic(TopicSpec(topic, type_name, QosSpec()), offered_qos=qos or None)
+            writer.write(topic, m.data, m.log_time, m.publish_time)
+        counts = writer.counts()
+    return Recovery(Path(src), Path(dst), counts, readable, total, stopped)
+
+
+def recovery_note(path: str | os.PathLike[str]) -> str:
+    """ "recovered from ...: N messages, L bytes lost (...)" when ``path`` is a bag written by
+    ``recover_bag`` (its metadata.yaml custom_data), else ""."""
+    meta = Path(path) / "metadata.yaml"
+    if not meta.is_file():
+        return ""
+    try:
+        info = yaml.safe_load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+        custom = info.get("custom_data") or {}
+    except (yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return ""
+    if "recovered_from" not in custom:
+        return ""
+    return (
+        f"recovered from {custom['recovered_from']}: {custom['recovered_messages']} messages, "
+        f"{custom['recovered_lost_bytes']} bytes lost ({custom['recovered_stop']})"
+    )

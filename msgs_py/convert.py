@@ -362,7 +362,8 @@ def checked_state(
 ) -> StampedState:
     """``state_from_odometry`` of a state that is usable: frame in ``frames``, a body name,
     finite values, stamp per ``boundary`` and not older than ``latest_s`` (the newest state
-    already accepted for that body: states of one body arrive in time order)."""
+    already accepted for that body: states of one body arrive in time order). A well-stamped
+    state with non-finite values is refused with the decoded state as ``exc.decoded``."""
     frame = msg.header.frame_id
     name = msg.child_frame_id
     what = f"state of {name or '(no name)'}"
@@ -374,8 +375,12 @@ def checked_state(
     boundary.check_stamp(t, what)
     if t < latest_s - FUTURE_SLACK_S:
         raise MessageError(f"{what}: stamped t={t:.6g} s, older than the last one t={latest_s}")
-    r = _finite_vec(msg.pose.pose.position, f"{what} position")
-    v = _finite_vec(msg.twist.twist.linear, f"{what} velocity")
+    try:
+        r = _finite_vec(msg.pose.pose.position, f"{what} position")
+        v = _finite_vec(msg.twist.twist.linear, f"{what} velocity")
+    except MessageError as exc:
+        # Refused, yet it says something: navigation failed. The receiver's state gate holds.
+        raise MessageError(str(exc), decoded=state_from_odometry(msg)) from None
     return StampedState(t, frame, name, r, v)
 
 

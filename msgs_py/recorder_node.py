@@ -61,6 +61,7 @@ from msgs_py.topics import QosSpec, TopicSpec, topic_table
 NODE_NAME = "formation_recorder"
 COMPRESSIONS = ("zstd", "none")
 SPIN_PERIOD_S = 0.1  # how often the spin loop looks at the stop flag
+CHUNK_PERIOD_S = 1.0  # wall s: the most a SIGKILL can lose (formation bag recover)
 DRAIN_TIMEOUT_S = 1.0  # upper bound on taking already-received messages after a stop
 DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")  # every node's own chatter
 
@@ -180,7 +181,10 @@ class RecorderNode(Node):
         refuse_unknown_parameters(self)  # before the bag exists: nothing is left behind
         self.add_on_set_parameters_callback(self._reject_changes)
 
-        self._writer = BagWriter(self.config.bag, compression=self.config.compression)
+        # A chunk at least every CHUNK_PERIOD_S: a killed recorder loses at most that much.
+        self._writer = BagWriter(
+            self.config.bag, compression=self.config.compression, chunk_period_s=CHUNK_PERIOD_S
+        )
         self._last_log_ns = 0
         self.received = 0
         self._table: dict[str, TopicSpec] = {}

@@ -166,3 +166,12 @@ def test_boundary_learns_the_step_and_counts_refusals() -> None:
     status = convert.status_from_diagnostics(b.diagnostics(20.0, "node", "/chief/state"))[0]
     assert status["name"] == "node/input" and status["level"] == 1
     assert status["values"]["refused_total"] == "2" and "ahead" in status["message"]
+
+
+def test_non_finite_state_is_refused_with_what_it_said() -> None:
+    with pytest.raises(MessageError) as exc:
+        convert.checked_state(_state(v=[0, math.nan, 0]), _boundary())
+    assert exc.value.decoded is not None and np.isnan(exc.value.decoded.v_mps[1])
+    with pytest.raises(MessageError) as exc:
+        convert.checked_state(_state(frame="bogus"), _boundary())
+    assert exc.value.decoded is None

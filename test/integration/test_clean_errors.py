@@ -1,0 +1,83 @@
+"""Clean errors from every executable (issue 16 item 6): a parameter of the wrong type, a
+missing or malformed ``--params-file``, an unknown parameter (a typo, or a parameter of
+another mode), out-of-range values and an unwritable bag path each end the process with one
+line naming the problem and exit code 2, never a traceback."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from common import ros_test_env
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[2]
+GOLDEN = str(REPO / "bags" / "canx45_stm")
+# executable module, a float parameter of it, parameters it needs to get that far
+EXECUTABLES = {
+    "formation-sim": ("formation_sim.sim_node", "step_s", []),
+    "formation-guidance": ("formation_guidance.guidance_node", "stale_after_s", []),
+    "formation-recorder": ("msgs_py.recorder_node", "discovery_period_s", []),
+    "formation-player": ("msgs_py.player_node", "rate", ["-p", f"bag:={GOLDEN}"]),
+    "formation-viz": ("formation_guidance.viz_node", "publish_every_s", []),
+}
+
+
+def _run(module: str, *ros_args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", module, "--ros-args", *ros_args],
+        env=ros_test_env(),
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+
+
+def _one_line_exit_2(p: subprocess.CompletedProcess, *expected: str) -> None:
+    err = p.stderr.strip()
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    assert "Traceback" not in p.stderr and len(err.splitlines()) == 1, p.stderr
+    for text in expected:
+        assert text in err, (text, err)
+
+
+@pytest.mark.parametrize("exe", sorted(EXECUTABLES))
+@pytest.mark.parametrize("case", ["type", "missing", "malformed", "unknown"])
+def test_bad_parameters_give_one_line_and_exit_2(exe: str, case: str, tmp_path: Path) -> None:
+    module, number, needed = EXECUTABLES[exe]
+    if case == "type":
+        args, expected = ["-p", f"{number}:=ten"], [number, "'ten'"]
+    elif case == "missing":
+        args, expected = ["--params-file", str(tmp_path / "absent.yaml")], ["absent.yaml"]
+    elif case == "malformed":
+        bad = tmp_path / "bad.yaml"
+        bad.write_text("formation_sim:\n  ros__parameters: [\n")
+        args, expected = ["--params-file", str(bad)], ["bad.yaml", "not YAML"]
+    else:
+        args, expected = ["-p", "stepp_s:=10.0"], ["unknown parameter stepp_s"]
+    _one_line_exit_2(_run(module, *needed, *args, cwd=tmp_path), *expected)
+
+
+@pytest.mark.parametrize(
+    ("module", "args", "expected"),
+    [
+        ("formation_sim.sim_node", ["-p", "hold_timeout_s:=-5.0"], "hold_timeout_s"),
+        ("formation_sim.sim_node", ["-p", "t_end_s:=.nan"], "t_end_s"),
+        ("formation_guidance.guidance_node", ["-p", "stale_after_s:=-5.0"], "stale_after_s"),
+        # control_period_s belongs to the continuous methods, not to stm_corrected
+        (
+            "formation_guidance.guidance_node",
+            ["-p", "method:=stm_corrected", "-p", "control_period_s:=10.0"],
+            "unknown parameter control_period_s",
+        ),
+        ("msgs_py.recorder_node", ["-p", "bag:=/proc/no/such/bag"], "cannot be written"),
+    ],
+)
+def test_out_of_range_and_other_mode_values_are_refused(
+    module: str, args: list[str], expected: str, tmp_path: Path
+) -> None:
+    _one_line_exit_2(_run(module, *args, cwd=tmp_path), expected)
