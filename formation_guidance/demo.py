@@ -263,6 +263,16 @@ def run_demo(
     ensure_localhost_discovery()
     scenario = load_scenario(scenario_name)
     guided = preflight(scenario)
+    from msgs_py.graph import clock_publishers
+
+    if n := clock_publishers():
+        domain = os.environ.get("ROS_DOMAIN_ID", "0")
+        print(
+            f"error: ROS domain {domain} already has {n} publisher(s) of /clock (another sim?); "
+            "set ROS_DOMAIN_ID to a free domain",
+            file=sys.stderr,
+        )
+        return 2
     stamp = time.strftime("%Y%m%d-%H%M%S")
     bag_path = Path(bag) if bag else Path("out") / f"{scenario.name}_{stamp}"
     if bag_path.exists():

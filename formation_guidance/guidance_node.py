@@ -78,6 +78,7 @@ class GuidanceNodeConfig:
     status_wall_period_s: float  # wall s between statuses when sim time stands still
     lockstep: bool  # ack each sim step on /lockstep/ack after acting on it
     min_schedule_subscribers: int  # burn_schedule readers to wait for (wall s, bounded)
+    stale_after_wall_s: float = 10.0  # wall s without /clock or state: STALE, hold
 
 
 # -- parameters -> GuidanceSpec (no ROS here: the node reads the values, this checks them) --
@@ -405,9 +406,17 @@ class GuidanceNodeBase(Node):
                     self, "min_schedule_subscribers", 1, "burn_schedule readers before publishing"
                 )
             ),
+            stale_after_wall_s=float(
+                declare(self, "stale_after_wall_s", 10.0, "wall s without /clock or state")
+            ),
         )
-        for key in ("stale_after_s", "status_period_s", "status_wall_period_s"):
-            if not getattr(cfg, key) > 0:
+        for key in (
+            "stale_after_s",
+            "status_period_s",
+            "status_wall_period_s",
+            "stale_after_wall_s",
+        ):
+            if not (getattr(cfg, key) > 0 and math.isfinite(getattr(cfg, key))):
                 raise ParameterError(f"parameter {key}: must be > 0, got {getattr(cfg, key)}")
         if not cfg.plan_lead_s >= 0:
             raise ParameterError(f"parameter plan_lead_s: must be >= 0, got {cfg.plan_lead_s}")
@@ -444,11 +453,48 @@ class GuidanceNodeBase(Node):
         subscription(self, table.get(Role.CLOCK), self._on_clock)
         self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK))
         self._acked_t = -1e18
+        self._clock_warned = False
         srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
         self.create_service(srv.srv_class, srv.name, self._on_start_service)
         self.status_name = f"{NODE_NAME}/{deputy}"
         # Received stamps are judged against the latest accepted time: the step is learnt.
         self.boundary = convert.Boundary(stale_s=self.cfg.stale_after_s, learn_step=True)
+        self._last_input_wall = time.monotonic()
+        self.create_timer(
+            min(1.0, self.cfg.stale_after_wall_s / 4),
+            self._watchdog,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        )
+
+    def _watchdog(self) -> None:
+        """Wall-clock watchdog (not in lockstep, where the sim waits on its slowest node): no
+        /clock and no state for stale_after_wall_s holds an executing plan, reported STALE;
+        a second publisher of /clock (another sim on this domain) is reported."""
+        clocks = self.count_publishers(topics.CLOCK)
+        if clocks > 1 and not self._clock_warned:
+            self._clock_warned = True
+            msg = f"{clocks} publishers of {topics.CLOCK}: another sim on this ROS domain?"
+            self.get_logger().error(msg)
+            self.diag_pub.publish(
+                convert.diagnostics_from_status(
+                    max(self.boundary.now_s, 0.0), f"{self.status_name}/input", "error", msg
+                )
+            )
+        if self.cfg.lockstep:
+            return
+        silent = time.monotonic() - self._last_input_wall
+        gate = self.executive.gate
+        if silent <= self.cfg.stale_after_wall_s:
+            gate.silence = None
+            return
+        if not self._flying() and gate.silence is None:
+            return  # nothing flying to hold (idle, planning, complete)
+        why = f"no {topics.CLOCK} or state for {silent:.1f} s of wall time"
+        first = gate.silence is None
+        gate.silence = why
+        if first:
+            self.get_logger().error(f"stale: {why}; holding zero thrust")
+            self._on_silence(why)
 
     def _publish_status(self, now: float, status: GuidanceStatus) -> None:
         self.diag_pub.publish(
@@ -479,6 +525,8 @@ class GuidanceNodeBase(Node):
                 return
             s = exc.decoded  # non-finite: the gate holds thrust at zero and says why
         self.boundary.advance(s.t_s)
+        self._last_input_wall = time.monotonic()
+        self.executive.gate.silence = None
         if self.cfg.lockstep:
             self._on_state_lockstep(s)
         else:
@@ -491,6 +539,7 @@ class GuidanceNodeBase(Node):
             self._refuse(topics.CLOCK, exc)
             return
         self.boundary.advance(t)
+        self._last_input_wall = time.monotonic()
         if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
             self._on_sim_time(t)
 
@@ -664,6 +713,19 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
             self.get_logger().error(status.message)
         self._report(now, status)
 
+    def _flying(self) -> bool:
+        return self.core.phase == "executing"
+
+    def _on_silence(self, why: str) -> None:
+        with self._lock:
+            cancel = self.core.check()  # the gate reports the silence: executing -> holding
+            if cancel:
+                self.schedule_pub.publish(
+                    convert.schedule_from_burns(self.spec.deputy, self.core.now_s, [])
+                )
+            status = dataclasses.replace(self.core.status(), level="stale")
+        self._report(self.core.now_s if math.isfinite(self.core.now_s) else 0.0, status, True)
+
     def _heartbeat(self) -> None:
         with self._lock:
             status = self.core.status()
@@ -746,6 +808,12 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
             self._clock_t0 = now
         if now - max(self._last_cmd_t, self._clock_t0) > self.ccore.config.stale_after_s:
             self._control(now)
+
+    def _flying(self) -> bool:
+        return self._last_cmd_t > -1e17  # commanding since the first states
+
+    def _on_silence(self, why: str) -> None:
+        self._control(max(self.boundary.now_s, self._last_cmd_t))  # zero thrust, says why
 
     def _control(self, now: float) -> None:
         out = self.ccore.step(now)

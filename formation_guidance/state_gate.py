@@ -37,6 +37,9 @@ class StateGate:
         self.names = tuple(names)
         self.stale_after_s = float(stale_after_s)
         self._latest: dict[str, tuple[float, NDArray]] = {}
+        # Set by the node's wall-clock watchdog while no /clock or state arrives: sim-time
+        # staleness cannot see a sim that stopped publishing altogether.
+        self.silence: str | None = None
 
     def on_state(self, name: str, t_s: float, x: NDArray) -> bool:
         """Keep a received state; False (ignored) when ``name`` is not gated."""
@@ -54,7 +57,10 @@ class StateGate:
 
     def problem(self, now_s: float) -> str | None:
         """Why the states cannot be used at ``now_s`` (missing, non-finite, no orbit: at the
-        centre or, for the chief, without angular momentum; stale), or None."""
+        centre or, for the chief, without angular momentum; stale; silent in wall time), or
+        None."""
+        if self.silence is not None and self.missing() is None:
+            return self.silence
         for n in self.names:
             if n not in self._latest:
                 return f"no state of {n} received yet"

@@ -254,3 +254,69 @@ def test_guidance_survives_bad_states_and_clocks_and_refuses_a_chief_at_the_cent
     finally:
         assert stop_process(guidance), guidance.log_tail() if guidance else ""
         rogue.close()
+
+
+def test_guidance_holds_and_reports_stale_when_everything_goes_silent(tmp_path: Path) -> None:
+    """Issue 16 item 3: while a plan executes, no /clock and no state for stale_after_wall_s
+    of wall time is reported STALE and the schedule is cancelled (thrust held at zero); a
+    second publisher of /clock is reported as another sim on the domain."""
+    x = load_scenario(SCENARIO).initial_states()
+    rogue = Rogue()
+    guidance = None
+    name = f"formation_guidance/{DEPUTY}"
+    schedules: list = []
+    spec = rogue.table[SCHED]
+    rogue.node.create_subscription(
+        spec.msg_class, SCHED, schedules.append, qos.rclpy_qos(spec.qos)
+    )
+    try:
+        guidance = start_test_node(
+            "guidance",
+            "formation_guidance.guidance_node",
+            {"scenario": SCENARIO, "deputy": DEPUTY, "method": "stm", "stale_after_wall_s": 2.0},
+            log_dir=tmp_path,
+        )
+        chief, dep = topics.state_topic("chief"), topics.state_topic(DEPUTY)
+        t = 0.0
+
+        def tick() -> bool:
+            nonlocal t
+            rogue.publish(topics.CLOCK, convert.clock_from_seconds(t))
+            rogue.publish(chief, _state(t, "chief", x[0]))
+            rogue.publish(dep, _state(t, DEPUTY, x[1]))
+            t += 10.0
+            return bool(schedules)
+
+        # Fly on (as a sim would, 1 step per 0.1 s) until the plan is out and executing.
+        rogue.spin_until(
+            lambda: tick() and any(s["values"].get("stage") in ("waiting_for_burn", "burning")
+                                   for s in rogue.named(name)),
+            90,
+            lambda: guidance.log_tail(),
+        )  # fmt: skip
+        _, _, burns = convert.burns_from_schedule(schedules[0])
+        assert burns
+        silent_from = len(rogue.statuses)
+        rogue.spin_until(  # now silence: nothing published
+            lambda: any(s["level"] == 3 for s in rogue.statuses[silent_from:]
+                        if s["name"] == name),
+            20,
+            lambda: guidance.log_tail(),
+        )  # fmt: skip
+        stale = next(s for s in rogue.statuses[silent_from:] if s["level"] == 3)
+        assert "s of wall time" in stale["message"] and "holding" in stale["message"]
+        rogue.spin_until(lambda: len(schedules) >= 2, 10, "no cancel")
+        assert convert.burns_from_schedule(schedules[-1])[2] == []  # thrust held at zero
+        # A second /clock publisher: another sim on this domain.
+        spec = rogue.table[topics.CLOCK]
+        rogue.node.create_publisher(spec.msg_class, topics.CLOCK, qos.rclpy_qos(spec.qos))
+        rogue.spin_until(
+            lambda: any("2 publishers of /clock" in s["message"]
+                        for s in rogue.named(f"{name}/input")),
+            20,
+            lambda: guidance.log_tail(),
+        )  # fmt: skip
+        assert guidance.poll() is None, guidance.log_tail()
+    finally:
+        assert stop_process(guidance), guidance.log_tail() if guidance else ""
+        rogue.close()
