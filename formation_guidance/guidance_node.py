@@ -48,6 +48,7 @@ from formation_guidance.errors import (
     FormationError,
     MessageError,
     ParameterError,
+    PlanningError,
     ScenarioError,
 )
 from formation_guidance.gravity import GravityModel
@@ -56,6 +57,7 @@ from formation_guidance.impulsive_executive import GuidanceExecutive, Planner
 from formation_guidance.problem import GuidanceSpec, Thruster
 from formation_guidance.relative_orbits import FormationSpec
 from formation_guidance.scenario import Scenario, load_scenario
+from formation_guidance.state_gate import SAME_TIME_S
 from msgs_py import convert, topics
 from msgs_py.node_common import declare, publisher, refuse_read_only, run_node, subscription
 
@@ -79,6 +81,7 @@ class GuidanceNodeConfig:
     lockstep: bool  # ack each sim step on /lockstep/ack after acting on it
     min_schedule_subscribers: int  # burn_schedule readers to wait for (wall s, bounded)
     stale_after_wall_s: float = 10.0  # wall s without /clock or state: STALE, hold
+    run_end_s: float = -1.0  # sim s the run ends (a plan ending later is refused); <= 0: none
 
 
 # -- parameters -> GuidanceSpec (no ROS here: the node reads the values, this checks them) --
@@ -409,7 +412,12 @@ class GuidanceNodeBase(Node):
             stale_after_wall_s=float(
                 declare(self, "stale_after_wall_s", 10.0, "wall s without /clock or state")
             ),
+            run_end_s=float(
+                declare(self, "run_end_s", -1.0, "sim s; a plan ending later is refused")
+            ),
         )
+        if not math.isfinite(cfg.run_end_s):
+            raise ParameterError(f"parameter run_end_s: must be finite, got {cfg.run_end_s}")
         for key in (
             "stale_after_s",
             "status_period_s",
@@ -667,6 +675,14 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
     def _plan_worker(self, t0: float, states0) -> None:
         try:
             plan = self.core.compute_plan(t0, states0)
+            end = self.cfg.run_end_s
+            if end > 0 and plan.t_final_s > end + SAME_TIME_S:
+                # A restarted node plans a new window from now: refuse one the run cannot
+                # finish rather than fly it and never reach t_f.
+                raise PlanningError(
+                    f"plan ends at t={plan.t_final_s:.1f}s, after the run ends at "
+                    f"t={end:.1f}s (run_end_s)"
+                )
         except Exception as exc:  # any failure must leave "planning", or the node sticks
             why = str(exc) if isinstance(exc, FormationError) else repr(exc)
             with self._lock:

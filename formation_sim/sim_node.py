@@ -334,9 +334,10 @@ class SimNode(Node):
             missing = self.barrier.missing(t)
             if not missing:
                 break
-            if t == self._t_start and time.monotonic() - last_pub > 0.5:
+            if time.monotonic() - last_pub > 0.5:
                 # At start a node's subscriptions may not all be matched yet (volatile
-                # QoS): offer the first states again until everyone has answered them.
+                # QoS), and a node restarted mid-flight never got this step's states:
+                # offer them again until everyone has answered them.
                 self.publish_all()
                 last_pub = time.monotonic()
             if time.monotonic() > deadline:

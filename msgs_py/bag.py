@@ -130,6 +130,33 @@ def _library_string() -> str:
     return f"formation-guidance msgs_py.bag; mcap-python {mcap_version}"
 
 
+class _FlushedFile:
+    """A binary file whose every write reaches the OS at once. The MCAP writer keeps records
+    in its chunk and writes each finished chunk (with its indexes) in one call, so a killed
+    process loses at most the chunk it was filling (``formation bag recover`` reads the rest)
+    and the cost is one system call per chunk."""
+
+    def __init__(self, f: Any) -> None:
+        self._f = f
+
+    def write(self, data: bytes) -> int:
+        n = self._f.write(data)
+        self._f.flush()
+        return n
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def flush(self) -> None:
+        self._f.flush()
+
+    def fileno(self) -> int:
+        return self._f.fileno()
+
+    def close(self) -> None:
+        self._f.close()
+
+
 class BagWriter:
     """Write a rosbag2 (Jazzy) MCAP bag folder. A context manager; ``close()`` is idempotent.
 
@@ -173,7 +200,7 @@ class BagWriter:
         self._summary: BagSummary | None = None
         try:
             self.path.mkdir(parents=True, exist_ok=True)
-            self._stream = self.mcap_path.open("wb")
+            self._stream = _FlushedFile(self.mcap_path.open("wb"))
         except OSError as exc:
             raise BagError(
                 f"bag path {str(self.path)!r} cannot be written: {exc.strerror}"
@@ -267,7 +294,6 @@ class BagWriter:
             channel = self._stats.channels.get(topic)
             if channel is None:
                 raise BagError(f"topic {topic!r} was not added to bag {str(self.path)!r}")
-            before = self._stream.tell()
             self._writer.add_message(
                 channel_id=channel.channel_id,
                 log_time=log_time_ns,
@@ -275,15 +301,11 @@ class BagWriter:
                 publish_time=publish,
                 sequence=channel.count,
             )
-            now = time.monotonic()
-            if self.chunk_period_s is not None and now - self._chunk_wall_s >= self.chunk_period_s:
-                self._writer.flush()  # finishes the chunk in progress and flushes the stream
-                self._chunk_wall_s = now
-            elif self._stream.tell() != before:
-                # A chunk was finished: hand it to the OS now, so a killed process loses at
-                # most the chunk still being filled (formation bag recover reads the rest).
-                self._stream.flush()
-                self._chunk_wall_s = now
+            if self.chunk_period_s is not None:
+                now = time.monotonic()
+                if now - self._chunk_wall_s >= self.chunk_period_s:
+                    self._writer.flush()  # finishes the chunk in progress
+                    self._chunk_wall_s = now
             channel.count += 1
             stats = self._stats
             stats.count += 1

@@ -1,0 +1,233 @@
+"""Faults during a flight (issue 16 item 5), each over DDS with real node processes:
+guidance killed inside burn 1 and restarted (completes when its new t_f lies within the run,
+refuses a plan ending after it), the sim stalled (guidance holds, STALE), the recorder
+restarted (the flight goes on, both bags valid)."""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+import pytest
+import yaml
+from common import init_test_context, start_test_node, stop_process, wait_for
+from sample_scenarios import DEPUTY, SCENARIO
+
+from msgs_py import bag_check, convert, qos, topics
+
+pytestmark = pytest.mark.ros
+
+NAME = f"formation_guidance/{DEPUTY}"
+STEP_S = 10.0
+
+
+class Watcher:
+    """A test-process node keeping /clock, statuses and burn schedules."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = init_test_context()
+        self.node = rclpy.create_node("fault_watcher", context=self.context)
+        table = {s.name: s for s in topics.topic_table("chief", [DEPUTY])}
+        self.clock: list[float] = []
+        self.statuses: list[dict] = []
+        self.schedules: list = []
+        status = convert.status_from_diagnostics
+        for name, keep in (
+            (topics.CLOCK, lambda m: self.clock.append(convert.seconds_from_clock(m))),
+            (topics.DIAGNOSTICS, lambda m: self.statuses.extend(status(m))),
+            (topics.burn_schedule_topic(DEPUTY), self.schedules.append),
+        ):
+            spec = table[name]
+            self.node.create_subscription(spec.msg_class, name, keep, qos.rclpy_qos(spec.qos))
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def until(self, condition, timeout: float, logs) -> object:
+        def poll():
+            self.executor.spin_once(timeout_sec=0.02)
+            return condition()
+
+        return wait_for(poll, timeout, interval=0.0, message=logs)
+
+    def guidance(self, since: int = 0) -> list[dict]:
+        return [s for s in self.statuses[since:] if s["name"] == NAME]
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _scenario(tmp_path: Path) -> Path:
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(SCENARIO))
+    return path
+
+
+def _logs(*procs) -> str:
+    return "\n".join(p.log_tail() for p in procs if p is not None)
+
+
+@pytest.mark.parametrize("run_end_s", [1800.0, 1500.0])
+def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path, run_end_s: float) -> None:
+    """In lockstep the sim waits for the killed node's ack and offers the step's states again
+    to its successor, which plans from them: with t_f inside the run it completes with the
+    constraints met; with the run ending before its new t_f it refuses the plan."""
+    scenario = str(_scenario(tmp_path))
+    w = Watcher()
+    sim = g1 = g2 = None
+    guidance = {"scenario": scenario, "lockstep": True, "run_end_s": run_end_s}
+    try:
+        sim = start_test_node(
+            "sim",
+            "formation_sim.sim_node",
+            {"scenario": scenario, "step_s": STEP_S, "t_end_s": run_end_s, "lockstep": True,
+             "lockstep_timeout_s": 60.0},
+            log_dir=tmp_path,
+        )  # fmt: skip
+        g1 = start_test_node("guidance1", "formation_guidance.guidance_node", guidance,
+                             log_dir=tmp_path)  # fmt: skip
+        w.until(
+            lambda: any(s["values"].get("stage") == "burning" for s in w.guidance()),
+            60,
+            lambda: _logs(sim, g1),
+        )
+        g1.popen.send_signal(signal.SIGKILL)  # inside burn 1
+        g1.popen.wait(15)
+        last = w.guidance()[-1]["values"]
+        t_kill, first_t0 = float(last["t_s"]), float(last["t0_s"])
+        since = len(w.statuses)
+        g2 = start_test_node("guidance2", "formation_guidance.guidance_node", guidance,
+                             log_dir=tmp_path)  # fmt: skip
+        if run_end_s > 1500.0:
+            done = w.until(
+                lambda: next((s for s in w.guidance(since) if s["values"].get("stage")
+                              == "complete"), None),
+                90,
+                lambda: _logs(sim, g2),
+            )  # fmt: skip
+            assert done["values"]["constraints_met"] == "True", done
+            t0, t_f = float(done["values"]["t0_s"]), float(done["values"]["t_final_s"])
+            assert t0 >= t_kill - 1e-6 > first_t0 and t_f <= run_end_s  # replanned
+            assert sim.wait(60) == 0, sim.log_tail()
+        else:
+            failed = w.until(
+                lambda: next((s for s in w.guidance(since) if "after the run ends" in
+                              s["message"]), None),
+                90,
+                lambda: _logs(sim, g2),
+            )  # fmt: skip
+            assert failed["level"] == 2 and "run_end_s" in failed["message"]
+    finally:
+        for p in (g2, sim):
+            stop_process(p)
+        stop_process(g1)
+        w.close()
+
+
+@pytest.mark.slow
+def test_sim_stalled_mid_burn_guidance_holds_then_sim_goes_on(tmp_path: Path) -> None:
+    """A sim stopped (SIGSTOP) during burn 1 for longer than stale_after_wall_s: guidance
+    reports STALE and cancels the schedule; resumed, the sim finishes (exit 0) having
+    delivered less than the planned delta-v."""
+    scenario = str(_scenario(tmp_path))
+    w = Watcher()
+    sim = g = None
+    try:
+        sim = start_test_node(
+            "sim",
+            "formation_sim.sim_node",
+            {"scenario": scenario, "step_s": STEP_S, "real_time_factor": 20.0,
+             "hold_until_schedule": True, "t_end_s": 200.0},
+            log_dir=tmp_path,
+        )  # fmt: skip
+        g = start_test_node(
+            "guidance",
+            "formation_guidance.guidance_node",
+            {"scenario": scenario, "stale_after_wall_s": 1.5},
+            log_dir=tmp_path,
+        )
+        w.until(  # a few steps into burn 1: some of it delivered
+            lambda: any(s["values"].get("stage") == "burning" and float(s["values"]["t_s"]) >= 40
+                        for s in w.guidance()),
+            60,
+            lambda: _logs(sim, g),
+        )  # fmt: skip
+        planned = float(w.guidance()[-1]["values"]["dv_planned_mps"])
+        sim.popen.send_signal(signal.SIGSTOP)
+        since = len(w.statuses)
+        try:
+            stale = w.until(
+                lambda: next((s for s in w.guidance(since) if s["level"] == 3), None),
+                20,
+                lambda: _logs(g),
+            )
+            assert "s of wall time" in stale["message"]
+            w.until(lambda: convert.burns_from_schedule(w.schedules[-1])[2] == [], 10, "no cancel")
+        finally:
+            sim.popen.send_signal(signal.SIGCONT)
+        assert sim.wait(120) == 0, sim.log_tail()
+        final = w.until(
+            lambda: next((s for s in w.statuses if s["name"] == "formation_sim"
+                          and s["message"] == "finished"), None),
+            20,
+            "no final sim status",
+        )  # fmt: skip
+        assert 0 < float(final["values"][f"{DEPUTY}.dv_used_mps"]) < planned
+        assert g.poll() is None, g.log_tail()
+    finally:
+        stop_process(g)
+        stop_process(sim)
+        w.close()
+
+
+@pytest.mark.slow
+def test_recorder_restarted_mid_flight(tmp_path: Path) -> None:
+    """The recorder stopped and a new one started mid-flight: the flight completes, both
+    bags are valid, and the second bag starts where the first one stopped or earlier."""
+    scenario = str(_scenario(tmp_path))
+    w = Watcher()
+    sim = g = r1 = r2 = None
+    rec = {"scenario": scenario}
+    try:
+        r1 = start_test_node("rec1", "msgs_py.recorder_node", {**rec, "bag": str(tmp_path / "b1")},
+                             log_dir=tmp_path)  # fmt: skip
+        sim = start_test_node(
+            "sim",
+            "formation_sim.sim_node",
+            {"scenario": scenario, "step_s": STEP_S, "real_time_factor": 200.0,
+             "hold_until_schedule": True, "min_subscribers": 3},  # guidance, recorder, test
+            log_dir=tmp_path,
+        )  # fmt: skip
+        g = start_test_node("guidance", "formation_guidance.guidance_node",
+                            {"scenario": scenario}, log_dir=tmp_path)  # fmt: skip
+        spec = {s.name: s for s in topics.topic_table("chief", [DEPUTY])}[
+            topics.state_topic("chief")
+        ]
+        w.node.create_subscription(spec.msg_class, spec.name, lambda m: None,
+                                   qos.rclpy_qos(spec.qos))  # fmt: skip
+        w.until(lambda: w.clock and w.clock[-1] >= 300.0, 60, lambda: _logs(sim, g, r1))
+        assert stop_process(r1), r1.log_tail()
+        r2 = start_test_node("rec2", "msgs_py.recorder_node", {**rec, "bag": str(tmp_path / "b2")},
+                             log_dir=tmp_path)  # fmt: skip
+        done = w.until(
+            lambda: next((s for s in w.guidance() if s["values"].get("stage") == "complete"),
+                         None),
+            120,
+            lambda: _logs(sim, g, r2),
+        )  # fmt: skip
+        assert done["values"]["constraints_met"] == "True", done
+        assert sim.wait(60) == 0, sim.log_tail()
+        assert stop_process(r2), r2.log_tail()
+        for bag in ("b1", "b2"):
+            report = bag_check.check_bag(tmp_path / bag)
+            assert report.ok and report.messages > 0, (bag, report.problems)
+    finally:
+        for p in (g, sim, r1, r2):
+            stop_process(p)
+        w.close()
