@@ -69,7 +69,8 @@ def transition(node: Any, what: str, work: Callable[[], None]) -> Any:
 def bring_up(node: Any) -> None:
     """configure + activate by the node itself (``managed`` false), the steps not yet done;
     re-raises the error that failed a transition, so a bad parameter ends the process as
-    before (exit 2)."""
+    before (exit 2); a parameter given but not declared by configure is refused before the
+    node activates."""
     from rclpy.lifecycle import TransitionCallbackReturn
 
     from formation_guidance.errors import FormationError
@@ -80,6 +81,8 @@ def bring_up(node: Any) -> None:
         if step() != TransitionCallbackReturn.SUCCESS:
             err = getattr(node, "transition_error", None)
             raise err if err is not None else FormationError(f"{step.__name__} failed")
+        if step == node.trigger_configure:
+            refuse_unknown_parameters(node)  # configured: every parameter is declared
 
 
 def shut_down(node: Any) -> None:
@@ -138,10 +141,10 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
         try:
             node = make_node()
             lifecycle = hasattr(node, "trigger_configure")
-            if not (lifecycle and getattr(node, "managed", False)):
-                if lifecycle:
-                    bring_up(node)
-                refuse_unknown_parameters(node)  # configured: every parameter is declared
+            if not lifecycle:
+                refuse_unknown_parameters(node)
+            elif not getattr(node, "managed", False):
+                bring_up(node)  # refuses unknown parameters between configure and activate
             executor = make_executor(getattr(node, "executor_kind", "single"))
         except (FormationError, ValueError) as exc:
             # Only while configuring is a ValueError a bad parameter (exit 2).
