@@ -494,3 +494,34 @@ def recovery_note(path: str | os.PathLike[str]) -> str:
         f"recovered from {custom['recovered_from']}: {custom['recovered_messages']} messages, "
         f"{custom['recovered_lost_bytes']} bytes lost ({custom['recovered_stop']})"
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# record states (offline flights into a bag the tools and the player read)
+
+
+class StateRecorder:
+    """Writes /clock and each spacecraft's /<name>/state (ECI) per call into a BagWriter,
+    serialized as the sim node publishes them; ``counts`` says what went in."""
+
+    def __init__(self, writer: Any, names: Iterable[str]) -> None:
+        from msgs_py.topics import CLOCK, topic_table
+
+        self.names = list(names)
+        self.writer = writer
+        table = {s.name: s for s in topic_table(self.names[0], self.names[1:])}
+        self.topics = [CLOCK] + [f"/{n}/state" for n in self.names]
+        for t in self.topics:
+            writer.add_topic(table[t])
+
+    def __call__(self, t_s: float, states: Any, _what: str = "") -> None:
+        from rclpy.serialization import serialize_message
+
+        from msgs_py import convert
+
+        w, ns = self.writer, round(t_s * 1e9)  # log time: the sim time of an offline flight
+        w.write(self.topics[0], serialize_message(convert.clock_from_seconds(t_s)), ns)
+        for topic, name, x in zip(self.topics[1:], self.names, states, strict=True):
+            w.write(
+                topic, serialize_message(convert.odometry_from_state(t_s, name, x[:3], x[3:])), ns
+            )
