@@ -546,8 +546,9 @@ class GuidanceNodeBase(LifecycleNode):
         srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
         own.append(self.create_service(srv.srv_class, srv.name, self._on_start_service))
         self.status_name = f"{NODE_NAME}/{deputy}"
-        # Received stamps are judged against the latest accepted time: the step is learnt.
-        self.boundary = convert.Boundary(stale_s=self.cfg.stale_after_s, learn_step=True)
+        # Received stamps are judged against the latest accepted time, within stale_after_s
+        # either way (topics may lag each other by a few steps under load).
+        self.boundary = convert.Boundary(stale_s=self.cfg.stale_after_s)
         self._last_input_wall = time.monotonic()
         own.append(
             self.create_timer(

@@ -250,8 +250,12 @@ class SimNode(LifecycleNode):
             + (f", {late} late" if late else "")
         )
 
+    def _state_readers(self) -> int:
+        return self._pubs[(topics.Role.STATE, self.scenario.chief_name)].get_subscription_count()
+
     def publish_all(self) -> None:
         t = self.sim.t_s
+        self._readers_at_publish = self._state_readers()
         self._pubs[(topics.Role.CLOCK, None)].publish(convert.clock_from_seconds(t))
         truth = self.sim.states
         states = self.nav.measure(t, truth)
@@ -419,10 +423,14 @@ class SimNode(LifecycleNode):
                 break
             if not self._active:
                 return None
-            if time.monotonic() - last_pub > 0.5:
+            readers = self._state_readers()
+            self._readers_at_publish = min(self._readers_at_publish, readers)  # one left
+            if time.monotonic() - last_pub > 0.5 and (
+                t == self._t_start or readers > self._readers_at_publish
+            ):
                 # At start a node's subscriptions may not all be matched yet (volatile
-                # QoS), and a node restarted mid-flight never got this step's states:
-                # offer them again until everyone has answered them.
+                # QoS), and a node restarted mid-flight (a reader joined since this step's
+                # states went out, or since one left) never got them: offer them again.
                 self.publish_all()
                 last_pub = time.monotonic()
             if time.monotonic() > deadline:

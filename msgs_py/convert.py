@@ -283,24 +283,20 @@ class Boundary:
     """A receiver's view for judging stamps, and its count of refused messages.
 
     ``now_s`` is the receiver's sim time (-inf until it knows one: stamps are then only
-    checked for sign); a stamp more than ``step_s`` ahead of it (NaN: ``stale_s`` until a
-    step is learnt from two accepted times) or more than ``stale_s`` behind it is refused.
-    ``learn_step`` (a node that does not own the clock) takes the step as the largest
-    spacing of consecutive accepted times."""
+    checked for sign); a stamp more than ``step_s`` ahead of it or more than ``stale_s``
+    behind it is refused. ``step_s`` NaN (a node that does not own the clock, such as
+    guidance: its topics may lag each other by a few steps under load) bounds the future by
+    ``stale_s`` too."""
 
     stale_s: float
     step_s: float = math.nan
     now_s: float = -math.inf
-    learn_step: bool = False
     refused: Counter = field(default_factory=Counter)  # topic -> messages refused
     last_reason: dict[str, str] = field(default_factory=dict)
     _reported: tuple[str, float] = ("", -math.inf)  # last reported reason, wall time
 
     def advance(self, t_s: float) -> None:
         """An accepted time (clock or stamp): moves ``now_s`` forward, never back."""
-        if self.learn_step and math.isfinite(self.now_s) and t_s > self.now_s:
-            gap = t_s - self.now_s
-            self.step_s = gap if math.isnan(self.step_s) else max(self.step_s, gap)
         self.now_s = max(self.now_s, t_s)
 
     def check_stamp(self, t_s: float, what: str) -> None:

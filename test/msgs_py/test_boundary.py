@@ -148,18 +148,15 @@ def test_schedule_for_another_deputy_or_frame_is_refused() -> None:
         convert.checked_schedule(msg, "deputy1", 600.0)
 
 
-def test_boundary_learns_the_step_and_counts_refusals() -> None:
-    b = convert.Boundary(stale_s=60.0, learn_step=True)
+def test_boundary_without_a_step_bounds_the_future_by_the_stale_limit_and_counts() -> None:
+    b = convert.Boundary(stale_s=60.0)
     b.check_stamp(1e9, "x")  # no time known yet: only the sign is judged
-    b.advance(0.0)
-    b.check_stamp(59.0, "x")  # no step known yet: the stale limit bounds the future too
-    with pytest.raises(MessageError):
-        b.check_stamp(61.0, "x")
-    b.advance(10.0)
     b.advance(20.0)
-    assert b.step_s == 10.0 and b.now_s == 20.0
+    b.advance(10.0)
+    assert b.now_s == 20.0  # never back
+    b.check_stamp(79.0, "x")  # a topic lagging another by a few steps is fine
     with pytest.raises(MessageError, match="ahead") as exc:
-        b.check_stamp(31.0, "state")
+        b.check_stamp(81.0, "state")
     assert b.refuse("/chief/state", exc.value)
     assert not b.refuse("/chief/state", exc.value)  # the same reason again: not re-reported
     assert b.total == 2 and b.refused["/chief/state"] == 2
