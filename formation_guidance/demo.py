@@ -26,6 +26,7 @@ from formation_guidance.scenario import Scenario, load_scenario
 from formation_guidance.state_gate import same_time
 from msgs_py import qos, topics
 from msgs_py.lifecycle_client import LifecycleError
+from msgs_py.node_common import take_pending
 from msgs_py.processes import NodeProcess, start_node
 from msgs_py.ros_env import ensure_localhost_discovery
 
@@ -81,19 +82,18 @@ class _ClockWatcher:
         ctx = Context()
         rclpy.init(context=ctx)
         node = rclpy.create_node("formation_demo_monitor", context=ctx)
-        spec = next(s for s in topics.topic_table("c", []) if s.name == topics.CLOCK)
 
         def on_clock(msg: Clock) -> None:
             self.t = seconds_from_clock(msg)
 
-        node.create_subscription(Clock, topics.CLOCK, on_clock, qos.rclpy_qos(spec.qos))
-        from rclpy.executors import SingleThreadedExecutor
-
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
+        # Only the latest sim time matters: a depth-1 best-effort reader, taken 10 times a
+        # second (node_common.take_pending), costs next to nothing however fast the sim runs.
+        latest = topics.QosSpec(depth=1, reliability="best_effort")
+        sub = node.create_subscription(Clock, topics.CLOCK, on_clock, qos.requested_qos(latest))
         try:
             while not self._stop.is_set():
-                ex.spin_once(timeout_sec=0.1)
+                take_pending([sub])
+                self._stop.wait(0.1)
         finally:
             node.destroy_node()
             rclpy.try_shutdown(context=ctx)
@@ -289,13 +289,15 @@ def run_demo(
     bag: str | None,
     sim_step_s: float = SIM_STEP_S,
     plots: bool = True,
-    lockstep: bool = False,
+    lockstep: bool | None = None,
     real_time_factor: float = 0.0,
 ) -> int:
     """Fly a scenario over DDS; exit code 0 only when every manoeuvre met its constraints.
 
     ``lockstep``: the sim waits for every guidance node's ack each step (deterministic);
-    otherwise it runs as fast as possible or at ``real_time_factor``.
+    otherwise it runs as fast as possible or at ``real_time_factor``. None: lockstep for
+    continuous methods (a command every step, as fast as the loop closes) unless a
+    ``real_time_factor`` is given.
     """
     if not sim_step_s > 0:
         print(f"error: --sim-step must be > 0, got {sim_step_s}", file=sys.stderr)
@@ -306,6 +308,8 @@ def run_demo(
     ensure_localhost_discovery()
     scenario = load_scenario(scenario_name)
     guided = preflight(scenario)
+    if lockstep is None:
+        lockstep = real_time_factor == 0 and methods.is_continuous(scenario.maneuver.method)
     from msgs_py.graph import clock_publishers
 
     if n := clock_publishers():

@@ -33,6 +33,14 @@ first usable states when ``autostart``, so a reactivation replans from fresh sta
 ``deactivate`` holds: the schedule is cancelled (an empty one) or zero thrust commanded,
 and the status says "holding zero thrust: deactivated"; while inactive it still acks each
 lockstep step. Unless ``managed`` is true it configures and activates itself at start-up.
+
+Fault detection (off by default, so the state subscriptions match any publisher): with
+``state_deadline_s`` and/or ``state_lease_s`` (wall s, at least what the sim offers,
+msgs_py.topics) the state subscriptions request that deadline and liveliness lease, and a
+missed deadline or a lost publisher holds exactly as a deactivation does, with status
+ERROR naming the topic (in lockstep a silence while the sim waits for this node's ack is no
+fault). Continuous methods command again on the next usable states; two-impulse guidance
+replans on the next start request.
 """
 
 from __future__ import annotations
@@ -75,11 +83,14 @@ from msgs_py.node_common import (
     release,
     run_node,
     subscription,
+    take_pending,
     transition,
+    wait_subscriptions,
 )
 
 NODE_NAME = "formation_guidance"
 SCHEDULE_WAIT_S = 10.0  # wall s a finished plan waits for min_schedule_subscribers
+SERVICE_PERIOD_S = 0.05  # wall s between executor spins in the lockstep loop (``spin``)
 # The parameters that may change while the node runs; every other one is read at start-up
 # only, and a later set is refused rather than silently ignored.
 SETTABLE_PARAMETERS = frozenset({"method", "start", "use_sim_time"})
@@ -99,6 +110,8 @@ class GuidanceNodeConfig:
     min_schedule_subscribers: int  # burn_schedule readers to wait for (wall s, bounded)
     stale_after_wall_s: float = 10.0  # wall s without /clock or state: STALE, hold
     run_end_s: float = -1.0  # sim s the run ends (a plan ending later is refused); <= 0: none
+    state_deadline_s: float = 0.0  # wall s without a state before holding (0: off)
+    state_lease_s: float = 0.0  # liveliness lease of the state publishers (0: off)
 
 
 # -- parameters -> GuidanceSpec (no ROS here: the node reads the values, this checks them) --
@@ -389,6 +402,31 @@ class GuidanceNodeBase(LifecycleNode):
         # Last: the callback also sees every later declare_parameter, which it would refuse.
         self._param_callback = self.add_on_set_parameters_callback(self._on_set_parameters)
 
+    def spin(self, executor) -> None:
+        """rclpy.spin, except in lockstep: there the node waits on its two state
+        subscriptions alone and takes their messages directly (node_common), and the
+        executor (services, timers, /clock of use_sim_time, QoS events) gets a spin every
+        SERVICE_PERIOD_S: once per sim step the executor's wait, rebuilt over every entity
+        of the node, costs more than the control step itself (bench_latency.py)."""
+        executor.add_node(self)
+        if self.executor_kind == "multi":
+            # Its threads run the node's callbacks one at a time (the node's default group is
+            # mutually exclusive); direct takes in this thread would run beside them.
+            executor.spin()
+            return
+        next_serve = 0.0
+        while self.context.ok():
+            subs = self._state_subs if self._owned and self.cfg.lockstep else None
+            if not subs:
+                executor.spin_once(timeout_sec=SERVICE_PERIOD_S)
+                continue
+            wait_subscriptions(self.context, subs, SERVICE_PERIOD_S)
+            take_pending(subs)
+            now = time.monotonic()
+            if now >= next_serve:
+                executor.spin_once(timeout_sec=0.0)
+                next_serve = now + SERVICE_PERIOD_S
+
     def on_activate(self, state) -> TransitionCallbackReturn:
         self._active = True
         self._activate()
@@ -416,9 +454,9 @@ class GuidanceNodeBase(LifecycleNode):
             self._param_callback = None
         release(self, self._owned)
 
-    def hold(self, why: str) -> None:
+    def hold(self, why: str, level: str = "warn") -> None:
         """Stop commanding: cancel the schedule or command zero thrust, and say why on
-        /diagnostics (a deactivation, a dead publisher)."""
+        /diagnostics (a deactivation; a dead publisher, ``level`` error)."""
         raise NotImplementedError
 
     # -- parameters -> spec and config ------------------------------------------------------
@@ -495,9 +533,24 @@ class GuidanceNodeBase(LifecycleNode):
             run_end_s=float(
                 declare(self, "run_end_s", -1.0, "sim s; a plan ending later is refused")
             ),
+            state_deadline_s=float(
+                declare(self, "state_deadline_s", 0.0, "wall s without states: hold; 0: off")
+            ),
+            state_lease_s=float(
+                declare(self, "state_lease_s", 0.0, "state publishers' liveliness lease; 0: off")
+            ),
         )
         if not math.isfinite(cfg.run_end_s):
             raise ParameterError(f"parameter run_end_s: must be finite, got {cfg.run_end_s}")
+        for key, offered in (
+            ("state_deadline_s", topics.OFFERED_DEADLINE_S),
+            ("state_lease_s", topics.OFFERED_LEASE_S),
+        ):
+            v = getattr(cfg, key)
+            if v != 0 and not (math.isfinite(v) and v >= offered):
+                raise ParameterError(
+                    f"parameter {key}: 0 (off) or >= {offered} (what the sim offers), got {v}"
+                )
         for key in (
             "stale_after_s",
             "status_period_s",
@@ -537,12 +590,24 @@ class GuidanceNodeBase(LifecycleNode):
         self.schedule_pub = publisher(self, table.get(Role.BURN_SCHEDULE, deputy), own)
         self.cmd_pub = publisher(self, table.get(Role.ACCEL_CMD, deputy), own)
         self.diag_pub = publisher(self, table.get(Role.DIAGNOSTICS), own)
-        for name in (chief, deputy):
-            subscription(self, table.get(Role.STATE, name), self._on_state, own)
-        subscription(self, table.get(Role.CLOCK), self._on_clock, own)
+        self._state_subs = [
+            subscription(
+                self,
+                table.get(Role.STATE, name),
+                self._on_state,
+                own,
+                deadline_s=self.cfg.state_deadline_s,
+                lease_s=self.cfg.state_lease_s,
+                on_fault=self._on_fault,
+            )
+            for name in (chief, deputy)
+        ]
+        if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
+            subscription(self, table.get(Role.CLOCK), self._on_clock, own)
         self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK), own)
         self._acked_t = -1e18
         self._clock_warned = False
+        self._fault: str | None = None  # the fault held for, until states flow again
         srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
         own.append(self.create_service(srv.srv_class, srv.name, self._on_start_service))
         self.status_name = f"{NODE_NAME}/{deputy}"
@@ -606,6 +671,7 @@ class GuidanceNodeBase(LifecycleNode):
             self.get_logger().warn(f"refused {topic}: {exc}")
 
     def _on_state(self, msg) -> None:
+        self._fault = None  # states flow again: a later silence is a new fault
         latest = self.executive.gate.latest(msg.child_frame_id)
         try:
             s = convert.checked_state(
@@ -634,6 +700,20 @@ class GuidanceNodeBase(LifecycleNode):
         self._last_input_wall = time.monotonic()
         if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
             self._on_sim_time(t)
+
+    def _on_fault(self, why: str) -> None:
+        """A state publisher went silent or died (DDS deadline or liveliness event): hold.
+        Silence is expected, not a fault, while inactive or, in lockstep, while the sim
+        waits for this node's own ack."""
+        if not self._active or why == self._fault:
+            return  # inactive, or the same silence reported again (deadlines repeat)
+        if self.cfg.lockstep and "deadline" in why:
+            t = self._synced_time()
+            if t is None or t > self._acked_t:
+                return  # the sim waits for us
+        self._fault = why
+        self.get_logger().error(why)
+        self.hold(why, "error")
 
     def _on_start_service(self, _req, resp):
         if not self._active:
@@ -714,7 +794,7 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
             # states), or wait for a start request.
             self.core.start_pending = self.cfg.autostart
 
-    def hold(self, why: str) -> None:
+    def hold(self, why: str, level: str = "warn") -> None:
         with self._lock:
             self._plan_gen += 1
             cancel = self.core.hold(why)
@@ -724,6 +804,8 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
             status = self.core.status()
         self._ack_plan()  # a lockstep sim waiting for the plan coasts on
         self.get_logger().warn(status.message)
+        if status.holding:
+            status = dataclasses.replace(status, level=level)  # "error" for a fault
         self._publish_status(now, status)
         self._last_report = (now, time.monotonic(), status.message)
 
@@ -916,9 +998,9 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
     def _activate(self) -> None:
         pass  # the next due step commands from the latest states
 
-    def hold(self, why: str) -> None:
+    def hold(self, why: str, level: str = "warn") -> None:
         now = self._now_s if math.isfinite(self._now_s) else 0.0
-        out = self.ccore.hold(now, why)
+        out = self.ccore.hold(now, why, level)
         self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
         self._last_cmd_t = max(self._last_cmd_t, now)
         self._publish_status(now, out.status)

@@ -30,9 +30,19 @@ from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
 from formation_sim.simulator import NavigationError, RealTimePacer, SimSettings, Simulator
 from msgs_py import convert, topics
-from msgs_py.node_common import declare, publisher, release, run_node, subscription, transition
+from msgs_py.node_common import (
+    declare,
+    publisher,
+    release,
+    run_node,
+    subscription,
+    take_pending,
+    transition,
+    wait_subscriptions,
+)
 
 NODE_NAME = "formation_sim"
+SERVICE_PERIOD_S = 0.05  # wall s between executor spins while waiting for lockstep acks
 
 
 @dataclass(frozen=True)
@@ -51,6 +61,8 @@ class SimNodeConfig:
     lockstep_nodes: tuple[str, ...] = ()
     lockstep_timeout_s: float = 30.0
     dv_budget_mps: float = -1.0  # < 0: the scenario's thruster.dv_budget_mps
+    cmd_deadline_s: float = 0.0  # wall s without a command while running: zero it (0: off)
+    cmd_lease_s: float = 0.0  # liveliness lease of the command publishers (0: off)
 
 
 def default_lockstep_nodes(scenario) -> tuple[str, ...]:
@@ -71,7 +83,11 @@ class SimNode(LifecycleNode):
         self.managed = bool(
             declare(self, "managed", False, "wait unconfigured for lifecycle transitions")
         )
-        self.executor_kind = str(declare(self, "executor", "single", "single | multi | events"))
+        self.executor_kind = str(declare(self, "executor", "single", "single | events"))
+        if self.executor_kind == "multi":
+            # The sim steps in this thread between spins; a thread pool would run command
+            # callbacks in the middle of a step.
+            raise ParameterError("parameter executor: the sim runs single or events, not multi")
         self.exit_code = 0
         self._owned: list = []  # what configure created, released by cleanup
         self._active = False
@@ -135,7 +151,22 @@ class SimNode(LifecycleNode):
             dv_budget_mps=float(
                 declare(self, "dv_budget_mps", -1.0, "every deputy's delta-v budget; <0: scenario")
             ),
+            cmd_deadline_s=float(
+                declare(self, "cmd_deadline_s", 0.0, "wall s without accel_cmd: zero; 0: off")
+            ),
+            cmd_lease_s=float(
+                declare(self, "cmd_lease_s", 0.0, "accel_cmd publishers' liveliness lease; 0: off")
+            ),
         )
+        for key, offered in (
+            ("cmd_deadline_s", topics.OFFERED_DEADLINE_S),
+            ("cmd_lease_s", topics.OFFERED_LEASE_S),
+        ):
+            v = getattr(cfg, key)
+            if v != 0 and not (np.isfinite(v) and v >= offered):
+                raise ParameterError(
+                    f"parameter {key}: 0 (off) or >= {offered} (what guidance offers), got {v}"
+                )
         nodes = tuple(n for n in cfg.lockstep_nodes if n)
         cfg = dataclasses.replace(
             cfg, lockstep_nodes=nodes or default_lockstep_nodes(self.scenario)
@@ -179,7 +210,6 @@ class SimNode(LifecycleNode):
         self._deputies = [d.name for d in self.scenario.deputies]
         self._scheduled: set[str] = set()
         self._late_cmds = 0
-        self._callbacks_run = 0  # lets the lockstep drain see when nothing is left
         self._commanded: set[str] = set()
         table = topics.TopicIndex.of(self.scenario.chief_name, self._deputies)
         Role = topics.Role
@@ -190,23 +220,36 @@ class SimNode(LifecycleNode):
             if spec.role
             in (Role.CLOCK, Role.DIAGNOSTICS, Role.STATE, Role.STATE_TRUTH, Role.RELATIVE_STATE)
         }
+        self._inputs = []  # what the lockstep drain takes directly
         for dep in self._deputies:
-            subscription(
-                self, table.get(Role.ACCEL_CMD, dep), lambda m, d=dep: self._on_cmd(d, m), own
+            self._inputs.append(
+                subscription(
+                    self,
+                    table.get(Role.ACCEL_CMD, dep),
+                    lambda m, d=dep: self._on_cmd(d, m),
+                    own,
+                    deadline_s=cfg.cmd_deadline_s,
+                    lease_s=cfg.cmd_lease_s,
+                    on_fault=lambda why, d=dep: self._on_cmd_fault(d, why),
+                )
             )
-            subscription(
-                self,
-                table.get(Role.BURN_SCHEDULE, dep),
-                lambda m, d=dep: self._on_schedule(d, m),
-                own,
+            self._inputs.append(
+                subscription(
+                    self,
+                    table.get(Role.BURN_SCHEDULE, dep),
+                    lambda m, d=dep: self._on_schedule(d, m),
+                    own,
+                )
             )
         if self.barrier is not None:
-            subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
+            self._inputs.append(
+                subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
+            )
         self._phase = "hold"
         self._last_hold_pub = 0.0
+        self._next_serve = 0.0
 
     def _on_ack(self, msg) -> None:
-        self._callbacks_run += 1
         t, node_id = convert.time_from_ack(msg)
         if not self.barrier.ack(node_id, t):
             self.get_logger().warn(
@@ -222,7 +265,6 @@ class SimNode(LifecycleNode):
             self.get_logger().warn(f"refused {topic}: {exc}")
 
     def _on_cmd(self, deputy: str, msg) -> None:
-        self._callbacks_run += 1
         self.boundary.now_s = self.sim.t_s
         try:
             t, frame, a = convert.checked_accel_cmd(msg, self.boundary, self.scenario.chief_name)
@@ -236,8 +278,22 @@ class SimNode(LifecycleNode):
         self.sim.set_command(deputy, t, a, frame)
         self._commanded.add(deputy)
 
+    def _on_cmd_fault(self, deputy: str, why: str) -> None:
+        """A deputy's command publisher went silent or died (DDS event): zero its command
+        now and say so. Silence is no fault before the run, while inactive, or in lockstep
+        (the sim waits for the guidance there and its timeout applies)."""
+        if not self._active or self._phase != "run":
+            return
+        if "deadline" in why and self.barrier is not None:
+            return
+        if deputy not in self._commanded:
+            return  # never commanded: nothing to zero (an impulsive deputy)
+        self.sim.set_command(deputy, self.sim.t_s, np.zeros(3), "eci")
+        msg = f"{deputy}: {why}; command zeroed at t={self.sim.t_s:.1f}s"
+        self.get_logger().error(msg)
+        self.status("error", msg)
+
     def _on_schedule(self, deputy: str, msg) -> None:
-        self._callbacks_run += 1
         try:
             _, _, burns = convert.checked_schedule(msg, deputy, max_burn_s=self.t_end)
         except MessageError as exc:
@@ -385,7 +441,8 @@ class SimNode(LifecycleNode):
             self.get_logger().info(f"finished at t={self.sim.t_s:.1f}s")
             self._phase = "done"
             return
-        self._spin_once(0.0)
+        if self.barrier is None:
+            self._spin_once(0.0)  # lockstep took its inputs while waiting for the acks
         if not self._active:
             return  # deactivated by a callback just taken: do not step
         dt = min(self.cfg.step_s, self.t_end - self.sim.t_s)
@@ -411,29 +468,34 @@ class SimNode(LifecycleNode):
             self._spin_once(0.05)
 
     def _await_acks(self) -> bool | None:
-        """Spin until every lockstep id acked the current time: True; False after a timeout
-        (the sim stops); None when deactivated meanwhile (the sim holds)."""
+        """Wait until every lockstep id acked the current time: True; False after a timeout
+        (the sim stops); None when deactivated meanwhile (the sim holds).
+
+        The wait is on the command, schedule and ack subscriptions alone (node_common),
+        their messages taken directly; the executor, whose every spin rebuilds a wait set of
+        all the node's entities (parameter and lifecycle services, QoS events), runs only
+        every SERVICE_PERIOD_S for those (bench_latency.py measures the difference)."""
         t = self.sim.t_s
         now = time.monotonic()
         deadline = now + self.cfg.lockstep_timeout_s
         last_pub = now
         while self.context.ok():
+            self._take_inputs()
             missing = self.barrier.missing(t)
             if not missing:
                 break
             if not self._active:
                 return None
+            now = time.monotonic()
             readers = self._state_readers()
             self._readers_at_publish = min(self._readers_at_publish, readers)  # one left
-            if time.monotonic() - last_pub > 0.5 and (
-                t == self._t_start or readers > self._readers_at_publish
-            ):
+            if now - last_pub > 0.5 and (t == self._t_start or readers > self._readers_at_publish):
                 # At start a node's subscriptions may not all be matched yet (volatile
                 # QoS), and a node restarted mid-flight (a reader joined since this step's
                 # states went out, or since one left) never got them: offer them again.
                 self.publish_all()
-                last_pub = time.monotonic()
-            if time.monotonic() > deadline:
+                last_pub = now
+            if now > deadline:
                 names = ", ".join(missing)
                 self._fail(
                     5,
@@ -441,16 +503,27 @@ class SimNode(LifecycleNode):
                     f"{self.cfg.lockstep_timeout_s}s",
                 )
                 return False
-            self._spin_once(0.05)
-        # Take whatever else already arrived (commands published before the acks). A wait
-        # can report a subscription whose take then yields nothing, so stop only after a
-        # few idle spins in a row.
-        idle = 0
-        while self.context.ok() and idle < 3:
-            before = self._callbacks_run
-            self._spin_once(0.0)
-            idle = idle + 1 if self._callbacks_run == before else 0
-        return self.context.ok()
+            if self._serve(now) and not self.barrier.missing(t):
+                continue  # the executor's spin took the last ack: do not wait for another
+            wait_subscriptions(self.context, self._inputs, SERVICE_PERIOD_S)
+        # Commands published before the acks are in by now (taken above); the services get
+        # their turn at least every SERVICE_PERIOD_S.
+        self._serve(time.monotonic())
+        return self.context.ok() and self._active
+
+    def _serve(self, now: float) -> bool:
+        """One executor spin (services, QoS events) when SERVICE_PERIOD_S has passed; True
+        when it ran (it may have taken an input too)."""
+        if now < self._next_serve:
+            return False
+        self._spin_once(0.0)
+        self._next_serve = now + SERVICE_PERIOD_S
+        return True
+
+    def _take_inputs(self) -> None:
+        """Every command, schedule and ack already received, taken directly (exact, and far
+        cheaper than executor spins; formerly three idle spins per lockstep step)."""
+        take_pending(self._inputs)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -13,6 +13,7 @@ standard ``/<node>/change_state`` and ``/<node>/get_state`` services).
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import itertools
 import re
@@ -274,6 +275,45 @@ def refuse_read_only(params: list, read_only: Collection[str]) -> Any | None:
     return None
 
 
+def wait_subscriptions(context: Any, subs: list[Any], timeout_s: float) -> None:
+    """Block until one of ``subs`` has a message (or ``timeout_s``) on a wait set of those
+    subscriptions alone. An executor's wait is rebuilt, in Python, over every entity of its
+    nodes (parameter and lifecycle services, QoS events, timers): for a loop that only waits
+    for a few topics (lockstep acks, a recorder) this is the cheaper wait."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+    with contextlib.ExitStack() as stack:
+        for sub in subs:
+            stack.enter_context(sub.handle)
+        stack.enter_context(context.handle)
+        ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+        ws.clear_entities()
+        for sub in subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(int(timeout_s * 1e9))
+
+
+def take_pending(subs: list[Any]) -> int:
+    """Run the callback of every message already received on ``subs``, taking from each
+    until it is empty (exact: a take yields nothing only when nothing is left); returns how
+    many were taken. Callbacks get (msg) or (msg, info) as rclpy's executor would call them."""
+    from rclpy.subscription import Subscription
+
+    taken = 0
+    for sub in subs:
+        while True:
+            with sub.handle:
+                got = sub.handle.take_message(sub.msg_type, sub.raw)
+            if got is None:
+                break
+            if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                sub.callback(got[0])
+            else:
+                sub.callback(*got)
+            taken += 1
+    return taken
+
+
 def publisher(node: Any, spec: topics.TopicSpec, owned: list | None = None) -> Any:
     """A publisher for one topic-table row (its type and QoS); appended to ``owned``."""
     pub = node.create_publisher(spec.msg_class, spec.name, qos.rclpy_qos(spec.qos))
@@ -287,12 +327,36 @@ def subscription(
     spec: topics.TopicSpec,
     callback: Callable[[Any], None],
     owned: list | None = None,
-    **kwargs: Any,
+    *,
+    deadline_s: float = 0.0,
+    lease_s: float = 0.0,
+    on_fault: Callable[[str], None] | None = None,
 ) -> Any:
-    """A subscription to one topic-table row (its type and QoS); appended to ``owned``;
-    ``kwargs`` go to ``create_subscription`` (event_callbacks, callback_group, raw)."""
+    """A subscription to one topic-table row (its type, reliability, durability, history);
+    appended to ``owned``. With ``deadline_s``/``lease_s`` (wall s, 0: off) it requests that
+    deadline and liveliness lease (msgs_py.qos.requested_qos) and calls ``on_fault(why)``
+    when DDS reports a missed deadline or a publisher whose liveliness was lost."""
+    kwargs: dict[str, Any] = {}
+    if on_fault is not None and (deadline_s > 0 or lease_s > 0):
+        from rclpy.event_handler import SubscriptionEventCallbacks
+
+        def deadline(_status: Any) -> None:
+            on_fault(f"no message on {spec.name} within its deadline of {deadline_s} s")
+
+        def liveliness(status: Any) -> None:
+            if status.not_alive_count_change > 0 and status.alive_count == 0:
+                on_fault(f"the publisher of {spec.name} lost its liveliness (lease {lease_s} s)")
+
+        kwargs["event_callbacks"] = SubscriptionEventCallbacks(
+            deadline=deadline if deadline_s > 0 else None,
+            liveliness=liveliness if lease_s > 0 else None,
+        )
     sub = node.create_subscription(
-        spec.msg_class, spec.name, callback, qos.rclpy_qos(spec.qos), **kwargs
+        spec.msg_class,
+        spec.name,
+        callback,
+        qos.requested_qos(spec.qos, deadline_s, lease_s),
+        **kwargs,
     )
     if owned is not None:
         owned.append(sub)
