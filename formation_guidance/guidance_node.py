@@ -82,6 +82,8 @@ from msgs_py.node_common import (
     refuse_read_only,
     release,
     run_node,
+    spin_once,
+    spin_surviving_bad_messages,
     subscription,
     take_pending,
     transition,
@@ -412,19 +414,19 @@ class GuidanceNodeBase(LifecycleNode):
         if self.executor_kind == "multi":
             # Its threads run the node's callbacks one at a time (the node's default group is
             # mutually exclusive); direct takes in this thread would run beside them.
-            executor.spin()
+            spin_surviving_bad_messages(self, executor)
             return
         next_serve = 0.0
         while self.context.ok():
             subs = self._state_subs if self._owned and self.cfg.lockstep else None
             if not subs:
-                executor.spin_once(timeout_sec=SERVICE_PERIOD_S)
+                spin_once(self, executor, SERVICE_PERIOD_S)  # a bad /clock does not end it
                 continue
             wait_subscriptions(self.context, subs, SERVICE_PERIOD_S)
             take_pending(subs)
             now = time.monotonic()
             if now >= next_serve:
-                executor.spin_once(timeout_sec=0.0)
+                spin_once(self, executor, 0.0)
                 next_serve = now + SERVICE_PERIOD_S
 
     def on_activate(self, state) -> TransitionCallbackReturn:

@@ -157,7 +157,7 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
             spin(executor) if inspect.signature(spin).parameters else spin()
         else:
             executor.add_node(node)
-            _spin_surviving_bad_messages(node, executor)
+            spin_surviving_bad_messages(node, executor)
         code = getattr(node, "exit_code", 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = getattr(node, "exit_code", 0) if node is not None else 0
@@ -231,7 +231,18 @@ def refuse_unknown_parameters(node: Any) -> None:
         )
 
 
-def _spin_surviving_bad_messages(node: Any, executor: Any) -> None:
+def spin_once(node: Any, executor: Any, timeout_sec: float) -> None:
+    """``executor.spin_once``; a callback's MessageError or ValueError (see
+    ``spin_surviving_bad_messages``) is logged, not raised: for a node's own spin loop."""
+    from formation_guidance.errors import MessageError
+
+    try:
+        executor.spin_once(timeout_sec=timeout_sec)
+    except (MessageError, ValueError) as exc:
+        node.get_logger().warn(f"message refused: {one_line(exc)}", throttle_duration_sec=1.0)
+
+
+def spin_surviving_bad_messages(node: Any, executor: Any) -> None:
     """``executor.spin()``; a callback's MessageError or ValueError (rclpy's own conversions,
     e.g. a /clock at a negative time in the time source) is logged and spinning goes on: one
     bad message never ends a node."""

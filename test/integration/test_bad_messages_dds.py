@@ -69,7 +69,9 @@ class Rogue:
 
     def publish(self, topic: str, msg, readers: int = 1) -> None:
         self.spin_until(
-            lambda: self.node.count_subscribers(topic) >= readers, 30, f"{topic} unmatched"
+            lambda: self.node.count_subscribers(topic) >= readers,
+            30,
+            f"{topic} unmatched {self.node.get_topic_names_and_types()}",
         )
         self.pubs[topic].publish(msg)
 
