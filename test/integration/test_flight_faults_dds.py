@@ -5,6 +5,7 @@ restarted (the flight goes on, both bags valid)."""
 
 from __future__ import annotations
 
+import math
 import signal
 from pathlib import Path
 
@@ -19,6 +20,8 @@ pytestmark = pytest.mark.ros
 
 NAME = f"formation_guidance/{DEPUTY}"
 STEP_S = 10.0
+DRIVER_ID = "fault_driver"
+KILL_AT_S = 50.0  # burn 1 of the short scenario runs from t = 10 s for about 280 s
 
 
 class Watcher:
@@ -42,8 +45,27 @@ class Watcher:
         ):
             spec = table[name]
             self.node.create_subscription(spec.msg_class, name, keep, qos.rclpy_qos(spec.qos))
+        # As a lockstep node too (id DRIVER_ID): it acks sim times up to ack_until, so the
+        # sim stops at a known step whatever the machine's speed.
+        self.ack_until = math.inf
+        ack = table[topics.LOCKSTEP_ACK]
+        self.ack_pub = self.node.create_publisher(ack.msg_class, ack.name, qos.rclpy_qos(ack.qos))
+        clock = table[topics.CLOCK]
+        self.node.create_subscription(clock.msg_class, clock.name, self._ack,
+                                      qos.rclpy_qos(clock.qos))  # fmt: skip
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+
+    def _ack(self, msg) -> None:
+        t = convert.seconds_from_clock(msg)
+        if t <= self.ack_until:
+            self.ack_pub.publish(convert.ack_from_time(t, DRIVER_ID))
+
+    def release(self) -> None:
+        """Ack every sim time from now on (the one the sim waits at included)."""
+        self.ack_until = math.inf
+        if self.clock:
+            self.ack_pub.publish(convert.ack_from_time(self.clock[-1], DRIVER_ID))
 
     def until(self, condition, timeout: float, logs) -> object:
         def poll():
@@ -80,6 +102,7 @@ def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path, run_end_s: float
     constraints met; with the run ending before its new t_f it refuses the plan."""
     scenario = str(_scenario(tmp_path))
     w = Watcher()
+    w.ack_until = KILL_AT_S - STEP_S  # the sim stops at KILL_AT_S, inside burn 1
     sim = g1 = g2 = None
     guidance = {"scenario": scenario, "lockstep": True, "run_end_s": run_end_s}
     try:
@@ -87,16 +110,18 @@ def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path, run_end_s: float
             "sim",
             "formation_sim.sim_node",
             {"scenario": scenario, "step_s": STEP_S, "t_end_s": run_end_s, "lockstep": True,
-             "lockstep_timeout_s": 60.0},
+             "lockstep_timeout_s": 60.0,
+             "lockstep_nodes": [f"formation_guidance/{DEPUTY}", DRIVER_ID]},
             log_dir=tmp_path,
         )  # fmt: skip
         g1 = start_test_node("guidance1", "formation_guidance.guidance_node", guidance,
                              log_dir=tmp_path)  # fmt: skip
         w.until(
-            lambda: any(s["values"].get("stage") == "burning" for s in w.guidance()),
+            lambda: any(s["values"].get("stage") == "burning"
+                        and float(s["values"]["t_s"]) == KILL_AT_S for s in w.guidance()),
             60,
             lambda: _logs(sim, g1),
-        )
+        )  # fmt: skip
         g1.popen.send_signal(signal.SIGKILL)  # inside burn 1
         g1.popen.wait(15)
         last = w.guidance()[-1]["values"]
@@ -104,6 +129,8 @@ def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path, run_end_s: float
         since = len(w.statuses)
         g2 = start_test_node("guidance2", "formation_guidance.guidance_node", guidance,
                              log_dir=tmp_path)  # fmt: skip
+        w.until(lambda: "active" in g2.log_tail(), 60, lambda: _logs(g2))
+        w.release()
         if run_end_s > 1500.0:
             done = w.until(
                 lambda: next((s for s in w.guidance(since) if s["values"].get("stage")
@@ -114,7 +141,8 @@ def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path, run_end_s: float
             assert done["values"]["constraints_met"] == "True", done
             t0, t_f = float(done["values"]["t0_s"]), float(done["values"]["t_final_s"])
             assert t0 >= t_kill - 1e-6 > first_t0 and t_f <= run_end_s  # replanned
-            assert sim.wait(60) == 0, sim.log_tail()
+            w.until(lambda: sim.poll() is not None, 60, lambda: _logs(sim))  # acking on
+            assert sim.returncode == 0, sim.log_tail()
         else:
             failed = w.until(
                 lambda: next((s for s in w.guidance(since) if "after the run ends" in
