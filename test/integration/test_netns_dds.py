@@ -9,7 +9,6 @@ command timeout zeroes thrust (stale_commands); when the link returns the flight
 
 from __future__ import annotations
 
-import itertools
 import os
 import shutil
 import subprocess
@@ -163,9 +162,12 @@ def test_link_cut_mid_flight_guidance_holds_sim_zeroes_thrust_flight_resumes(
                   for s in convert.status_from_diagnostics(m.message)
                   if s["name"] == "formation_sim"]  # fmt: skip
     assert cmds, tails()
-    # Received (wall) times: nothing crossed while the link was down (about 3 s).
-    gaps = [b[0] - a[0] for a, b in itertools.pairwise(cmds)]
-    assert max(gaps) >= 2.5, (max(gaps), tails())
+    # The bag records the gap: the states of the cut reach guidance only once the link is
+    # back (reliable), and its commands for them arrive too late: the sim refuses them.
+    refusals = [s["message"] for m in read_messages(bag, [topics.DIAGNOSTICS])
+                for s in convert.status_from_diagnostics(m.message)
+                if s["name"] == "formation_sim/input"]  # fmt: skip
+    assert any("stale after" in r for r in refusals), (refusals, tails())
     # Resumed: commands for the end of the flight arrived after the link came back.
     assert max(t for _, t in cmds) >= 2400.0 - 2 * 30.0, tails()
     values = sim_status[-1]["values"]
