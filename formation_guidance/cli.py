@@ -61,7 +61,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.plan:
         data = json.loads(Path(args.plan).read_text())
         plans = [plan_from_dict(d) for d in data.get("plans", [data])]
-    result = simulate_scenario(scenario, plans, args.method)
+    integrator = None
+    if args.integrator == "taylor":
+        from formation_guidance.propagator import IntegratorSettings
+
+        integrator = IntegratorSettings("taylor", rtol=1e-15)
+    result = simulate_scenario(scenario, plans, args.method, integrator)
     text = json.dumps(result, indent=2) + "\n"
     if args.output:
         Path(args.output).write_text(text)
@@ -219,6 +224,48 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     )
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    if args.campaign_command == "run":
+        from formation_sim.campaign import (
+            format_summary,
+            load_campaign,
+            run_campaign,
+            write_results,
+        )
+
+        campaign = load_campaign(args.campaign)
+        result = run_campaign(campaign, args.executor, args.workers, args.scheduler)
+        path = write_results(result, campaign, args.output)
+        print(format_summary(result.summary))
+        print(f"rows: {args.output}  summary: {path}", file=sys.stderr)
+        return 0
+    from formation_sim.campaign_report import write_report
+
+    for path in write_report(args.results, args.out_dir, args.studies):
+        print(path)
+    return 0
+
+
+def _add_campaign_commands(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="campaign_command", required=True)
+    run = sub.add_parser("run", help="fly a campaign file's samples, write Parquet + summary")
+    run.add_argument("campaign", help="campaign YAML (docs/campaign.md)")
+    run.add_argument("-o", "--output", required=True, help="results Parquet path")
+    run.add_argument(
+        "--executor", default="local", choices=("local", "processes", "dask"), help="default local"
+    )
+    run.add_argument("--workers", type=int, default=None, help="processes / Dask workers")
+    run.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+    rep = sub.add_parser("report", help="histograms and the Eyer & Damaren studies, PNG")
+    rep.add_argument("results", help="results Parquet written by `formation campaign run`")
+    rep.add_argument("--out-dir", default=None, help="PNG folder (default: OUT_report)")
+    rep.add_argument(
+        "--studies",
+        default="table6,pareto,map",
+        help="comma list of table6, pareto, map, robust, or none (default table6,pareto,map)",
+    )
+
+
 def _cmd_bag(args: argparse.Namespace) -> int:
     from formation_guidance.bag_cli import run_bag_command
 
@@ -254,7 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_demo)
     p = sub.add_parser("plan", help="plan a scenario offline (no ROS), write plan JSON")
     p.add_argument("scenario", help="built-in name or path")
-    impulsive = methods.names("impulsive")
+    impulsive = methods.names("impulsive") + methods.names("formation")
     p.add_argument(
         "--method",
         default=None,
@@ -273,6 +320,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"{' | '.join(methods.names())} (default: the scenario's; not with --plan)",
     )
     p.add_argument("-o", "--output", default=None, help="result JSON path (default stdout)")
+    p.add_argument(
+        "--integrator",
+        default="dop853",
+        choices=("dop853", "taylor"),
+        help="dop853 (default: the plans' own) | taylor (compiled, extra 'fast'; ~100x faster "
+        "on long coasts)",
+    )
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("elements", help="osculating and Brouwer mean elements of an ECI state")
     p.add_argument(
@@ -312,6 +366,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_design)
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)
+    p = sub.add_parser("campaign", help="Monte Carlo campaigns: run (Parquet) and report (PNG)")
+    _add_campaign_commands(p)
+    p.set_defaults(func=_cmd_campaign)
     p = sub.add_parser("bag", help="inspect, check, plot, export or diff a recorded bag")
     from formation_guidance.bag_cli import add_bag_commands
 

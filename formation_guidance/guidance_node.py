@@ -51,6 +51,7 @@ import threading
 import time
 from dataclasses import dataclass
 
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -59,7 +60,11 @@ from rclpy.parameter import Parameter
 
 from formation_guidance import methods
 from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
-from formation_guidance.continuous_guidance import ContinuousConfig, ContinuousGuidanceExecutive
+from formation_guidance.continuous_guidance import (
+    ContinuousConfig,
+    ContinuousGuidanceExecutive,
+    ControlStep,
+)
 from formation_guidance.errors import (
     FormationError,
     MessageError,
@@ -317,7 +322,12 @@ def _declare_scenario_and_method(node: Node) -> tuple[Scenario | None, str]:
             raise ParameterError(f"parameter scenario: {exc}") from None
     default = scenario.maneuver.method if scenario is not None else DEFAULT_METHOD
     method = _check_method(
-        declare(node, "method", default, "stm | stm_corrected | lyapunov | mean_oe_feedback")
+        declare(
+            node,
+            "method",
+            default,
+            "stm | stm_corrected | lyapunov | mean_oe_feedback | collocation",
+        )
     )
     return scenario, method
 
@@ -336,6 +346,15 @@ def node_class(*, context: object = None, cli_args: list[str] | None = None) -> 
         _, method = _declare_scenario_and_method(probe)
     finally:
         probe.destroy_node()
+    return _class_for(method)
+
+
+def _class_for(method: str) -> type:
+    """The node class that flies ``method`` (methods.py says its kind)."""
+    if methods.METHODS[method].kind == "formation":  # collocation: its own shell module
+        from formation_guidance.collocation_node import CollocationGuidanceNode
+
+        return CollocationGuidanceNode
     return ContinuousGuidanceNode if methods.is_continuous(method) else ImpulsiveGuidanceNode
 
 
@@ -391,12 +410,12 @@ class GuidanceNodeBase(LifecycleNode):
 
     def _configure(self) -> None:
         self.scenario, method = _declare_scenario_and_method(self)
-        continuous = isinstance(self, ContinuousGuidanceNode)
-        if methods.is_continuous(method) != continuous:
-            kind = "continuous" if continuous else "two-impulse"
+        if _class_for(method) is not type(self):  # set between a cleanup and a configure
             raise ParameterError(
-                f"parameter method: {method} needs a restart of the node (started for {kind})"
+                f"parameter method: {method} needs a restart of the node "
+                f"(started as {type(self).__name__})"
             )
+        self._now_s = -math.inf  # latest sim time heard (state stamps, /clock)
         self.spec = self._declare_problem(method)
         self.cfg = self._declare_config()
         self._make_io()
@@ -995,14 +1014,17 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
         )
         self._last_cmd_t = -1e18
         self._clock_t0: float | None = None  # first /clock: stale checks count from it
-        self._now_s = -math.inf  # latest sim time heard (state stamps, /clock)
 
     def _activate(self) -> None:
         pass  # the next due step commands from the latest states
 
     def hold(self, why: str, level: str = "warn") -> None:
         now = self._now_s if math.isfinite(self._now_s) else 0.0
-        out = self.ccore.hold(now, why, level)
+        if hasattr(self.ccore, "hold"):
+            out = self.ccore.hold(now, why, level)  # accounts the thrust integral too
+        else:  # an executive without one (collocation): zero thrust, the same status
+            status = GuidanceStatus(level, f"holding zero thrust: {why}", {}, "holding", True)
+            out = ControlStep(now, np.zeros(3), status)
         self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
         self._last_cmd_t = max(self._last_cmd_t, now)
         self._publish_status(now, out.status)

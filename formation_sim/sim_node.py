@@ -66,10 +66,12 @@ class SimNodeConfig:
 
 
 def default_lockstep_nodes(scenario) -> tuple[str, ...]:
-    """Lockstep ids when none are given: one formation-guidance per deputy with a target."""
+    """Lockstep ids when none are given: one formation-guidance per guided deputy (with a
+    target, or every deputy of a formation_target)."""
     if scenario.maneuver.method == "none":
         return ()
-    return tuple(f"formation_guidance/{d.name}" for d in scenario.deputies if d.target)
+    together = scenario.formation_target is not None  # collocation: every deputy is guided
+    return tuple(f"formation_guidance/{d.name}" for d in scenario.deputies if d.target or together)
 
 
 class SimNode(LifecycleNode):
@@ -318,14 +320,17 @@ class SimNode(LifecycleNode):
         for k, name in enumerate(self.sim.names):
             x, xt = states[k], truth[k]
             sig = self.nav.sigmas[k]
-            self._pubs[(topics.Role.STATE_TRUTH, name)].publish(
-                convert.odometry_from_state(t, name, xt[:3], xt[3:])
+            truth_msg = convert.odometry_from_state(t, name, xt[:3], xt[3:])
+            self._pubs[(topics.Role.STATE_TRUTH, name)].publish(truth_msg)
+            # Without navigation error the navigation state is the truth, message and all:
+            # publish the one message twice rather than build it again (a lockstep step
+            # builds every message on the critical path).
+            nav_msg = (
+                convert.odometry_from_state(t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]))
+                if np.any(sig)
+                else truth_msg
             )
-            self._pubs[(topics.Role.STATE, name)].publish(
-                convert.odometry_from_state(
-                    t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]) if np.any(sig) else None
-                )
-            )
+            self._pubs[(topics.Role.STATE, name)].publish(nav_msg)
         lvlh = topics.lvlh_frame(self.scenario.chief_name)
         for k, name in enumerate(self._deputies, start=1):
             rel = relative_state(states[0], states[k], self.scenario.gravity)
@@ -361,7 +366,8 @@ class SimNode(LifecycleNode):
             missing = [
                 d.name
                 for d in self.scenario.deputies
-                if d.target is not None and d.name not in heard
+                if (d.target is not None or self.scenario.formation_target is not None)
+                and d.name not in heard
             ]
             if wanted and missing:
                 return f"waiting for {what} of {', '.join(missing)}"

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from formation_sim.campaign import CANX45_CAMPAIGN, fly_campaign
+from formation_sim.mission import CANX45_CAMPAIGN, fly_campaign
 from msgs_py import bag_check
 from msgs_py.bag import BagWriter, bag_summary
 from msgs_py.bag_tools import StateRecorder
