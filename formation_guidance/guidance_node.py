@@ -65,13 +65,20 @@ from formation_guidance.continuous_guidance import (
     ContinuousGuidanceExecutive,
     ControlStep,
 )
-from formation_guidance.errors import FormationError, ParameterError, ScenarioError
+from formation_guidance.errors import (
+    FormationError,
+    MessageError,
+    ParameterError,
+    PlanningError,
+    ScenarioError,
+)
 from formation_guidance.gravity import GravityModel
 from formation_guidance.guidance_status import GuidanceStatus
 from formation_guidance.impulsive_executive import GuidanceExecutive, Planner
 from formation_guidance.problem import GuidanceSpec, Thruster
 from formation_guidance.relative_orbits import FormationSpec
 from formation_guidance.scenario import Scenario, load_scenario
+from formation_guidance.state_gate import SAME_TIME_S
 from msgs_py import convert, topics
 from msgs_py.node_common import (
     bring_up,
@@ -80,6 +87,8 @@ from msgs_py.node_common import (
     refuse_read_only,
     release,
     run_node,
+    spin_once,
+    spin_surviving_bad_messages,
     subscription,
     take_pending,
     transition,
@@ -106,6 +115,8 @@ class GuidanceNodeConfig:
     status_wall_period_s: float  # wall s between statuses when sim time stands still
     lockstep: bool  # ack each sim step on /lockstep/ack after acting on it
     min_schedule_subscribers: int  # burn_schedule readers to wait for (wall s, bounded)
+    stale_after_wall_s: float = 10.0  # wall s without /clock or state: STALE, hold
+    run_end_s: float = -1.0  # sim s the run ends (a plan ending later is refused); <= 0: none
     state_deadline_s: float = 0.0  # wall s without a state before holding (0: off)
     state_lease_s: float = 0.0  # liveliness lease of the state publishers (0: off)
 
@@ -422,19 +433,19 @@ class GuidanceNodeBase(LifecycleNode):
         if self.executor_kind == "multi":
             # Its threads run the node's callbacks one at a time (the node's default group is
             # mutually exclusive); direct takes in this thread would run beside them.
-            executor.spin()
+            spin_surviving_bad_messages(self, executor)
             return
         next_serve = 0.0
         while self.context.ok():
             subs = self._state_subs if self._owned and self.cfg.lockstep else None
             if not subs:
-                executor.spin_once(timeout_sec=SERVICE_PERIOD_S)
+                spin_once(self, executor, SERVICE_PERIOD_S)  # a bad /clock does not end it
                 continue
             wait_subscriptions(self.context, subs, SERVICE_PERIOD_S)
             take_pending(subs)
             now = time.monotonic()
             if now >= next_serve:
-                executor.spin_once(timeout_sec=0.0)
+                spin_once(self, executor, 0.0)
                 next_serve = now + SERVICE_PERIOD_S
 
     def on_activate(self, state) -> TransitionCallbackReturn:
@@ -537,6 +548,12 @@ class GuidanceNodeBase(LifecycleNode):
                     self, "min_schedule_subscribers", 1, "burn_schedule readers before publishing"
                 )
             ),
+            stale_after_wall_s=float(
+                declare(self, "stale_after_wall_s", 10.0, "wall s without /clock or state")
+            ),
+            run_end_s=float(
+                declare(self, "run_end_s", -1.0, "sim s; a plan ending later is refused")
+            ),
             state_deadline_s=float(
                 declare(self, "state_deadline_s", 0.0, "wall s without states: hold; 0: off")
             ),
@@ -544,6 +561,8 @@ class GuidanceNodeBase(LifecycleNode):
                 declare(self, "state_lease_s", 0.0, "state publishers' liveliness lease; 0: off")
             ),
         )
+        if not math.isfinite(cfg.run_end_s):
+            raise ParameterError(f"parameter run_end_s: must be finite, got {cfg.run_end_s}")
         for key, offered in (
             ("state_deadline_s", topics.OFFERED_DEADLINE_S),
             ("state_lease_s", topics.OFFERED_LEASE_S),
@@ -553,8 +572,13 @@ class GuidanceNodeBase(LifecycleNode):
                 raise ParameterError(
                     f"parameter {key}: 0 (off) or >= {offered} (what the sim offers), got {v}"
                 )
-        for key in ("stale_after_s", "status_period_s", "status_wall_period_s"):
-            if not getattr(cfg, key) > 0:
+        for key in (
+            "stale_after_s",
+            "status_period_s",
+            "status_wall_period_s",
+            "stale_after_wall_s",
+        ):
+            if not (getattr(cfg, key) > 0 and math.isfinite(getattr(cfg, key))):
                 raise ParameterError(f"parameter {key}: must be > 0, got {getattr(cfg, key)}")
         if not cfg.plan_lead_s >= 0:
             raise ParameterError(f"parameter plan_lead_s: must be >= 0, got {cfg.plan_lead_s}")
@@ -603,10 +627,52 @@ class GuidanceNodeBase(LifecycleNode):
             subscription(self, table.get(Role.CLOCK), self._on_clock, own)
         self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK), own)
         self._acked_t = -1e18
+        self._clock_warned = False
         self._fault: str | None = None  # the fault held for, until states flow again
         srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
         own.append(self.create_service(srv.srv_class, srv.name, self._on_start_service))
         self.status_name = f"{NODE_NAME}/{deputy}"
+        # Received stamps are judged against the latest accepted time, within stale_after_s
+        # either way (topics may lag each other by a few steps under load).
+        self.boundary = convert.Boundary(stale_s=self.cfg.stale_after_s)
+        self._last_input_wall = time.monotonic()
+        own.append(
+            self.create_timer(
+                min(1.0, self.cfg.stale_after_wall_s / 4),
+                self._watchdog,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
+        )
+
+    def _watchdog(self) -> None:
+        """Wall-clock watchdog (not in lockstep, where the sim waits on its slowest node): no
+        /clock and no state for stale_after_wall_s holds an executing plan, reported STALE;
+        a second publisher of /clock (another sim on this domain) is reported."""
+        clocks = self.count_publishers(topics.CLOCK)
+        if clocks > 1 and not self._clock_warned:
+            self._clock_warned = True
+            msg = f"{clocks} publishers of {topics.CLOCK}: another sim on this ROS domain?"
+            self.get_logger().error(msg)
+            self.diag_pub.publish(
+                convert.diagnostics_from_status(
+                    max(self.boundary.now_s, 0.0), f"{self.status_name}/input", "error", msg
+                )
+            )
+        if self.cfg.lockstep or not self._active:
+            return
+        silent = time.monotonic() - self._last_input_wall
+        gate = self.executive.gate
+        if silent <= self.cfg.stale_after_wall_s:
+            gate.silence = None
+            return
+        if not self._flying() and gate.silence is None:
+            return  # nothing flying to hold (idle, planning, complete)
+        why = f"no {topics.CLOCK} or state for {silent:.1f} s of wall time"
+        first = gate.silence is None
+        gate.silence = why
+        if first:
+            self.get_logger().error(f"stale: {why}; holding zero thrust")
+            self._on_silence(why)
 
     def _publish_status(self, now: float, status: GuidanceStatus) -> None:
         self.diag_pub.publish(
@@ -617,17 +683,44 @@ class GuidanceNodeBase(LifecycleNode):
 
     # -- callbacks: message -> core -> messages ---------------------------------------------
 
+    def _refuse(self, topic: str, exc: FormationError) -> None:
+        """Count and report a refused message (WARN ``<status name>/input``); never raise."""
+        if self.boundary.refuse(topic, exc):
+            self.diag_pub.publish(
+                self.boundary.diagnostics(self.boundary.now_s, self.status_name, topic)
+            )
+            self.get_logger().warn(f"refused {topic}: {exc}")
+
     def _on_state(self, msg) -> None:
         self._fault = None  # states flow again: a later silence is a new fault
-        s = convert.state_from_odometry(msg)
+        latest = self.executive.gate.latest(msg.child_frame_id)
+        try:
+            s = convert.checked_state(
+                msg, self.boundary, latest_s=latest[0] if latest else -math.inf
+            )
+        except MessageError as exc:
+            self._refuse(topics.state_topic(msg.child_frame_id or "?"), exc)
+            if exc.decoded is None:
+                return
+            s = exc.decoded  # non-finite: the gate holds thrust at zero and says why
+        self.boundary.advance(s.t_s)
+        self._last_input_wall = time.monotonic()
+        self.executive.gate.silence = None
         if self.cfg.lockstep:
             self._on_state_lockstep(s)
         else:
             self._on_synced_state(s)
 
     def _on_clock(self, msg) -> None:
+        try:
+            t = convert.checked_clock(msg, self.boundary)
+        except MessageError as exc:
+            self._refuse(topics.CLOCK, exc)
+            return
+        self.boundary.advance(t)
+        self._last_input_wall = time.monotonic()
         if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
-            self._on_sim_time(convert.seconds_from_clock(msg))
+            self._on_sim_time(t)
 
     def _on_fault(self, why: str) -> None:
         """A state publisher went silent or died (DDS deadline or liveliness event): hold.
@@ -806,6 +899,14 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
     def _plan_worker(self, t0: float, states0, gen: int) -> None:
         try:
             plan = self.core.compute_plan(t0, states0)
+            end = self.cfg.run_end_s
+            if end > 0 and plan.t_final_s > end + SAME_TIME_S:
+                # A restarted node plans a new window from now: refuse one the run cannot
+                # finish rather than fly it and never reach t_f.
+                raise PlanningError(
+                    f"plan ends at t={plan.t_final_s:.1f}s, after the run ends at "
+                    f"t={end:.1f}s (run_end_s)"
+                )
         except Exception as exc:  # any failure must leave "planning", or the node sticks
             why = str(exc) if isinstance(exc, FormationError) else repr(exc)
             with self._lock:
@@ -855,6 +956,19 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
         if cancel:
             self.get_logger().error(status.message)
         self._report(now, status)
+
+    def _flying(self) -> bool:
+        return self.core.phase == "executing"
+
+    def _on_silence(self, why: str) -> None:
+        with self._lock:
+            cancel = self.core.check()  # the gate reports the silence: executing -> holding
+            if cancel:
+                self.schedule_pub.publish(
+                    convert.schedule_from_burns(self.spec.deputy, self.core.now_s, [])
+                )
+            status = dataclasses.replace(self.core.status(), level="stale")
+        self._report(self.core.now_s if math.isfinite(self.core.now_s) else 0.0, status, True)
 
     def _heartbeat(self) -> None:
         with self._lock:
@@ -957,6 +1071,12 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
             return  # inactive: the zero command of the hold stands
         if now - max(self._last_cmd_t, self._clock_t0) > self.ccore.config.stale_after_s:
             self._control(now)
+
+    def _flying(self) -> bool:
+        return self._last_cmd_t > -1e17  # commanding since the first states
+
+    def _on_silence(self, why: str) -> None:
+        self._control(max(self.boundary.now_s, self._last_cmd_t))  # zero thrust, says why
 
     def _control(self, now: float) -> None:
         out = self.ccore.step(now)

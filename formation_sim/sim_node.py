@@ -25,7 +25,7 @@ import numpy as np
 from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
-from formation_guidance.errors import ParameterError, PropagationError
+from formation_guidance.errors import MessageError, ParameterError, PropagationError
 from formation_guidance.frames import relative_state
 from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
@@ -61,6 +61,7 @@ class SimNodeConfig:
     lockstep: bool = False
     lockstep_nodes: tuple[str, ...] = ()
     lockstep_timeout_s: float = 30.0
+    dv_budget_mps: float = -1.0  # < 0: the scenario's thruster.dv_budget_mps
     cmd_deadline_s: float = 0.0  # wall s without a command while running: zero it (0: off)
     cmd_lease_s: float = 0.0  # liveliness lease of the command publishers (0: off)
 
@@ -150,6 +151,9 @@ class SimNode(LifecycleNode):
             lockstep_timeout_s=float(
                 declare(self, "lockstep_timeout_s", 30.0, "wall s to wait for acks")
             ),
+            dv_budget_mps=float(
+                declare(self, "dv_budget_mps", -1.0, "every deputy's delta-v budget; <0: scenario")
+            ),
             cmd_deadline_s=float(
                 declare(self, "cmd_deadline_s", 0.0, "wall s without accel_cmd: zero; 0: off")
             ),
@@ -182,14 +186,28 @@ class SimNode(LifecycleNode):
             )
         if not cfg.step_s > 0 or not np.isfinite(cfg.step_s):
             raise ParameterError(f"parameter step_s: must be > 0, got {cfg.step_s}")
-        if cfg.real_time_factor < 0:
+        if not cfg.real_time_factor >= 0:
             raise ParameterError(
                 f"parameter real_time_factor: must be >= 0, got {cfg.real_time_factor}"
+            )
+        for key in ("t_end_s", "cmd_timeout_s", "dv_budget_mps"):  # < 0: the default
+            if not np.isfinite(getattr(cfg, key)):
+                raise ParameterError(f"parameter {key}: must be finite, got {getattr(cfg, key)}")
+        if not (cfg.hold_timeout_s > 0 and np.isfinite(cfg.hold_timeout_s)):
+            raise ParameterError(
+                f"parameter hold_timeout_s: must be > 0, got {cfg.hold_timeout_s}"
             )
         self.cfg = cfg
         self.t_end = cfg.t_end_s if cfg.t_end_s > 0 else self.scenario.t_final_s
         timeout = cfg.cmd_timeout_s if cfg.cmd_timeout_s > 0 else 2 * cfg.step_s
-        self.sim = Simulator(self.scenario, SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout))
+        budget = cfg.dv_budget_mps if cfg.dv_budget_mps >= 0 else None
+        self.sim = Simulator(
+            self.scenario,
+            SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout, dv_budget_mps=budget),
+        )
+        # Commands are judged against the sim's own time: not beyond one step ahead, not
+        # older than their timeout (they could have no effect); refusals go to /diagnostics.
+        self.boundary = convert.Boundary(stale_s=timeout, step_s=cfg.step_s, now_s=0.0)
         self.nav = NavigationError.from_scenario(self.scenario)
         self.barrier = LockstepBarrier(cfg.lockstep_nodes) if cfg.lockstep else None
         self._deputies = [d.name for d in self.scenario.deputies]
@@ -241,16 +259,26 @@ class SimNode(LifecycleNode):
                 f"ack from unregistered id {node_id!r} ignored", throttle_duration_sec=5.0
             )
 
+    def _refuse(self, topic: str, exc: MessageError) -> None:
+        """Count and report a refused message (WARN ``formation_sim/input``); never raise."""
+        if self.boundary.refuse(topic, exc):
+            self._pubs[(topics.Role.DIAGNOSTICS, None)].publish(
+                self.boundary.diagnostics(self.sim.t_s, NODE_NAME, topic)
+            )
+            self.get_logger().warn(f"refused {topic}: {exc}")
+
     def _on_cmd(self, deputy: str, msg) -> None:
-        t, frame, a = convert.vector_from_accel_cmd(msg)
-        if not np.all(np.isfinite(a)):
-            self.get_logger().warn(f"{deputy}: non-finite acceleration command ignored")
+        self.boundary.now_s = self.sim.t_s
+        try:
+            t, frame, a = convert.checked_accel_cmd(msg, self.boundary, self.scenario.chief_name)
+        except MessageError as exc:
+            self._refuse(topics.accel_cmd_topic(deputy), exc)
             return
         if t < self.sim.t_s - 5e-10 and self.barrier is not None:
             # In lockstep a command for t must arrive before the acks of t: say if not.
             self._late_cmds += 1
             self.get_logger().warn(f"{deputy}: command for t={t}s arrived late")
-        self.sim.set_command(deputy, t, a, "eci" if frame == topics.ECI_FRAME else "lvlh")
+        self.sim.set_command(deputy, t, a, frame)
         self._commanded.add(deputy)
 
     def _on_cmd_fault(self, deputy: str, why: str) -> None:
@@ -269,7 +297,11 @@ class SimNode(LifecycleNode):
         self.status("error", msg)
 
     def _on_schedule(self, deputy: str, msg) -> None:
-        _, _, burns = convert.burns_from_schedule(msg)
+        try:
+            _, _, burns = convert.checked_schedule(msg, deputy, max_burn_s=self.t_end)
+        except MessageError as exc:
+            self._refuse(topics.burn_schedule_topic(deputy), exc)
+            return
         late = self.sim.set_schedule(deputy, burns)
         self._scheduled.add(deputy)
         self.get_logger().info(
@@ -277,8 +309,12 @@ class SimNode(LifecycleNode):
             + (f", {late} late" if late else "")
         )
 
+    def _state_readers(self) -> int:
+        return self._pubs[(topics.Role.STATE, self.scenario.chief_name)].get_subscription_count()
+
     def publish_all(self) -> None:
         t = self.sim.t_s
+        self._readers_at_publish = self._state_readers()
         self._pubs[(topics.Role.CLOCK, None)].publish(convert.clock_from_seconds(t))
         truth = self.sim.states
         states = self.nav.measure(t, truth)
@@ -307,10 +343,12 @@ class SimNode(LifecycleNode):
         values = {"t_s": self.sim.t_s, "t_end_s": self.t_end}
         if self.barrier is not None:
             values["late_commands"] = self._late_cmds
+        values["refused_messages"] = self.boundary.total
         for name, led in self.sim.ledgers.items():
             values[f"{name}.dv_used_mps"] = led.dv_used_mps
             values[f"{name}.saturated"] = led.saturated
             values[f"{name}.stale_commands"] = led.stale
+            values[f"{name}.budget_clipped"] = led.budget_clipped
             if np.isfinite(led.mass_kg):
                 values[f"{name}.mass_kg"] = led.mass_kg
         self._pubs[(topics.Role.DIAGNOSTICS, None)].publish(
@@ -464,9 +502,12 @@ class SimNode(LifecycleNode):
             if not self._active:
                 return None
             now = time.monotonic()
-            if t == self._t_start and now - last_pub > 0.5:
+            readers = self._state_readers()
+            self._readers_at_publish = min(self._readers_at_publish, readers)  # one left
+            if now - last_pub > 0.5 and (t == self._t_start or readers > self._readers_at_publish):
                 # At start a node's subscriptions may not all be matched yet (volatile
-                # QoS): offer the first states again until everyone has answered them.
+                # QoS), and a node restarted mid-flight (a reader joined since this step's
+                # states went out, or since one left) never got them: offer them again.
                 self.publish_all()
                 last_pub = now
             if now > deadline:

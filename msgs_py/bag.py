@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -129,6 +130,33 @@ def _library_string() -> str:
     return f"formation-guidance msgs_py.bag; mcap-python {mcap_version}"
 
 
+class _FlushedFile:
+    """A binary file whose every write reaches the OS at once. The MCAP writer keeps records
+    in its chunk and writes each finished chunk (with its indexes) in one call, so a killed
+    process loses at most the chunk it was filling (``formation bag recover`` reads the rest)
+    and the cost is one system call per chunk."""
+
+    def __init__(self, f: Any) -> None:
+        self._f = f
+
+    def write(self, data: bytes) -> int:
+        n = self._f.write(data)
+        self._f.flush()
+        return n
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def flush(self) -> None:
+        self._f.flush()
+
+    def fileno(self) -> int:
+        return self._f.fileno()
+
+    def close(self) -> None:
+        self._f.close()
+
+
 class BagWriter:
     """Write a rosbag2 (Jazzy) MCAP bag folder. A context manager; ``close()`` is idempotent.
 
@@ -136,6 +164,9 @@ class BagWriter:
     buffers including the 4-byte encapsulation header, as a raw subscription delivers them.
     Safe to use from several threads. From a signal handler, request a stop and close from
     the main flow instead (the recorder node does): closing mid-``write`` is not re-entrant.
+    Each finished chunk is flushed to the OS at once, and with ``chunk_period_s`` a chunk is
+    finished at least that often (wall s): a SIGKILLed writer loses at most the chunk it was
+    filling, and ``bag_tools.recover_bag`` makes a valid bag of the rest.
     """
 
     def __init__(
@@ -143,6 +174,8 @@ class BagWriter:
         path: str | os.PathLike[str],
         compression: Literal["none", "zstd"] = "zstd",
         chunk_size: int = 1024 * 1024,
+        custom_data: dict[str, str] | None = None,
+        chunk_period_s: float | None = None,
     ) -> None:
         if compression not in ("none", "zstd"):
             raise BagError(f"compression must be 'none' or 'zstd', got {compression!r}")
@@ -154,15 +187,25 @@ class BagWriter:
         name = self.path.resolve().name
         if not name:
             raise BagError(f"bag path {str(self.path)!r} has no folder name")
-        self.path.mkdir(parents=True, exist_ok=True)
         self.file_name = f"{name}_0.mcap"
         self.mcap_path = self.path / self.file_name
         self._lock = threading.Lock()
         self._stats = _Stats()
         self._schemas: dict[str, int] = {}
-        self._closed = False
+        self.custom_data = dict(custom_data) if custom_data else None  # metadata.yaml's
+        # Wall s after which a chunk is finished even if not full (None: only when full).
+        self.chunk_period_s = chunk_period_s
+        self._chunk_wall_s = time.monotonic()
+        self._closed = True  # until the file is open: __del__ has nothing to finish
         self._summary: BagSummary | None = None
-        self._stream = self.mcap_path.open("wb")
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            self._stream = _FlushedFile(self.mcap_path.open("wb"))
+        except OSError as exc:
+            raise BagError(
+                f"bag path {str(self.path)!r} cannot be written: {exc.strerror}"
+            ) from None
+        self._closed = False
         self._writer = Writer(
             self._stream,
             chunk_size=chunk_size,
@@ -258,6 +301,11 @@ class BagWriter:
                 publish_time=publish,
                 sequence=channel.count,
             )
+            if self.chunk_period_s is not None:
+                now = time.monotonic()
+                if now - self._chunk_wall_s >= self.chunk_period_s:
+                    self._writer.flush()  # finishes the chunk in progress
+                    self._chunk_wall_s = now
             channel.count += 1
             stats = self._stats
             stats.count += 1
@@ -354,7 +402,7 @@ class BagWriter:
                     "message_count": stats.count,
                 }
             ],
-            "custom_data": None,
+            "custom_data": self.custom_data,
             "ros_distro": ROS_DISTRO,
         }
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import contextlib
 import inspect
+import itertools
+import re
 import signal
 import sys
 from collections.abc import Callable, Collection
@@ -68,7 +70,8 @@ def transition(node: Any, what: str, work: Callable[[], None]) -> Any:
 def bring_up(node: Any) -> None:
     """configure + activate by the node itself (``managed`` false), the steps not yet done;
     re-raises the error that failed a transition, so a bad parameter ends the process as
-    before (exit 2)."""
+    before (exit 2); a parameter given but not declared by configure is refused before the
+    node activates."""
     from rclpy.lifecycle import TransitionCallbackReturn
 
     from formation_guidance.errors import FormationError
@@ -79,6 +82,8 @@ def bring_up(node: Any) -> None:
         if step() != TransitionCallbackReturn.SUCCESS:
             err = getattr(node, "transition_error", None)
             raise err if err is not None else FormationError(f"{step.__name__} failed")
+        if step == node.trigger_configure:
+            refuse_unknown_parameters(node)  # configured: every parameter is declared
 
 
 def shut_down(node: Any) -> None:
@@ -117,7 +122,8 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
     by the executor its ``executor`` parameter names, and shut down (its shutdown
     transition) at the end. SIGTERM is turned into the same clean shutdown as SIGINT. A node
     raises SystemExit(code) or sets ``node.exit_code`` to end with a status; bad parameters
-    exit 2.
+    exit 2 with one line: a type error, an unreadable params file, an unknown parameter
+    (checked once the node is configured). While spinning, a bad message never ends it.
     """
     ensure_localhost_discovery()
     import rclpy
@@ -125,28 +131,38 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
 
     from formation_guidance.errors import FormationError
 
-    rclpy.init(args=args)
+    why = init_rclpy(args)
+    if why:
+        print(f"error: {why}", file=sys.stderr)
+        return 2
     signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     node = None
     code = 0
     try:
-        node = make_node()
-        lifecycle = hasattr(node, "trigger_configure")
-        if lifecycle and not getattr(node, "managed", False):
-            bring_up(node)
-        executor = make_executor(getattr(node, "executor_kind", "single"))
+        try:
+            node = make_node()
+            lifecycle = hasattr(node, "trigger_configure")
+            if not lifecycle:
+                refuse_unknown_parameters(node)
+            elif not getattr(node, "managed", False):
+                bring_up(node)  # refuses unknown parameters between configure and activate
+            executor = make_executor(getattr(node, "executor_kind", "single"))
+        except (FormationError, ValueError) as exc:
+            # Only while configuring is a ValueError a bad parameter (exit 2).
+            print(f"error: {one_line(exc)}", file=sys.stderr)
+            return 2
         spin = getattr(node, "spin", None)
         if spin is not None:
             # Own spin loops (sim, player) use this executor when they take one.
             spin(executor) if inspect.signature(spin).parameters else spin()
         else:
             executor.add_node(node)
-            executor.spin()
+            spin_surviving_bad_messages(node, executor)
         code = getattr(node, "exit_code", 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = getattr(node, "exit_code", 0) if node is not None else 0
-    except (FormationError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except FormationError as exc:  # raised on purpose by a node's own spin loop
+        print(f"error: {one_line(exc)}", file=sys.stderr)
         code = 2
     finally:
         if node is not None:
@@ -158,6 +174,86 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def one_line(exc: BaseException) -> str:
+    """An error's text on one line, without rcl's source locations (``, at file.c:123``)."""
+    text = re.sub(r",? at [^,]*\.c:\d+", "", str(exc))
+    return " ".join(text.split())
+
+
+def init_rclpy(args: list[str] | None, **kwargs: Any) -> str:
+    """``rclpy.init``; "" when it worked, else why in one line (a ``--params-file`` rcl cannot
+    read or parse, a malformed ``--ros-args``)."""
+    import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
+
+    why = _params_file_problem(sys.argv if args is None else args)
+    if why:
+        return why  # said before rcl, which would log its own extra line first
+    try:
+        rclpy.init(args=args, **kwargs)
+    except RCLError as exc:
+        return one_line(exc)
+    return ""
+
+
+def _params_file_problem(argv: list[str]) -> str:
+    """Why a ``--params-file`` among the ROS arguments cannot be read as YAML, or ""."""
+    import yaml
+
+    for flag, path in itertools.pairwise(argv):
+        if flag != "--params-file":
+            continue
+        try:
+            with open(path, encoding="utf-8") as f:
+                data = yaml.safe_load(f)
+        except OSError as exc:
+            return f"--params-file {path}: {exc.strerror}"
+        except yaml.YAMLError as exc:
+            return f"--params-file {path}: not YAML ({one_line(exc)})"
+        if not isinstance(data, dict):
+            return f"--params-file {path}: not a mapping of node names to ros__parameters"
+    return ""
+
+
+def refuse_unknown_parameters(node: Any) -> None:
+    """ParameterError naming the given parameters (``-p``, ``--params-file``) the node did not
+    declare: a typo or a parameter of another mode is refused, not silently ignored."""
+    from formation_guidance.errors import ParameterError
+
+    declared = set(node.list_parameters([], 0).names)
+    unknown = sorted(set(getattr(node, "_parameter_overrides", {})) - declared)
+    if unknown:
+        raise ParameterError(
+            f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} "
+            f"(this node has: {', '.join(sorted(declared))})"
+        )
+
+
+def spin_once(node: Any, executor: Any, timeout_sec: float) -> None:
+    """``executor.spin_once``; a callback's MessageError or ValueError (see
+    ``spin_surviving_bad_messages``) is logged, not raised: for a node's own spin loop."""
+    from formation_guidance.errors import MessageError
+
+    try:
+        executor.spin_once(timeout_sec=timeout_sec)
+    except (MessageError, ValueError) as exc:
+        node.get_logger().warn(f"message refused: {one_line(exc)}", throttle_duration_sec=1.0)
+
+
+def spin_surviving_bad_messages(node: Any, executor: Any) -> None:
+    """``executor.spin()``; a callback's MessageError or ValueError (rclpy's own conversions,
+    e.g. a /clock at a negative time in the time source) is logged and spinning goes on: one
+    bad message never ends a node."""
+    from formation_guidance.errors import MessageError
+
+    while node.context.ok():
+        try:
+            executor.spin()
+            return
+        except (MessageError, ValueError) as exc:
+            node.get_logger().warn(f"message refused: {one_line(exc)}", throttle_duration_sec=1.0)
 
 
 def declare(node: Any, name: str, default: Any, description: str = "") -> Any:

@@ -44,7 +44,11 @@ from typing import Any
 # right before rclpy.init.
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterUninitializedException,
+)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -56,6 +60,8 @@ from msgs_py.bag import BagSummary, BagWriter
 from msgs_py.msg_definitions import message_definition_text
 from msgs_py.node_common import (
     bring_up,
+    init_rclpy,
+    refuse_unknown_parameters,
     release,
     shut_down,
     take_pending,
@@ -69,6 +75,7 @@ from msgs_py.topics import QosSpec, TopicSpec, topic_table
 NODE_NAME = "formation_recorder"
 COMPRESSIONS = ("zstd", "none")
 SERVICE_PERIOD_S = 0.05  # wall s between executor spins (services, timers) and flag checks
+CHUNK_PERIOD_S = 1.0  # wall s: the most a SIGKILL can lose (formation bag recover)
 DRAIN_TIMEOUT_S = 1.0  # upper bound on taking already-received messages after a stop
 DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")  # every node's own chatter
 
@@ -161,7 +168,10 @@ class RecorderNode(LifecycleNode):
         super().__init__(NODE_NAME)
 
         def param(name: str, default: Any, description: str) -> None:
-            self.declare_parameter(name, default, ParameterDescriptor(description=description))
+            try:
+                self.declare_parameter(name, default, ParameterDescriptor(description=description))
+            except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+                raise BagError(f"parameter {name!r}: {exc}") from None
 
         param("bag", "", "output bag folder; empty: bags/flight_<YYYYmmdd_HHMMSS>")
         param("scenario", "", "built-in name or path; sets chief and deputies")
@@ -220,7 +230,11 @@ class RecorderNode(LifecycleNode):
             discovery_period_s=float(self._param("discovery_period_s")),
             exclude=tuple(self._param("exclude") or ()),
         )
-        self._writer = BagWriter(self.config.bag, compression=self.config.compression)
+        refuse_unknown_parameters(self)  # before the bag exists: nothing is left behind
+        # A chunk at least every CHUNK_PERIOD_S: a killed recorder loses at most that much.
+        self._writer = BagWriter(
+            self.config.bag, compression=self.config.compression, chunk_period_s=CHUNK_PERIOD_S
+        )
         self._last_log_ns = 0
         self._table: dict[str, TopicSpec] = {}
         self._subscribed: set[str] = set()
@@ -359,7 +373,10 @@ def main(args: list[str] | None = None) -> int:
     ensure_localhost_discovery()
     # rclpy's own handlers would raise KeyboardInterrupt or shut the context down from inside a
     # callback, possibly mid-write; ours only set a flag that the spin loop checks.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    why = init_rclpy(args, signal_handler_options=SignalHandlerOptions.NO)
+    if why:
+        print(f"formation-recorder: {why}", file=sys.stderr)
+        return 2
     stop = threading.Event()
     previous = {
         s: signal.signal(s, lambda _signum, _frame: stop.set())
