@@ -396,7 +396,8 @@ def checked_accel_cmd(msg: Any, boundary: Boundary, chief: str) -> tuple[float, 
 
 def checked_schedule(msg: Any, deputy: str, max_burn_s: float) -> tuple[str, float, list[Burn]]:
     """``burns_from_schedule`` of a well-formed schedule for ``deputy``: frame ``eci``,
-    points strictly in time order, each with an acceleration, finite, the last one zero (a
+    points strictly in time order (a burn's zero end point may share its time with the next
+    burn's start), each with an acceleration, finite, the last one zero (a
     burn must end), each burn no longer than ``max_burn_s``. No points: a cancel."""
     what = f"burn_schedule of {deputy}"
     if msg.header.frame_id != ECI_FRAME:
@@ -411,8 +412,12 @@ def checked_schedule(msg: Any, deputy: str, max_burn_s: float) -> tuple[str, flo
             raise MessageError(f"{what}: point {k} has no accelerations")
         times.append(checked_seconds(pt.time_from_start, f"{what}: point {k} time_from_start"))
         accels.append(_finite_vec(pt.accelerations[0].linear, f"{what}: point {k} acceleration"))
-    if any(b <= a for a, b in itertools.pairwise(times)):
-        raise MessageError(f"{what}: points are not in strictly increasing time order")
+    # Back-to-back burns (schedule_from_burns) give a burn's zero end point and the next
+    # burn's start the same time: a zero-length coast, allowed; any other tie or step back is
+    # refused, so a burn always has a positive duration.
+    for k, (a, b) in enumerate(itertools.pairwise(times)):
+        if b < a or (b == a and np.any(accels[k] != 0.0)):
+            raise MessageError(f"{what}: points are not in strictly increasing time order")
     if accels and np.any(accels[-1] != 0.0):
         raise MessageError(f"{what}: the last point's acceleration is not zero (no burn end)")
     burns = []

@@ -128,7 +128,12 @@ def test_formation_plans_flown_by_the_propagator_check_with_another_integrator()
         np.testing.assert_allclose(_state(result["final"][n])[:3], ref[k, :3], atol=1e-3)
 
 
-@pytest.mark.parametrize("method", methods.names("continuous"))
+# low_thrust first solves a shooting problem per deputy (about 90 s for this case here), so
+# its offline flight is left to test_low_thrust.py's executive test and the demo.
+FEEDBACK_LAWS = [m for m in methods.names("continuous") if m != "low_thrust"]
+
+
+@pytest.mark.parametrize("method", FEEDBACK_LAWS)
 def test_continuous_methods_fly_closed_loop_for_every_deputy(method: str) -> None:
     sc = load_scenario(CONTINUOUS)
     result = simulate_scenario(sc, method=method)

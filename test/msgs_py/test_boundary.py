@@ -138,6 +138,20 @@ def test_bad_schedules_are_refused(msg, reason: str) -> None:
         convert.checked_schedule(msg, "deputy1", 600.0)
 
 
+def test_back_to_back_burns_pass_the_checked_decoder() -> None:
+    """A burn starting where the previous one ends (finite burns split into segments) gives
+    two points at one time: a zero-length coast, not an unsorted schedule."""
+    burns = [Burn(1, 100.0, 50.0, (1e-4, 0.0, 0.0)), Burn(1, 150.0, 30.0, (0.0, 2e-4, 0.0))]
+    msg = convert.schedule_from_burns("deputy1", 90.0, burns)
+    _, _, got = convert.checked_schedule(msg, "deputy1", 600.0)
+    assert [(b.t_start_s, b.duration_s) for b in got] == [(100.0, 50.0), (150.0, 30.0)]
+    np.testing.assert_array_equal(got[1].accel_eci_mps2, burns[1].accel_eci_mps2)
+    # A tie after a thrusting point would be a zero-length burn: still refused.
+    msg.points[1].time_from_start = msg.points[0].time_from_start
+    with pytest.raises(MessageError, match="strictly increasing"):
+        convert.checked_schedule(msg, "deputy1", 600.0)
+
+
 def test_schedule_for_another_deputy_or_frame_is_refused() -> None:
     msg = convert.schedule_from_burns("deputy2", 90.0, BURNS)
     with pytest.raises(MessageError, match="joint_names"):
