@@ -28,6 +28,7 @@ import statistics
 import time
 
 import numpy as np
+from _timing import median_time
 
 from formation_sim.campaign import (
     Context,
@@ -67,15 +68,6 @@ def _quiet(_n: int) -> None:
     pass
 
 
-def _timed(fn, runs: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(runs):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=10_000)
@@ -94,7 +86,7 @@ def main() -> None:
     )
 
     if args.samples:
-        wall, res = _timed(
+        wall, res = median_time(
             lambda: run_campaign(camp, "local", nominal=nominal, progress=_quiet), args.runs
         )
         s = res.summary
@@ -107,7 +99,7 @@ def main() -> None:
 
     if args.replan_samples:
         rc = _campaign(args.replan_samples, "correct", 500)
-        wall, res = _timed(
+        wall, res = median_time(
             lambda: run_campaign(rc, "local", nominal=nominal, progress=_quiet), args.runs
         )
         s = res.summary
@@ -119,7 +111,7 @@ def main() -> None:
         )
     if args.full_replan_samples:
         rc = _campaign(args.full_replan_samples, True, 2)
-        wall, res = _timed(
+        wall, res = median_time(
             lambda: run_campaign(rc, "processes", 2, nominal=nominal, progress=_quiet), 1
         )
         s = res.summary

@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _timing import median_time
 
 from formation_guidance.planning import PLAN_INTEGRATOR
 from formation_guidance.propagator import (
@@ -43,15 +44,6 @@ from formation_guidance.taylor_kernel import available as taylor_available
 SCENARIO = Path(__file__).with_name("coast20_j2j6.yaml")
 BASILISK_RK4_1S_S = 4.5  # issue 14: Basilisk RK4 at 1 s, same run, this machine
 TAYLOR = IntegratorSettings("taylor", rtol=1e-15)
-
-
-def _median_time(fn, runs: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(runs):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), out
 
 
 def main() -> None:
@@ -81,7 +73,7 @@ def main() -> None:
     print("\nin-process propagation (median of runs):")
     for label, settings, _ in cases:
         runs = args.runs if settings.method == "taylor" else max(3, args.runs // 2)
-        wall, traj = _median_time(lambda s=settings: propagate(y0, 0.0, t1, g, (), s), runs)
+        wall, traj = median_time(lambda s=settings: propagate(y0, 0.0, t1, g, (), s), runs)
         err = float(np.abs(traj.final[:, :3] - ref[:, :3]).max())
         print(f"  {label:44s} {wall * 1e3:9.2f} ms   |dr| vs reference {err:.2e} m")
     print(

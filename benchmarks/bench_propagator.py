@@ -16,10 +16,10 @@ Timings on a shared machine are noisy: compare the ratios, and the medians of se
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
+from _timing import median_time
 
 from formation_guidance.propagator import (
     ENSEMBLE_INTEGRATOR,
@@ -36,15 +36,6 @@ BURNS = (
     Burn(1, 4.35, 51.57, (4e-4, 6e-4, 3e-4)),
     Burn(1, 4768.73, 51.54, (-5e-4, 2e-4, -6e-4)),
 )
-
-
-def _timed(fn, runs: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(runs):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), out
 
 
 def main() -> None:
@@ -84,7 +75,7 @@ def main() -> None:
     print(f"one orbit ({T:.1f} s), chief + 1 deputy, 2 finite burns, J2-J6; median of {args.runs}")
     print(f"scipy DOP853 rtol 1e-13 vs extended-precision DOP853: {err(ref_s, ref_x):.2e} m")
     base = IntegratorSettings("rk4_quantised", step_s=0.1)
-    t_base, tr_base = _timed(lambda: propagate(y0, 0.0, T, g, BURNS, base), 1)
+    t_base, tr_base = median_time(lambda: propagate(y0, 0.0, T, g, BURNS, base), 1)
     rows = [
         ("picard (default)", IntegratorSettings(), args.runs),
         ("dop853 batched rtol 1e-13", IntegratorSettings("dop853", rtol=1e-13, atol=1e-8), 3),
@@ -96,7 +87,7 @@ def main() -> None:
     head = f"{'integrator':32s} {'wall s':>8s} {'RHS evals':>9s} {'calls':>6s}"
     print(f"{head} {'err vs ext m':>12s} {'err vs scipy':>12s} {'x faster':>8s}")
     results = [
-        (name, s, *_timed(lambda s=s: propagate(y0, 0.0, T, g, BURNS, s), n))
+        (name, s, *median_time(lambda s=s: propagate(y0, 0.0, T, g, BURNS, s), n))
         for name, s, n in rows
     ]
     results.append(("rk4 0.1 s, switched at steps", base, t_base, tr_base))
@@ -138,7 +129,7 @@ def main() -> None:
         (f"ensemble default ({ENSEMBLE_INTEGRATOR.method} rtol 1e-13)", None, 3),
         ("ensemble picard", IntegratorSettings(), 1),
     ):
-        wall, out = _timed(lambda s=s: propagate_ensemble(y0, 0.0, T, g, cases, s), n)
+        wall, out = median_time(lambda s=s: propagate_ensemble(y0, 0.0, T, g, cases, s), n)
         diff = float(np.abs(out[..., :3] - single[..., :3]).max())
         print(f"{name:32s} {wall:8.3f} {diff:25.2e}")
 
