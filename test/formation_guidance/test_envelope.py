@@ -8,6 +8,9 @@ names the physics; the Targets' success rate (>= 95% of low-e cases) is checked 
 from __future__ import annotations
 
 import math
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -122,19 +125,27 @@ def test_impulsive_reference_of_an_along_track_shift() -> None:
     assert 0.99 * tangential <= ref <= tangential
 
 
-_results: dict[int, CaseResult] = {}
-
-
-def _result(k: int) -> CaseResult:
-    if k not in _results:
-        _results[k] = run_case(envelope_case(SEED, "low_e", k))
-    return _results[k]
+@pytest.fixture(scope="module")
+def low_e_results() -> list[CaseResult]:
+    """The CASES low-e cases planned and re-flown once for the tests below: in worker
+    processes when the machine has cores to spare (the same run_case, so the same results;
+    spawned, not forked, since this process may hold DDS threads from other tests)."""
+    cases = [envelope_case(SEED, "low_e", k) for k in range(CASES)]
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    workers = min(cores or 1, 4)
+    if workers < 2:
+        return [run_case(c) for c in cases]
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=spawn) as pool:
+        return list(pool.map(run_case, cases))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("k", range(CASES))
-def test_low_e_case_meets_tolerances_or_is_refused_for_a_physical_reason(k: int) -> None:
-    r = _result(k)
+def test_low_e_case_meets_tolerances_or_is_refused_for_a_physical_reason(
+    k: int, low_e_results: list[CaseResult]
+) -> None:
+    r = low_e_results[k]
     assert r.ok, (
         f"{r.name} (accel {r.accel_mps2:.2e} m/s^2, {r.periods:.2f} orbits, impulsive dv "
         f"{r.dv_ref_mps:.3f} m/s): {r.outcome}: {r.message}"
@@ -145,8 +156,8 @@ def test_low_e_case_meets_tolerances_or_is_refused_for_a_physical_reason(k: int)
 
 
 @pytest.mark.slow
-def test_low_e_success_rate_meets_the_target() -> None:
-    results = [_result(k) for k in range(CASES)]
+def test_low_e_success_rate_meets_the_target(low_e_results: list[CaseResult]) -> None:
+    results = low_e_results
     met = sum(r.outcome == "met" for r in results)
     assert met / CASES >= TARGET_RATE, f"{met} of {CASES} met: " + ", ".join(
         f"{r.kind}:{r.outcome}" for r in results if r.outcome != "met"
