@@ -8,11 +8,9 @@ names the physics; the Targets' success rate (>= 95% of low-e cases) is checked 
 from __future__ import annotations
 
 import math
-import multiprocessing
-import os
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+import prefetch
 import pytest
 
 from formation_guidance.constants import R_EARTH
@@ -125,19 +123,15 @@ def test_impulsive_reference_of_an_along_track_shift() -> None:
     assert 0.99 * tangential <= ref <= tangential
 
 
+# Planned and re-flown once for the tests below, started early on a spare core (prefetch.py).
+PREFETCH = {
+    "low_e_results": [(run_case, (envelope_case(SEED, "low_e", k),)) for k in range(CASES)]
+}
+
+
 @pytest.fixture(scope="module")
-def low_e_results() -> list[CaseResult]:
-    """The CASES low-e cases planned and re-flown once for the tests below: in worker
-    processes when the machine has cores to spare (the same run_case, so the same results;
-    spawned, not forked, since this process may hold DDS threads from other tests)."""
-    cases = [envelope_case(SEED, "low_e", k) for k in range(CASES)]
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    workers = min(cores or 1, 4)
-    if workers < 2:
-        return [run_case(c) for c in cases]
-    spawn = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=spawn) as pool:
-        return list(pool.map(run_case, cases))
+def low_e_results(request: pytest.FixtureRequest) -> list[CaseResult]:
+    return prefetch.results(request)
 
 
 @pytest.mark.slow

@@ -4,6 +4,7 @@ a small case, and the method through the continuous executive."""
 from __future__ import annotations
 
 import numpy as np
+import prefetch
 import pytest
 
 from formation_guidance.low_thrust import (
@@ -40,11 +41,16 @@ def test_control_law_stays_within_the_isp_bounds_and_opposes_lambda_v(lam_m):
             assert isp == pytest.approx(min(max(free, cfg.isp_min_s), cfg.isp_max_s))
 
 
+# A tenth of the paper's disturbance (its t_f is the paper's) and 25 SLSQP iterations, solved
+# once for the tests below, started early on a spare core (prefetch.py).
+SMALL = example_problem(pos_m=10.0, vel_mps=0.01)
+PREFETCH = {"small": [(solve_low_thrust, (SMALL, 25))]}
+
+
 @pytest.fixture(scope="module")
-def small():
-    # A tenth of the paper's disturbance (its t_f is the paper's) and 25 SLSQP iterations.
-    p = example_problem(pos_m=10.0, vel_mps=0.01)
-    return p, solve_low_thrust(p, maxiter=25)
+def small(request):
+    (solution,) = prefetch.results(request)
+    return SMALL, solution
 
 
 @pytest.mark.slow
