@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import prefetch
 import pytest
 
 from formation_guidance.constants import MU_EARTH
@@ -437,33 +438,61 @@ def test_status_says_converged_after_the_dwell_and_controlling_when_errors_leave
     assert step.message == "lyapunov: controlling"
 
 
+# The three closed-loop flights below, flown once each, started early on a spare core
+# (prefetch.py): the ISS-like ATO 300 m -> PCO 150 m, PCO 500 -> 1000 m at e = 0.1, and
+# mean_oe_feedback on Basilisk's 1 km -> 2 km case.
+_ISS = _iss_scenario(
+    "lyapunov", {"type": "ato", "separation_m": 300}, {"type": "pco", "radius_m": 150}
+)
+_E01 = _iss_scenario(
+    "lyapunov", {"type": "pco", "radius_m": 500}, {"type": "pco", "radius_m": 1000}, 0.1, 7.8e6
+)
+_BASILISK = load_scenario("sengupta_lowe_pco1000_pco2000_a0_j2j6")
+PREFETCH = {
+    "iss_flight": [(fly_continuous, (_ISS,))],
+    "e01_flight": [(fly_continuous, (_E01,))],
+    "basilisk_flight": [(fly_continuous, (_BASILISK, None, None, "mean_oe_feedback"))],
+}
+
+
+@pytest.fixture(scope="module")
+def iss_flight(request):
+    (run,) = prefetch.results(request)
+    return run
+
+
+@pytest.fixture(scope="module")
+def e01_flight(request):
+    (run,) = prefetch.results(request)
+    return run
+
+
+@pytest.fixture(scope="module")
+def basilisk_flight(request):
+    (run,) = prefetch.results(request)
+    return run
+
+
 @pytest.mark.slow
-def test_lyapunov_ato300_to_pco150_iss_converges_below_1m_in_3_orbits():
+def test_lyapunov_ato300_to_pco150_iss_converges_below_1m_in_3_orbits(iss_flight):
     """Issue 10 target: ISS-like orbit, 2e-3 m/s^2, J2-J6 truth, offline closed loop."""
-    sc = _iss_scenario(
-        "lyapunov", {"type": "ato", "separation_m": 300}, {"type": "pco", "radius_m": 150}
-    )
-    run = fly_continuous(sc)
+    sc, run = _ISS, iss_flight
     assert run.series("pos_err_m")[-1] < 1.0
     assert run.series("within_tol_s")[-1] > 0.5 * sc.period_s
     assert not any(v.get("saturated") for v in run.values)
 
 
 @pytest.mark.slow
-def test_lyapunov_converges_at_e_0_1():
-    sc = _iss_scenario(
-        "lyapunov", {"type": "pco", "radius_m": 500}, {"type": "pco", "radius_m": 1000}, 0.1, 7.8e6
-    )
-    run = fly_continuous(sc)
+def test_lyapunov_converges_at_e_0_1(e01_flight):
+    run = e01_flight
     assert run.series("pos_err_m")[-1] < 1.0
 
 
 @pytest.mark.slow
-def test_mean_oe_feedback_matches_basilisk_on_the_1km_to_2km_case():
+def test_mean_oe_feedback_matches_basilisk_on_the_1km_to_2km_case(basilisk_flight):
     """Basilisk's meanOEFeedback on this case (issue 10): mean-element errors ~1e-6 after 3
     orbits for 1.60 m/s."""
-    sc = load_scenario("sengupta_lowe_pco1000_pco2000_a0_j2j6")
-    run = fly_continuous(sc, method="mean_oe_feedback")
+    run = basilisk_flight
     last = run.values[-1]
     errs = [abs(last[k]) for k in ("da_rel", "dP1", "dP2", "dQ1", "dQ2", "dl")]
     assert max(errs) < 3e-6, errs

@@ -7,6 +7,7 @@ import copy
 import json
 
 import numpy as np
+import prefetch
 import pytest
 import yaml
 
@@ -31,10 +32,15 @@ def _with_keep_out(keep_out: float) -> dict:
     return data
 
 
+# Planned once for the tests below, started early on a spare core (prefetch.py).
+_FEASIBLE_SC = load_scenario(FEASIBLE)
+PREFETCH = {"feasible": [(plan_scenario, (_FEASIBLE_SC,))]}
+
+
 @pytest.fixture(scope="module")
-def feasible():
-    sc = load_scenario(FEASIBLE)
-    return sc, plan_scenario(sc)
+def feasible(request):
+    (plans,) = prefetch.results(request)
+    return _FEASIBLE_SC, plans
 
 
 def test_the_issue_two_deputy_case_plans_within_tolerances() -> None:
