@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -45,39 +46,66 @@ def _one_line_exit_2(p: subprocess.CompletedProcess, *expected: str) -> None:
         assert text in err, (text, err)
 
 
-@pytest.mark.parametrize("exe", sorted(EXECUTABLES))
-@pytest.mark.parametrize("case", ["type", "missing", "malformed", "unknown"])
-def test_bad_parameters_give_one_line_and_exit_2(exe: str, case: str, tmp_path: Path) -> None:
+CASES = ["type", "missing", "malformed", "unknown"]
+OUT_OF_RANGE = [
+    ("formation_sim.sim_node", ["-p", "hold_timeout_s:=-5.0"], "hold_timeout_s"),
+    ("formation_sim.sim_node", ["-p", "t_end_s:=.nan"], "t_end_s"),
+    ("formation_guidance.guidance_node", ["-p", "stale_after_s:=-5.0"], "stale_after_s"),
+    # control_period_s belongs to the continuous methods, not to stm_corrected
+    (
+        "formation_guidance.guidance_node",
+        ["-p", "method:=stm_corrected", "-p", "control_period_s:=10.0"],
+        "unknown parameter control_period_s",
+    ),
+    ("msgs_py.recorder_node", ["-p", "bag:=/proc/no/such/bag"], "cannot be written"),
+]
+SIDE_BY_SIDE = 4  # processes at a time
+
+
+def _bad_parameter(exe: str, case: str, tmp: Path) -> tuple[str, list[str], list[str]]:
+    """(module, its --ros-args, what its one error line must name) of one case."""
     module, number, needed = EXECUTABLES[exe]
     if case == "type":
         args, expected = ["-p", f"{number}:=ten"], [number, "'ten'"]
     elif case == "missing":
-        args, expected = ["--params-file", str(tmp_path / "absent.yaml")], ["absent.yaml"]
+        args, expected = ["--params-file", str(tmp / "absent.yaml")], ["absent.yaml"]
     elif case == "malformed":
-        bad = tmp_path / "bad.yaml"
+        bad = tmp / "bad.yaml"
         bad.write_text("formation_sim:\n  ros__parameters: [\n")
         args, expected = ["--params-file", str(bad)], ["bad.yaml", "not YAML"]
     else:
         args, expected = ["-p", "stepp_s:=10.0"], ["unknown parameter stepp_s"]
-    _one_line_exit_2(_run(module, *needed, *args, cwd=tmp_path), *expected)
+    return module, [*needed, *args], expected
 
 
-@pytest.mark.parametrize(
-    ("module", "args", "expected"),
-    [
-        ("formation_sim.sim_node", ["-p", "hold_timeout_s:=-5.0"], "hold_timeout_s"),
-        ("formation_sim.sim_node", ["-p", "t_end_s:=.nan"], "t_end_s"),
-        ("formation_guidance.guidance_node", ["-p", "stale_after_s:=-5.0"], "stale_after_s"),
-        # control_period_s belongs to the continuous methods, not to stm_corrected
-        (
-            "formation_guidance.guidance_node",
-            ["-p", "method:=stm_corrected", "-p", "control_period_s:=10.0"],
-            "unknown parameter control_period_s",
-        ),
-        ("msgs_py.recorder_node", ["-p", "bag:=/proc/no/such/bag"], "cannot be written"),
-    ],
-)
-def test_out_of_range_and_other_mode_values_are_refused(
-    module: str, args: list[str], expected: str, tmp_path: Path
-) -> None:
-    _one_line_exit_2(_run(module, *args, cwd=tmp_path), expected)
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> dict[object, tuple[subprocess.CompletedProcess, list[str]]]:
+    """Every case below run once, SIDE_BY_SIDE processes at a time: each is an executable
+    started on its own, sharing nothing with the others, so only the wall time changes."""
+    jobs = {}
+    for exe in sorted(EXECUTABLES):
+        for case in CASES:
+            tmp = tmp_path_factory.mktemp(f"{exe}-{case}")
+            module, args, expected = _bad_parameter(exe, case, tmp)
+            jobs[(exe, case)] = (module, args, tmp, expected)
+    for k, (module, args, expected) in enumerate(OUT_OF_RANGE):
+        jobs[k] = (module, args, tmp_path_factory.mktemp(f"range{k}"), [expected])
+    with ThreadPoolExecutor(SIDE_BY_SIDE) as pool:
+        futures = {
+            key: pool.submit(_run, module, *args, cwd=tmp)
+            for key, (module, args, tmp, _) in jobs.items()
+        }
+        return {key: (f.result(), jobs[key][3]) for key, f in futures.items()}
+
+
+@pytest.mark.parametrize("exe", sorted(EXECUTABLES))
+@pytest.mark.parametrize("case", CASES)
+def test_bad_parameters_give_one_line_and_exit_2(exe: str, case: str, runs) -> None:
+    proc, expected = runs[(exe, case)]
+    _one_line_exit_2(proc, *expected)
+
+
+@pytest.mark.parametrize("k", range(len(OUT_OF_RANGE)), ids=[a[-1] for _, a, _ in OUT_OF_RANGE])
+def test_out_of_range_and_other_mode_values_are_refused(k: int, runs) -> None:
+    proc, expected = runs[k]
+    _one_line_exit_2(proc, *expected)
