@@ -77,27 +77,41 @@ def test_guidance_from_params_file_alone_completes_within_tolerances(tmp_path) -
         assert abs(float(v[f"vel_err_{c}_mps"])) <= 0.1
 
 
-@pytest.mark.parametrize(
-    ("params", "named"),
-    [
-        ({"target_type": "lvlh"}, "parameter target_type"),
-        ({"periods": -1.0}, "parameter periods"),
-        ({"target_type": "pco", "target_radius_m": -1.0}, "parameter target_radius_m"),
-        ({"accel_max_mps2": "fast"}, "parameter accel_max_mps2"),
-        ({"gravity_zonals": [2, 9]}, "parameter gravity_zonals"),
-        ({"method": "warp"}, "parameter method"),
-    ],
-)
-def test_a_bad_parameter_exits_2_naming_it(tmp_path, params, named) -> None:
-    proc = start_test_node(
-        "guidance",
-        "formation_guidance.guidance_node",
-        params,
-        log_dir=tmp_path,
-        params_file=PARAMS_FILE,
-    )
+BAD = [
+    ({"target_type": "lvlh"}, "parameter target_type"),
+    ({"periods": -1.0}, "parameter periods"),
+    ({"target_type": "pco", "target_radius_m": -1.0}, "parameter target_radius_m"),
+    ({"accel_max_mps2": "fast"}, "parameter accel_max_mps2"),
+    ({"gravity_zonals": [2, 9]}, "parameter gravity_zonals"),
+    ({"method": "warp"}, "parameter method"),
+]
+
+
+@pytest.fixture(scope="module")
+def bad_runs(tmp_path_factory) -> list:
+    """One guidance process per BAD case, all started at once (each exits at its parameter
+    check, sharing nothing with the others), each waited for up to 30 s."""
+    procs = [
+        start_test_node(
+            "guidance",
+            "formation_guidance.guidance_node",
+            params,
+            log_dir=tmp_path_factory.mktemp(f"bad{k}"),
+            params_file=PARAMS_FILE,
+        )
+        for k, (params, _) in enumerate(BAD)
+    ]
     try:
-        assert proc.wait(30) == 2, proc.log_tail()
+        for proc in procs:
+            proc.wait(30)  # one still running fails its test below, with its log
     finally:
-        stop_process(proc)
+        for proc in procs:
+            stop_process(proc)
+    return procs
+
+
+@pytest.mark.parametrize("k", range(len(BAD)), ids=[named for _, named in BAD])
+def test_a_bad_parameter_exits_2_naming_it(k: int, bad_runs) -> None:
+    proc, named = bad_runs[k], BAD[k][1]
+    assert proc.returncode == 2, proc.log_tail()
     assert named in proc.last_error_line(), proc.log_tail()
