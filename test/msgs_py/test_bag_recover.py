@@ -6,12 +6,14 @@ metadata.yaml) of the rest, which the independent readers (mcap_ros2 and rosbags
 from __future__ import annotations
 
 import math
+import shutil
 import signal
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -38,9 +40,11 @@ WRITER = textwrap.dedent(
 )
 
 
-def _killed_bag(tmp_path: Path) -> tuple[Path, int]:
-    """A bag whose writer was SIGKILLed after N messages; (bag, size of one message)."""
-    bag = tmp_path / "killed"
+@pytest.fixture(scope="module")
+def killed(tmp_path_factory) -> tuple[Path, int]:
+    """A bag whose writer was SIGKILLed after N messages; (bag, size of one message). Made
+    once for the tests below, which only read it (each writes its recovery elsewhere)."""
+    bag = tmp_path_factory.mktemp("killed") / "killed"
     p = subprocess.Popen(
         [sys.executable, "-c", WRITER, str(bag)], stdout=subprocess.PIPE, text=True, cwd=REPO
     )
@@ -56,8 +60,8 @@ def _killed_bag(tmp_path: Path) -> tuple[Path, int]:
     return bag, len(serialize_message(convert.clock_from_seconds(1.0)))
 
 
-def test_sigkilled_writer_loses_at_most_one_chunk_and_recovers(tmp_path: Path) -> None:
-    bag, size = _killed_bag(tmp_path)
+def test_sigkilled_writer_loses_at_most_one_chunk_and_recovers(killed, tmp_path: Path) -> None:
+    bag, size = killed
     assert not (bag / "metadata.yaml").exists()
     assert not bag_check.check_bag(bag).ok  # no footer, no summary: refused as it is
     out = tmp_path / "recovered"
@@ -78,27 +82,35 @@ def test_sigkilled_writer_loses_at_most_one_chunk_and_recovers(tmp_path: Path) -
     assert "recovered from" in bag_tools.recovery_note(out)
 
 
-def test_cli_recover_and_check_say_how_much_was_recovered(tmp_path: Path) -> None:
-    bag, _ = _killed_bag(tmp_path)
+def test_cli_recover_and_check_say_how_much_was_recovered(killed, tmp_path: Path) -> None:
+    bag = tmp_path / "killed"
+    shutil.copytree(killed[0], bag)  # `bag recover` writes beside its input: a copy of our own
 
-    def formation(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(
+    def formation(*args: str) -> subprocess.Popen:
+        return subprocess.Popen(
             [sys.executable, "-m", "formation_guidance.cli", "bag", *args],
-            capture_output=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
             text=True,
-            timeout=60,
             cwd=REPO,
         )
 
-    assert formation("info", str(bag)).returncode == 2
-    p = formation("recover", str(bag))
+    def done(p: subprocess.Popen) -> subprocess.CompletedProcess:
+        out, err = p.communicate(timeout=60)
+        return subprocess.CompletedProcess(p.args, p.returncode, out, err)
+
+    # Two at a time where neither needs the other's output.
+    info, recover = formation("info", str(bag)), formation("recover", str(bag))
+    assert done(info).returncode == 2
+    p = done(recover)
     assert p.returncode == 0, p.stderr
     assert "recovered" in p.stdout and "bytes lost" in p.stdout
     out = tmp_path / "killed_recovered"
-    p = formation("check", str(out))
+    check, info = formation("check", str(out)), formation("info", str(out))
+    p = done(check)
     assert p.returncode == 0, p.stderr
     assert "recovered from" in p.stdout and "bytes lost" in p.stdout
-    assert formation("info", str(out)).returncode == 0
+    assert done(info).returncode == 0
 
 
 def test_whole_bag_recovers_every_message(tmp_path: Path) -> None:
