@@ -34,7 +34,17 @@ def _with_keep_out(keep_out: float) -> dict:
 
 # Planned once for the tests below, started early on a spare core (prefetch.py).
 _FEASIBLE_SC = load_scenario(FEASIBLE)
-PREFETCH = {"feasible": [(plan_scenario, (_FEASIBLE_SC,))]}
+_ISSUE_SC = load_scenario(ISSUE_CASE)
+PREFETCH = {
+    "feasible": [(plan_scenario, (_FEASIBLE_SC,))],
+    "issue_plans": [(plan_scenario, (_ISSUE_SC,))],
+}
+
+
+@pytest.fixture(scope="module")
+def issue_plans(request):
+    (plans,) = prefetch.results(request)
+    return plans
 
 
 @pytest.fixture(scope="module")
@@ -43,10 +53,9 @@ def feasible(request):
     return _FEASIBLE_SC, plans
 
 
-def test_the_issue_two_deputy_case_plans_within_tolerances() -> None:
+def test_the_issue_two_deputy_case_plans_within_tolerances(issue_plans) -> None:
     """Two deputies 200 m -> 400 m PCO in one orbit at 1e-3 m/s^2 (issue 10); re-flown."""
-    sc = load_scenario(ISSUE_CASE)
-    plans = plan_scenario(sc)
+    sc, plans = _ISSUE_SC, issue_plans
     result = simulate_scenario(sc, plans)
     for name, err in result["errors_vs_target"].items():
         assert max(map(abs, err["pos_err_m"])) <= sc.maneuver.pos_tol_m, name
