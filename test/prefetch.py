@@ -40,7 +40,7 @@ def start(session: pytest.Session) -> None:
         for name in getattr(item, "fixturenames", ()) if table else ():
             if name in table:
                 wanted.setdefault((module.__name__, name), table[name])
-    workers = _workers()
+    workers = 0 if session.config.option.collectonly else _workers()
     pool = None
     if wanted and workers:
         # Spawned, not forked: this process may hold DDS and BLAS threads.
