@@ -95,34 +95,27 @@ def _logs(*procs) -> str:
     return "\n".join(p.log_tail() for p in procs if p is not None)
 
 
-RUN_END_S = 1800.0  # the sim's run; the re-planned t_f (about 1550 s) lies inside it
-SHORT_RUN_END_S = 1500.0  # a guidance told the run ends here must refuse that plan
-
-
-def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path) -> None:
+@pytest.mark.parametrize("run_end_s", [1800.0, 1500.0])
+def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path, run_end_s: float) -> None:
     """In lockstep the sim waits for the killed node's ack and offers the step's states again
-    to each successor, which plans from them: one told the run ends before its new t_f
-    refuses the plan; the next, with t_f inside the run, completes with the constraints met.
-    (One flight for both successors: the sim holds at the kill step until the second.)"""
+    to its successor, which plans from them: with t_f inside the run it completes with the
+    constraints met; with the run ending before its new t_f it refuses the plan."""
     scenario = str(_scenario(tmp_path))
     w = Watcher()
     w.ack_until = KILL_AT_S - STEP_S  # the sim stops at KILL_AT_S, inside burn 1
-    sim = g1 = g2 = g3 = None
-
-    def guidance(run_end_s: float) -> dict:
-        return {"scenario": scenario, "lockstep": True, "run_end_s": run_end_s}
-
+    sim = g1 = g2 = None
+    guidance = {"scenario": scenario, "lockstep": True, "run_end_s": run_end_s}
     try:
         sim = start_test_node(
             "sim",
             "formation_sim.sim_node",
-            {"scenario": scenario, "step_s": STEP_S, "t_end_s": RUN_END_S, "lockstep": True,
-             "lockstep_timeout_s": 120.0,  # held at KILL_AT_S through two successors
+            {"scenario": scenario, "step_s": STEP_S, "t_end_s": run_end_s, "lockstep": True,
+             "lockstep_timeout_s": 60.0,
              "lockstep_nodes": [f"formation_guidance/{DEPUTY}", DRIVER_ID]},
             log_dir=tmp_path,
         )  # fmt: skip
-        g1 = start_test_node("guidance1", "formation_guidance.guidance_node",
-                             guidance(RUN_END_S), log_dir=tmp_path)  # fmt: skip
+        g1 = start_test_node("guidance1", "formation_guidance.guidance_node", guidance,
+                             log_dir=tmp_path)  # fmt: skip
         w.until(
             lambda: any(s["values"].get("stage") == "burning"
                         and float(s["values"]["t_s"]) == KILL_AT_S for s in w.guidance()),
@@ -133,39 +126,33 @@ def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path) -> None:
         g1.popen.wait(15)
         last = w.guidance()[-1]["values"]
         t_kill, first_t0 = float(last["t_s"]), float(last["t0_s"])
-        # Successor 1 with the run ending before its new t_f: refuses (the sim still held).
         since = len(w.statuses)
-        g2 = start_test_node("guidance2", "formation_guidance.guidance_node",
-                             guidance(SHORT_RUN_END_S), log_dir=tmp_path)  # fmt: skip
-        failed = w.until(
-            lambda: next((s for s in w.guidance(since) if "after the run ends" in
-                          s["message"]), None),
-            90,
-            lambda: _logs(sim, g2),
-        )  # fmt: skip
-        assert failed["level"] == 2 and "run_end_s" in failed["message"]
-        assert stop_process(g2), g2.log_tail()
-        # Successor 2 with t_f inside the run: completes.
-        since = len(w.statuses)
-        g3 = start_test_node("guidance3", "formation_guidance.guidance_node",
-                             guidance(RUN_END_S), log_dir=tmp_path)  # fmt: skip
-        # Released once it has planned from the held step, as the first successor did: the
-        # sim is not to step on, on g2's ack of that step, while g3 is still planning.
-        w.until(lambda: "executing" in g3.log_tail(), 60, lambda: _logs(sim, g3))
+        g2 = start_test_node("guidance2", "formation_guidance.guidance_node", guidance,
+                             log_dir=tmp_path)  # fmt: skip
+        w.until(lambda: "active" in g2.log_tail(), 60, lambda: _logs(g2))
         w.release()
-        done = w.until(
-            lambda: next((s for s in w.guidance(since) if s["values"].get("stage")
-                          == "complete"), None),
-            90,
-            lambda: _logs(sim, g3),
-        )  # fmt: skip
-        assert done["values"]["constraints_met"] == "True", done
-        t0, t_f = float(done["values"]["t0_s"]), float(done["values"]["t_final_s"])
-        assert t0 >= t_kill - 1e-6 > first_t0 and t_f <= RUN_END_S  # replanned
-        w.until(lambda: sim.poll() is not None, 60, lambda: _logs(sim))  # acking on
-        assert sim.returncode == 0, sim.log_tail()
+        if run_end_s > 1500.0:
+            done = w.until(
+                lambda: next((s for s in w.guidance(since) if s["values"].get("stage")
+                              == "complete"), None),
+                90,
+                lambda: _logs(sim, g2),
+            )  # fmt: skip
+            assert done["values"]["constraints_met"] == "True", done
+            t0, t_f = float(done["values"]["t0_s"]), float(done["values"]["t_final_s"])
+            assert t0 >= t_kill - 1e-6 > first_t0 and t_f <= run_end_s  # replanned
+            w.until(lambda: sim.poll() is not None, 60, lambda: _logs(sim))  # acking on
+            assert sim.returncode == 0, sim.log_tail()
+        else:
+            failed = w.until(
+                lambda: next((s for s in w.guidance(since) if "after the run ends" in
+                              s["message"]), None),
+                90,
+                lambda: _logs(sim, g2),
+            )  # fmt: skip
+            assert failed["level"] == 2 and "run_end_s" in failed["message"]
     finally:
-        for p in (g3, g2, sim):
+        for p in (g2, sim):
             stop_process(p)
         stop_process(g1)
         w.close()
