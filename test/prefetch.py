@@ -32,7 +32,7 @@ def _workers() -> int:
 
 
 def start(session: pytest.Session) -> None:
-    """Submit the jobs of every PREFETCH fixture a selected test uses, in test order."""
+    """Submit the jobs of every PREFETCH fixture a selected test uses."""
     wanted: dict[tuple[str, str], list] = {}
     for item in session.items:
         module = getattr(item, "module", None)
@@ -46,9 +46,12 @@ def start(session: pytest.Session) -> None:
         # Spawned, not forked: this process may hold DDS and BLAS threads.
         pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
     session.config.stash[_POOL] = pool
-    session.config.stash[_FUTURES] = {
-        key: [pool.submit(fn, *args) for fn, args in jobs] for key, jobs in wanted.items()
-    } if pool else {}  # fmt: skip
+    futures: dict[tuple[str, str], list[Future]] = {}
+    # Single jobs first (in test order): their fixture can only wait for them, while that of
+    # a list computes here whatever no worker has begun.
+    for key, jobs in sorted(wanted.items(), key=lambda kv: len(kv[1]) > 1):
+        futures[key] = [pool.submit(fn, *args) for fn, args in jobs] if pool else []
+    session.config.stash[_FUTURES] = futures if pool else {}
 
 
 def stop(session: pytest.Session) -> None:
