@@ -33,8 +33,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
-from scipy.optimize import minimize
 
 from formation_guidance.errors import PlanningError
 from formation_guidance.gauss import dcm_rtn_eci, gauss_matrix_classical
@@ -127,6 +125,8 @@ class LowThrustProblem:
 
     def fly(self, lam0: NDArray, tf_s: float, dense: bool = False):
         """Integrate state and costates from t0 (= 0) to tf_s; solve_ivp's result."""
+        from scipy.integrate import solve_ivp  # deferred: 0.4 s to import (issue 14)
+
         y0 = np.concatenate([self.chief0, self.deputy0, [self.config.mass_kg], lam0])
         return solve_ivp(
             _rhs(self.config, self.model),
@@ -208,6 +208,8 @@ def _coast_with_adjoint(problem: LowThrustProblem, t_max_s: float):
         G = _gravity_gradient(r, g)
         dpsi = np.vstack([-G.T @ psi[3:], -psi[:3]])
         return np.concatenate([vc, acc[0], v, acc[1], dpsi.ravel()])
+
+    from scipy.integrate import solve_ivp  # deferred: 0.4 s to import (issue 14)
 
     y0 = np.concatenate([problem.chief0, problem.deputy0, np.eye(6).ravel()])
     return solve_ivp(f, (0.0, t_max_s), y0, method="DOP853", rtol=1e-10, atol=1e-9,
@@ -295,6 +297,8 @@ def solve_low_thrust(problem: LowThrustProblem, maxiter: int = 40) -> LowThrustS
     """Direct shooting on (lambda_r0, lambda_v0, lambda_m0, t_f) by SLSQP (Vadali 1999: NPOPT):
     minimise -m(t_f) subject to the six mean-element conditions and lambda_m(t_f) = -1.
     PlanningError when the constraints are not met."""
+    from scipy.optimize import minimize  # deferred: heavy import, only for this method
+
     t_start = time.perf_counter()
     lam0, T = _guess(problem)
     m0 = problem.config.mass_kg

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize_scalar
 
 from formation_guidance.gravity import GravityModel
 from formation_guidance.propagator import Burn, IntegratorSettings, propagate
@@ -52,6 +51,8 @@ def _hermite(p0, v0, p1, v1, h: float, s: float) -> NDArray:
 
 def _closest(t: NDArray, rel: NDArray) -> tuple[float, float]:
     """(distance, time) of the minimum of |rel| given relative states rel (K, 6) at t (K,)."""
+    from scipy.optimize import minimize_scalar  # deferred: 0.2 s to import (issue 14)
+
     d = np.linalg.norm(rel[:, :3], axis=1)
     k = int(np.argmin(d))
     best = (float(d[k]), float(t[k]))

@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize
 
 from formation_guidance.constants import MU_EARTH, R_EARTH
 from formation_guidance.elements import OrbitalElements
@@ -195,6 +194,8 @@ def solve_multi_impulse(
 ) -> MultiImpulseSolution:
     """Vadali 1999 multi-impulse problem by SLSQP from ``starts`` starts (fixed seed): the
     cheapest start that meets the terminal constraints. PlanningError when none does."""
+    from scipy.optimize import minimize  # deferred: heavy import, only for this method
+
     t_start = time.perf_counter()
     rng = np.random.default_rng(seed)
     n = problem.n_impulses

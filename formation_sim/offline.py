@@ -19,7 +19,6 @@ from formation_guidance.frames import relative_state
 from formation_guidance.planning import PLAN_INTEGRATOR, Plan
 from formation_guidance.propagator import IntegratorSettings, propagate
 from formation_guidance.scenario import Scenario
-from formation_sim.closed_loop import fly_continuous
 
 
 def simulate_scenario(
@@ -71,6 +70,9 @@ def simulate_scenario(
 def _fly_continuous(scenario: Scenario, method: str) -> dict[str, Any]:
     """Each guided deputy closed loop (fly_continuous); errors against the desired motion
     the executive tracks (its target, propagated in the truth model), as the demo judges."""
+    # Deferred: the continuous executives' modules are not needed to coast or fly burns.
+    from formation_sim.closed_loop import fly_continuous
+
     guided = [d for d in scenario.deputies if d.target is not None]
     runs = {d.name: fly_continuous(scenario, d.name, method=method) for d in guided}
     first = next(iter(runs.values()))
