@@ -1,17 +1,20 @@
 """Coast benchmark: a 20-orbit two-spacecraft J2-J6 coast (benchmarks/coast20_j2j6.yaml).
 
-Prints (issue 14 item 5):
+Prints (issue 14 item 5), each figure against its target:
 - in-process: median wall time of the propagation (``propagate``) for the numpy DOP853 at
-  the plan tolerance (what ``formation simulate`` flies by default) and for the compiled
-  Taylor kernel (heyoka, extra ``fast``; what ``formation simulate --integrator taylor``
-  flies), each with its final position difference from a tight reference (this module's
-  DOP853 in extended precision, rtol 1e-17, or scipy DOP853 at rtol 1e-13 with
-  ``--quick-reference``);
+  the plan tolerance (the reference path, what flies plans) and for the compiled Taylor
+  kernel (heyoka, extra ``fast``; what ``formation simulate`` flies for a coast by default,
+  ``--integrator auto``), each with its final position difference from a tight reference
+  (this module's DOP853 in extended precision, rtol 1e-17, or scipy DOP853 at rtol 1e-13
+  with ``--quick-reference``); target <= 20 ms within 1 mm;
 - whole process: median wall time and CPU time (user + sys of the child) of
-  ``formation simulate`` as a subprocess (several runs), for both integrators, and the ratio
-  to Basilisk's RK4 at 1 s on the same run (4.5 s measured on this machine, issue 14;
-  Basilisk is not installed here, so that figure is quoted, not re-measured). The load
-  average is printed: on a loaded machine wall times stretch, CPU times much less.
+  ``formation simulate`` as a subprocess (several runs), for every ``--integrator`` choice,
+  and the ratio to Basilisk's RK4 at 1 s on the same run (4.5 s measured on this machine,
+  issue 14; Basilisk is not installed here, so that figure is quoted, not re-measured);
+  targets 7x (<= 0.64 s) and 15x (<= 0.30 s). Where the environment sets
+  PYTHONDONTWRITEBYTECODE (this workplace does) each choice is also run with a bytecode
+  cache, as an installed package has. The load average is printed: on a loaded machine
+  wall times stretch, CPU times much less.
 
 Run: ``.venv/bin/python benchmarks/bench_coast.py [--runs 7]``. Timings on a shared machine
 are noisy: compare ratios and medians.
@@ -25,6 +28,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -44,6 +48,8 @@ from formation_guidance.taylor_kernel import available as taylor_available
 SCENARIO = Path(__file__).with_name("coast20_j2j6.yaml")
 BASILISK_RK4_1S_S = 4.5  # issue 14: Basilisk RK4 at 1 s, same run, this machine
 TAYLOR = IntegratorSettings("taylor", rtol=1e-15)
+TARGET_INPROCESS_S = 0.020  # issue 14: in-process coast
+TARGET_DR_M = 1e-3  # issue 14: agreement with a tight reference
 
 
 def main() -> None:
@@ -71,40 +77,76 @@ def main() -> None:
     else:
         print("heyoka not installed (extra 'fast'): Taylor kernel skipped")
     print("\nin-process propagation (median of runs):")
-    for label, settings, _ in cases:
+    for label, settings, name in cases:
         runs = args.runs if settings.method == "taylor" else max(3, args.runs // 2)
         wall, traj = median_time(lambda s=settings: propagate(y0, 0.0, t1, g, (), s), runs)
         err = float(np.abs(traj.final[:, :3] - ref[:, :3]).max())
-        print(f"  {label:44s} {wall * 1e3:9.2f} ms   |dr| vs reference {err:.2e} m")
-    print(
-        f"\nwhole process, `formation simulate` (median of runs; load {os.getloadavg()[0]:.1f}):"
-    )
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+        ok = wall <= TARGET_INPROCESS_S and err <= TARGET_DR_M
+        verdict = f"[{_verdict(ok)}]" if name == "taylor" else "(reference path)"
+        print(f"  {label:44s} {wall * 1e3:9.2f} ms   |dr| vs reference {err:.2e} m   {verdict}")
+    print(f"  target: <= {TARGET_INPROCESS_S * 1e3:.0f} ms, |dr| <= {TARGET_DR_M * 1e3:.0f} mm")
+    _whole_process(args.runs)
 
-    def child(cmd: list[str]) -> tuple[float, float]:
+
+def _whole_process(n_runs: int) -> None:
+    """`formation simulate` as a subprocess, every --integrator choice; the first line per
+    choice runs in this environment as it is, the second (when this environment sets
+    PYTHONDONTWRITEBYTECODE, so that every module of the package is compiled from source at
+    every start) with a bytecode cache as an installed package has (pip writes one), kept
+    in a temporary PYTHONPYCACHEPREFIX so the source tree stays clean."""
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    envs = [("as run here", env)]
+    tmp = tempfile.TemporaryDirectory(prefix="bench_coast_pyc_")
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        cached = {k: v for k, v in env.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        envs.append(("bytecode cached", {**cached, "PYTHONPYCACHEPREFIX": tmp.name}))
+    print(
+        f"\nwhole process, `formation simulate {SCENARIO.relative_to(root)}` "
+        f"(median of {n_runs} runs; load {os.getloadavg()[0]:.1f}); targets: "
+        f"<= {BASILISK_RK4_1S_S / 7:.2f} s (7x Basilisk's RK4 at 1 s, {BASILISK_RK4_1S_S} s), "
+        f"<= {BASILISK_RK4_1S_S / 15:.2f} s (15x):"
+    )
+
+    def child(cmd: list[str], child_env: dict[str, str]) -> tuple[float, float]:
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.perf_counter()
-        subprocess.run(cmd, env=env, check=True, capture_output=True)
+        subprocess.run(cmd, env=child_env, check=True, capture_output=True)
         wall = time.perf_counter() - t
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
         return wall, cpu
 
-    for _label, _, name in cases:
+    choices = ["auto", "dop853"] + (["taylor"] if taylor_available() else [])
+    for name in choices:
         cmd = [sys.executable, "-m", "formation_guidance.cli", "simulate", str(SCENARIO)]
-        cmd += ["-o", os.devnull, "--integrator", name]
-        child(cmd)  # warm the file cache
-        runs = [child(cmd) for _ in range(args.runs)]
+        cmd += ["-o", os.devnull] + ([] if name == "auto" else ["--integrator", name])
+        flag = "(default)" if name == "auto" else f"--integrator {name}"
+        for label, child_env in envs:
+            child(cmd, child_env)  # warm the file cache (and the bytecode cache)
+            runs = [child(cmd, child_env) for _ in range(n_runs)]
+            wall = statistics.median(r[0] for r in runs)
+            cpu = statistics.median(r[1] for r in runs)
+            print(
+                f"  {flag:20s} {label:15s} wall {wall:6.3f} s = "
+                f"{BASILISK_RK4_1S_S / wall:5.1f}x faster than Basilisk "
+                f"[7x {_verdict(wall <= BASILISK_RK4_1S_S / 7)}, "
+                f"15x {_verdict(wall <= BASILISK_RK4_1S_S / 15)}]   "
+                f"CPU {cpu:6.3f} s ({BASILISK_RK4_1S_S / cpu:5.1f}x)"
+            )
+    floor = [("python + numpy", "import numpy")]
+    if taylor_available():
+        floor.append(("python + numpy + heyoka", "import numpy, heyoka"))
+    for label, code in floor:
+        runs = [child([sys.executable, "-c", code], env) for _ in range(n_runs)]
         wall = statistics.median(r[0] for r in runs)
         cpu = statistics.median(r[1] for r in runs)
-        print(
-            f"  --integrator {name:8s} wall {wall:6.3f} s "
-            f"({BASILISK_RK4_1S_S / wall:5.1f}x faster "
-            f"than Basilisk RK4 1 s, {BASILISK_RK4_1S_S} s), CPU {cpu:6.3f} s "
-            f"({BASILISK_RK4_1S_S / cpu:5.1f}x)"
-        )
-    wall, cpu = child([sys.executable, "-c", "import numpy"])
-    print(f"  (python + numpy start-up alone: wall {wall:.3f} s, CPU {cpu:.3f} s)")
+        print(f"  (start-up of {label} alone: wall {wall:.3f} s, CPU {cpu:.3f} s)")
+    tmp.cleanup()
+
+
+def _verdict(ok: bool) -> str:
+    return "met" if ok else "NOT met"
 
 
 if __name__ == "__main__":

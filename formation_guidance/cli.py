@@ -61,8 +61,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.plan:
         data = json.loads(Path(args.plan).read_text())
         plans = [plan_from_dict(d) for d in data.get("plans", [data])]
-    integrator = None
-    if args.integrator == "taylor":
+    integrator = None  # dop853: the plans' own (PLAN_INTEGRATOR), which reproduces predictions
+    if _simulate_integrator(args.integrator, scenario, plans, args.method) == "taylor":
         from formation_guidance.propagator import IntegratorSettings
 
         integrator = IntegratorSettings("taylor", rtol=1e-15)
@@ -79,6 +79,24 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return 0
+
+
+def _simulate_integrator(choice: str, scenario, plans, method: str | None) -> str:
+    """``--integrator auto``: a coast (no burns flown, so no plan prediction to reproduce) flies
+    the compiled Taylor kernel when heyoka is installed (20 orbits in ms instead of ~0.5 s,
+    1e-6 m from an extended-precision reference: benchmarks/bench_coast.py); burns fly the
+    numpy DOP853 their plans predict with. Otherwise the named integrator."""
+    if choice != "auto":
+        return choice
+    if plans is not None:
+        coast = not any(p.burns for p in plans)
+    else:
+        coast = methods.method(method or scenario.maneuver.method, "method").kind == "coast"
+    if not coast:
+        return "dop853"
+    from formation_guidance.taylor_kernel import available
+
+    return "taylor" if available() else "dop853"
 
 
 def _cmd_elements(args: argparse.Namespace) -> int:
@@ -322,10 +340,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default=None, help="result JSON path (default stdout)")
     p.add_argument(
         "--integrator",
-        default="dop853",
-        choices=("dop853", "taylor"),
-        help="dop853 (default: the plans' own) | taylor (compiled, extra 'fast'; ~100x faster "
-        "on long coasts)",
+        default="auto",
+        choices=("auto", "dop853", "taylor"),
+        help="auto (default: taylor for a coast when heyoka is installed, else dop853) | "
+        "dop853 (the plans' own) | taylor (compiled, extra 'fast'; ~100x faster on long coasts)",
     )
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("elements", help="osculating and Brouwer mean elements of an ECI state")
