@@ -112,6 +112,13 @@ def test_the_command_modules_import_nothing_heavy() -> None:
     assert _run(prelude=IMPORT_ONLY) == set()
 
 
+def test_the_node_shells_import_nothing_heavy_but_ros() -> None:
+    """The demo starts these as processes: the guidance node loads the continuous executives
+    (low_thrust's shooting solver among them) and plans with scipy only when a plan is asked."""
+    nodes = "import formation_guidance.guidance_node, formation_sim.sim_node\n"
+    assert _run(prelude=nodes) <= {"rclpy"}
+
+
 def test_plan_imports_only_what_planning_uses(planned) -> None:
     loaded, _ = planned
     assert loaded <= PLAN_USES, loaded - PLAN_USES
