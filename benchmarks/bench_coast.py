@@ -23,6 +23,7 @@ are noisy: compare ratios and medians.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import statistics
@@ -134,15 +135,49 @@ def _whole_process(n_runs: int) -> None:
                 f"15x {_verdict(wall <= BASILISK_RK4_1S_S / 15)}]   "
                 f"CPU {cpu:6.3f} s ({BASILISK_RK4_1S_S / cpu:5.1f}x)"
             )
-    floor = [("python + numpy", "import numpy")]
     if taylor_available():
-        floor.append(("python + numpy + heyoka", "import numpy, heyoka"))
-    for label, code in floor:
-        runs = [child([sys.executable, "-c", code], env) for _ in range(n_runs)]
-        wall = statistics.median(r[0] for r in runs)
-        cpu = statistics.median(r[1] for r in runs)
-        print(f"  (start-up of {label} alone: wall {wall:.3f} s, CPU {cpu:.3f} s)")
+        label, child_env = envs[-1]
+        phases = [_phases(child_env) for _ in range(n_runs)]
+        start = [child([sys.executable, "-c", "pass"], child_env)[0] for _ in range(n_runs)]
+        parts = [("interpreter", statistics.median(start))]
+        parts += [(k, statistics.median(p[k] for p in phases)) for k in phases[0]]
+        print(f"  where the default run's time goes ({label}, medians, in-process clock):")
+        print("    " + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in parts))
     tmp.cleanup()
+
+
+PHASES = """
+import json, sys, time
+t = [time.perf_counter()]
+import numpy
+t.append(time.perf_counter())
+from formation_guidance import cli
+from formation_guidance.propagator import IntegratorSettings, propagate
+from formation_guidance.scenario import load_scenario
+from formation_sim.offline import simulate_scenario
+t.append(time.perf_counter())
+import heyoka
+t.append(time.perf_counter())
+sc = load_scenario(sys.argv[1])
+t.append(time.perf_counter())
+taylor = IntegratorSettings("taylor", rtol=1e-15)
+propagate(sc.initial_states(), 0.0, 1.0, sc.gravity, (), taylor)
+t.append(time.perf_counter())
+result = simulate_scenario(sc, None, None, taylor)
+t.append(time.perf_counter())
+text = json.dumps(result, indent=2)
+t.append(time.perf_counter())
+names = ["numpy", "package modules", "heyoka", "scenario", "kernel from cache", "coast",
+         "JSON"]
+print(json.dumps({n: b - a for n, a, b in zip(names, t, t[1:])}))
+"""
+
+
+def _phases(env: dict[str, str]) -> dict[str, float]:
+    """Seconds of each phase of a default coast run, timed inside a fresh interpreter."""
+    cmd = [sys.executable, "-c", PHASES, str(SCENARIO)]
+    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
 
 
 def _verdict(ok: bool) -> str:
