@@ -45,6 +45,7 @@ from formation_guidance.propagator import (
 )
 from formation_guidance.scenario import load_scenario
 from formation_guidance.taylor_kernel import available as taylor_available
+from formation_sim.offline import simulate_scenario
 
 SCENARIO = Path(__file__).with_name("coast20_j2j6.yaml")
 BASILISK_RK4_1S_S = 4.5  # issue 14: Basilisk RK4 at 1 s, same run, this machine
@@ -84,6 +85,16 @@ def main() -> None:
         err = float(np.abs(traj.final[:, :3] - ref[:, :3]).max())
         ok = wall <= TARGET_INPROCESS_S and err <= TARGET_DR_M
         verdict = f"[{_verdict(ok)}]" if name == "taylor" else "(reference path)"
+        print(f"  {label:44s} {wall * 1e3:9.2f} ms   |dr| vs reference {err:.2e} m   {verdict}")
+    if taylor_available():
+        # The whole offline flight of `formation simulate` (its default for a coast), kernel
+        # already loaded: propagation, LVLH finals, result dict.
+        wall, res = median_time(lambda: simulate_scenario(sc, None, None, TAYLOR), args.runs)
+        got = np.array([res["final"][n]["r_eci_m"] for n in sc.spacecraft_names])
+        err = float(np.abs(got - ref[:, :3]).max())
+        ok = wall <= TARGET_INPROCESS_S and err <= TARGET_DR_M
+        label = "simulate_scenario, Taylor (the default coast)"
+        verdict = f"[{_verdict(ok)}]"
         print(f"  {label:44s} {wall * 1e3:9.2f} ms   |dr| vs reference {err:.2e} m   {verdict}")
     print(f"  target: <= {TARGET_INPROCESS_S * 1e3:.0f} ms, |dr| <= {TARGET_DR_M * 1e3:.0f} mm")
     _whole_process(args.runs)
