@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_guidance.unit_sphere import relative_euler_parameters
+
 # The Table 5.4 gain names, the keyword arguments of LyapunovGains.from_table.
 GAIN_KEYS = ("c1_sqrt_c2", "c2_n2", "c3_sqrt_2c4", "c4_n2", "c5_n")
 
@@ -165,9 +167,6 @@ class ControlResult:
 def error_euler_parameters(beta, beta_des) -> tuple[float, float, float, float]:
     """Eq. 5.3 (C(dbeta) = C_D C_Ddes^T: the product of Eq. 3.37), sign chosen so that
     dbeta0 >= 0."""
-    # Deferred: scenario.py imports this module for GAIN_KEYS on every load.
-    from formation_guidance.unit_sphere import relative_euler_parameters
-
     e = relative_euler_parameters(beta, beta_des)
     if e[0] < 0:
         return (-e[0], -e[1], -e[2], -e[3])
