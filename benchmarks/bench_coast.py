@@ -14,7 +14,7 @@ Prints (issue 14 item 5), each figure against its target:
   targets 7x (<= 0.64 s) and 15x (<= 0.30 s). Where the environment sets
   PYTHONDONTWRITEBYTECODE (this workplace does) each choice is also run with a bytecode
   cache, as an installed package has. The load average is printed: on a loaded machine
-  wall times stretch, CPU times much less.
+  wall times stretch, CPU times much less (the fastest run is printed beside the median).
 
 Run: ``.venv/bin/python benchmarks/bench_coast.py [--runs 7]``. Timings on a shared machine
 are noisy: compare ratios and medians.
@@ -144,7 +144,8 @@ def _whole_process(n_runs: int) -> None:
                 f"{BASILISK_RK4_1S_S / wall:5.1f}x faster than Basilisk "
                 f"[7x {_verdict(wall <= BASILISK_RK4_1S_S / 7)}, "
                 f"15x {_verdict(wall <= BASILISK_RK4_1S_S / 15)}]   "
-                f"CPU {cpu:6.3f} s ({BASILISK_RK4_1S_S / cpu:5.1f}x)"
+                f"CPU {cpu:6.3f} s ({BASILISK_RK4_1S_S / cpu:5.1f}x); "
+                f"fastest run {min(r[0] for r in runs):6.3f} s"
             )
     if taylor_available():
         label, child_env = envs[-1]
