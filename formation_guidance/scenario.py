@@ -81,6 +81,42 @@ class ManeuverSpec:
 
 
 @dataclass(frozen=True)
+class MissionPhase:
+    """One reconfiguration of a mission (issue 16 item 7): the target and manoeuvre of
+    ``scenario`` (method, window, tolerances, options), planned at ``t_start_s`` after
+    ``coast_s`` in the formation reached before; the spacecraft, orbit and force model are the
+    mission's."""
+
+    scenario: Scenario
+    coast_s: float
+    t_start_s: float  # the plan epoch (s from the mission's epoch)
+    window_s: float
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name
+
+    @property
+    def t_final_s(self) -> float:
+        return self.t_start_s + self.window_s
+
+
+@dataclass(frozen=True)
+class Mission:
+    """``mission``: reconfigurations flown one after the other in one flight, each formation
+    held (coasted) for a number of chief orbits before the next, ``final_coast_s`` after the
+    last. The timeline is fixed at t = 0: phase k starts at the sum of the coasts and windows
+    before it (chief orbits at t = 0, as ``maneuver.periods``)."""
+
+    phases: tuple[MissionPhase, ...]
+    final_coast_s: float
+
+    @property
+    def t_end_s(self) -> float:
+        return self.phases[-1].t_final_s + self.final_coast_s
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     chief_name: str
@@ -93,6 +129,7 @@ class Scenario:
     chief_navigation: NavigationSpec = NavigationSpec()
     navigation_seed: int = 0
     formation_target: FormationTarget | None = None
+    mission: Mission | None = None
 
     def navigation(self, name: str) -> NavigationSpec:
         """Navigation error spec of a spacecraft (chief or deputy) by name."""
@@ -140,6 +177,12 @@ class Scenario:
         """The onboard guidance task of one deputy (the scenario's method unless ``method``):
         the one place a scenario is translated for the planners and executives. The window is
         fixed to the scenario's ``t_final_s`` (periods of the chief's orbit at t = 0)."""
+        if self.mission is not None:
+            names = ", ".join(p.name for p in self.mission.phases)
+            raise ScenarioError(
+                f"scenario '{self.name}' is a mission of {len(self.mission.phases)} "
+                f"reconfigurations ({names}): each is planned on its own (phase_spec)"
+            )
         d = self.deputy(deputy)
         if d.target is None:
             raise ScenarioError(f"deputy '{d.name}' has no target")
@@ -158,6 +201,23 @@ class Scenario:
             chief=self.chief_name,
             name=self.name,
             initial=d.initial,
+        )
+
+    def phase_spec(self, k: int, deputy: str | None = None, method: str | None = None):
+        """The guidance task of phase ``k`` of the mission for one deputy: the phase
+        scenario's target and manoeuvre, this scenario's thruster, force model and chief, the
+        window fixed to the phase's ``window_s``."""
+        assert self.mission is not None
+        phase = self.mission.phases[k]
+        d = self.deputy(deputy)
+        spec = phase.scenario.guidance_spec(d.name, method)
+        return replace(
+            spec,
+            thruster=d.thruster,
+            gravity=self.gravity,
+            duration_s=phase.window_s,
+            chief=self.chief_name,
+            initial=None,  # the start is the state reached, not a formation of the phase
         )
 
     def initial_states(self) -> NDArray:
@@ -314,6 +374,57 @@ SECTIONS: dict[str, Section] = {
                     "every deputy to one polygon PCO at once (Lim & Bang 2008; method "
                     "collocation); the deputies then need no target",
                     section="formation_target",
+                ),
+                Key(
+                    "mission",
+                    "mapping",
+                    "reconfigurations flown one after the other in one flight (issue 16 item "
+                    "7); then maneuver and the deputies' targets come from the phases",
+                    section="mission",
+                ),
+            ),
+        ),
+        Section(
+            "mission",
+            "`mission`: the phases in order, each a reconfiguration defined by a scenario "
+            "(its target and maneuver; the spacecraft, orbit and gravity are this one's); the "
+            "run ends final_coast_periods after the last window.",
+            (
+                Key(
+                    "phases",
+                    "list",
+                    "the reconfigurations, at least one",
+                    REQUIRED,
+                    section="mission.phases[k]",
+                ),
+                Key(
+                    "final_coast_periods",
+                    "number",
+                    "chief orbits (at t = 0) coasted in the last formation",
+                    0.0,
+                    lo=0.0,
+                ),
+            ),
+        ),
+        Section(
+            "mission.phases[k]",
+            "One reconfiguration: planned from the states reached once the coast is over, "
+            "judged at the end of its window.",
+            (
+                Key(
+                    "scenario",
+                    "string",
+                    "built-in name or path (relative: to this file) of a scenario of one "
+                    "deputy with the same name, a target and a method the guidance node flies "
+                    "as burns (stm, stm_corrected, gauss_impulsive, vadali_multi_impulse)",
+                    REQUIRED,
+                ),
+                Key(
+                    "coast_periods",
+                    "number",
+                    "chief orbits (at t = 0) coasted in the formation before it",
+                    0.0,
+                    lo=0.0,
                 ),
             ),
         ),
@@ -692,7 +803,7 @@ def load_scenario(source: str | Path | dict[str, Any]) -> Scenario:
         got = "an empty document" if data is None else f"a {type(data).__name__}"
         raise ScenarioError(f"{path}: a scenario must be a mapping, got {got}")
     data.setdefault("name", path.stem)
-    return parse_scenario(data)
+    return parse_scenario(data, path.parent)
 
 
 def _yaml_problem(exc: yaml.YAMLError) -> str:
@@ -973,9 +1084,87 @@ def _check_orbit(state: NDArray, mu: float, re_m: float, path: str) -> None:
         )
 
 
-def parse_scenario(data: dict[str, Any]) -> Scenario:
+def _phase_scenario(source: str, base_dir: Path | None, path: str) -> Scenario:
+    """A phase's scenario: a built-in name, else a path (relative: to ``base_dir``)."""
+    if source not in builtin_scenarios() and base_dir is not None:
+        candidate = base_dir / source
+        source = str(candidate) if candidate.is_file() else source
+    try:
+        sc = load_scenario(source)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
+    if sc.mission is not None:
+        raise ScenarioError(f"{path}: '{sc.name}' is itself a mission")
+    m = methods.METHODS[sc.maneuver.method]
+    if m.kind != "impulsive" or not m.node:
+        flies = ", ".join(n for n in methods.names("impulsive", node=True))
+        raise ScenarioError(
+            f"{path}: '{sc.name}' has method '{m.name}'; a phase is flown as burns by the "
+            f"guidance node ({flies})"
+        )
+    return sc
+
+
+def _parse_mission(
+    data: dict[str, Any],
+    deputies: list[DeputySpec],
+    n_rad_s: float,
+    gravity: GravityModel,
+    base_dir: Path | None,
+) -> tuple[Mission, ManeuverSpec, list[DeputySpec]]:
+    """The mission's timeline, its maneuver (the first phase's method and tolerances, the
+    window the whole mission, so ``t_final_s`` is the run's end) and the deputies with the
+    last phase's targets (the formation the mission ends in)."""
+    for key in ("maneuver", "formation_target"):
+        if key in data:
+            raise ScenarioError(f"{key}: not with mission (each phase's scenario gives it)")
+    for k, raw in enumerate(data["deputies"]):
+        if "target" in raw:
+            raise ScenarioError(
+                f"deputies[{k}].target: not with mission (each phase's scenario gives it)"
+            )
+    sec = SECTIONS["mission"]
+    vals = check_section(data["mission"], sec, "mission")
+    raw_phases = vals["phases"]
+    if not isinstance(raw_phases, list) or not raw_phases:
+        raise ScenarioError("mission.phases: must be a non-empty list")
+    period_s = 2.0 * math.pi / n_rad_s
+    phase_sec = SECTIONS["mission.phases[k]"]
+    phases: list[MissionPhase] = []
+    t = 0.0
+    for k, raw in enumerate(raw_phases):
+        path = f"mission.phases[{k}]"
+        pv = check_section(raw, phase_sec, path)
+        sc = _phase_scenario(pv["scenario"], base_dir, f"{path}.scenario")
+        for d in deputies:
+            if d.name not in [e.name for e in sc.deputies] or sc.deputy(d.name).target is None:
+                raise ScenarioError(
+                    f"{path}.scenario: '{sc.name}' gives no target for deputy '{d.name}'"
+                )
+        m = sc.maneuver
+        window = m.duration_s if m.duration_s is not None else m.periods * period_s
+        coast = _get(pv, phase_sec, "coast_periods") * period_s
+        t += coast
+        phases.append(MissionPhase(sc, coast, t, float(window)))
+        t += window
+    mission = Mission(tuple(phases), _get(vals, sec, "final_coast_periods") * period_s)
+    first = phases[0].scenario.maneuver
+    maneuver = ManeuverSpec(
+        method=first.method,
+        periods=None,
+        duration_s=mission.t_end_s,
+        pos_tol_m=first.pos_tol_m,
+        vel_tol_mps=first.vel_tol_mps,
+    )
+    last = phases[-1].scenario
+    deputies = [replace(d, target=last.deputy(d.name).target) for d in deputies]
+    return mission, maneuver, deputies
+
+
+def parse_scenario(data: dict[str, Any], base_dir: Path | None = None) -> Scenario:
     """Validate a scenario mapping against SECTIONS; raises ScenarioError naming the first
-    bad key by its path."""
+    bad key by its path. ``base_dir``: where relative phase scenario paths are (the file's
+    folder; else the working directory)."""
     top = SECTIONS["scenario"]
     # Unknown and refused keys first; the nested mappings after, the force model first (the
     # chief's orbit needs mu and re).
@@ -996,6 +1185,11 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
     maneuver = _parse_maneuver(
         check_section(data.get("maneuver", {}), SECTIONS["maneuver"], "maneuver")
     )
+    mission = None
+    if "mission" in data:
+        mission, maneuver, deputies = _parse_mission(
+            data, deputies, elements_from_eci(r_c, v_c, mu).mean_motion(mu), gravity, base_dir
+        )
     target = None
     if "formation_target" in data:
         ft = check_section(
@@ -1035,6 +1229,7 @@ def parse_scenario(data: dict[str, Any]) -> Scenario:
         chief_navigation=chief_nav,
         navigation_seed=_get(vals, top, "navigation_seed"),
         formation_target=target,
+        mission=mission,
     )
     # Deputies given as ECI states or element offsets can describe any orbit: check them too.
     for k, state in enumerate(scenario.initial_states()[1:]):
