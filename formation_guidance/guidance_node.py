@@ -6,8 +6,10 @@ Methods stm and stm_corrected (Eyer & Damaren 2009 two-impulse): on a start requ
 a worker thread (the executor keeps serving /clock, states and status), publishes the plan
 as the deputy's latched burn schedule (executed by the sim at exact sim times) and reports
 the stage (planning, waiting for burn k, burning, coasting, complete) and the achieved
-errors at t_f on /diagnostics. Bad or stale states hold thrust at zero (the schedule is
-cancelled); a start request while planning or executing is refused.
+errors at t_f on /diagnostics. A scenario with a ``mission`` is flown phase after phase from
+one start (formation_guidance/mission.py), each phase's result in the status values.
+Bad or stale states hold thrust at zero (the schedule is cancelled); a start request while
+planning or executing is refused.
 
 Methods lyapunov and mean_oe_feedback instead run a control loop on sim time: every
 ``control_period_s`` of deputy states it publishes /<dep>/accel_cmd (ECI) and a status with
@@ -75,6 +77,7 @@ from formation_guidance.errors import (
 from formation_guidance.gravity import GravityModel
 from formation_guidance.guidance_status import GuidanceStatus
 from formation_guidance.impulsive_executive import GuidanceExecutive, Planner
+from formation_guidance.mission import MissionExecutive, mission_tasks
 from formation_guidance.problem import GuidanceSpec, Thruster
 from formation_guidance.relative_orbits import FormationSpec
 from formation_guidance.scenario import Scenario, load_scenario
@@ -489,8 +492,12 @@ class GuidanceNodeBase(LifecycleNode):
         )
         base = None
         if sc is not None:
-            try:
-                base = sc.guidance_spec(deputy, method)
+            try:  # a mission: the first phase's task (each phase has its own, mission.py)
+                base = (
+                    sc.phase_spec(0, deputy, method)
+                    if sc.mission
+                    else sc.guidance_spec(deputy, method)
+                )
             except ScenarioError as exc:
                 raise ParameterError(f"parameter deputy: {exc}") from None
         d = ProblemParameters.defaults(deputy, method, base)
@@ -791,11 +798,13 @@ class ImpulsiveGuidanceNode(GuidanceNodeBase):
 
     def _init_mode(self) -> None:
         self._lock = threading.Lock()  # the core is shared with the planning worker
-        self.core = self.executive = GuidanceExecutive(
-            self.spec,
-            self.cfg.stale_after_s,
-            self.cfg.plan_lead_s,
-            **({"planner": self._planner} if self._planner is not None else {}),
+        sc, kw = self.scenario, {"planner": self._planner} if self._planner is not None else {}
+        if sc is not None and sc.mission is not None:  # one executive per phase, in turn
+            method = self.spec.method if self.spec.method != sc.maneuver.method else None
+            kw["phases"] = mission_tasks(sc, self.spec.deputy, method)
+        executive = MissionExecutive if "phases" in kw else GuidanceExecutive
+        self.core = self.executive = executive(
+            self.spec, self.cfg.stale_after_s, self.cfg.plan_lead_s, **kw
         )
         self._lockstep_plan_t: float | None = None  # the step a lockstep plan answers
         self._last_report: tuple[float, float, str] | None = None  # sim, wall, message

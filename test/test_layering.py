@@ -25,6 +25,7 @@ SHELLS = {
     "formation_guidance/cli.py",
     "formation_guidance/bag_cli.py",
     "formation_sim/sim_node.py",
+    "formation_sim/mission_dds.py",
     "msgs_py/recorder_node.py",
     "msgs_py/player_node.py",
 }
