@@ -49,8 +49,9 @@ def report(f: MissionFlight) -> bool:
     print(f"reconfigurations met: {sum(p['met'] for p in phases)} of {n} (target: {n} of {n})")
     print(f"guidance: {f.guidance_status.get('message', 'no status')}")
     print(f"sim: {f.sim_status or 'no status'}; exit codes {f.codes} (target: all 0)")
+    per_step_ms = 1e3 * f.wall_s / max(f.steps, 1)
     print(f"steps {f.steps}, sim time {sc.t_final_s:.1f} s ({sc.t_final_s / sc.period_s:.1f} "
-          f"orbits), wall {f.wall_s:.1f} s ({1e3 * f.wall_s / max(f.steps, 1):.2f} ms/step)")  # fmt: skip
+          f"orbits), wall {f.wall_s:.1f} s ({per_step_ms:.2f} ms/step)")  # fmt: skip
     growth = f.memory_growth()
     mem_ok = f.warm_wall_ns is not None
     for m in f.memory:

@@ -18,6 +18,7 @@ What is judged, all from the bag and the processes (nothing from inside the node
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -274,7 +275,7 @@ def _judge(
     checks = []
     for t in per_step:
         ordered = sorted(stamps[t])
-        gaps = [(b - a) * 1e-9 for a, b in zip(ordered, ordered[1:], strict=False)]
+        gaps = [(b - a) * 1e-9 for a, b in itertools.pairwise(ordered)]
         checks.append(TopicCheck(t, counts[t], len(ordered), expected, max(gaps, default=0.0)))
     return MissionFlight(
         sc, step_s, bag, wall, codes, memory, warm_ns, checks, ok, problems, guidance,
