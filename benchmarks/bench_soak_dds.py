@@ -48,7 +48,12 @@ def report(f: MissionFlight) -> bool:
     n = len(sc.mission.phases)
     print(f"reconfigurations met: {sum(p['met'] for p in phases)} of {n} (target: {n} of {n})")
     print(f"guidance: {f.guidance_status.get('message', 'no status')}")
-    print(f"sim: {f.sim_status or 'no status'}; exit codes {f.codes} (target: all 0)")
+    print(f"sim: {f.sim_status.get('message', 'no status')}; exit codes {f.codes} "
+          "(target: all 0)")  # fmt: skip
+    planned = sum(float(p["dv_planned_mps"]) for p in phases)
+    dv_ok = abs(f.dv_delivered_mps() - planned) <= 1e-6 * max(planned, 1e-9)
+    print(f"delta-v delivered by the sim {f.dv_delivered_mps():.6f} m/s, planned "
+          f"{planned:.6f} m/s (target: equal)")  # fmt: skip
     per_step_ms = 1e3 * f.wall_s / max(f.steps, 1)
     print(f"steps {f.steps}, sim time {sc.t_final_s:.1f} s ({sc.t_final_s / sc.period_s:.1f} "
           f"orbits), wall {f.wall_s:.1f} s ({per_step_ms:.2f} ms/step)")  # fmt: skip
@@ -68,7 +73,7 @@ def report(f: MissionFlight) -> bool:
               f"{t.largest_gap_s:g} s)")  # fmt: skip
     print(f"bag {f.bag}: {f.total_messages} messages; check "
           f"{'OK' if f.bag_ok else 'FAILED: ' + '; '.join(f.bag_problems[:3])}")  # fmt: skip
-    ok = f.all_met and mem_ok and f.bag_complete and f.clean_exit and bool(growth)
+    ok = f.all_met and mem_ok and f.bag_complete and f.clean_exit and bool(growth) and dv_ok
     print("PASS" if ok else "FAIL")
     return ok
 

@@ -16,7 +16,9 @@ from dataclasses import dataclass, field
 
 from numpy.typing import NDArray
 
+from formation_guidance.impulsive_executive import Planner
 from formation_guidance.mission import MissionExecutive, PhaseOutcome, mission_tasks
+from formation_guidance.planning import plan_maneuver
 from formation_guidance.scenario import Scenario
 from formation_sim.simulator import SimSettings, Simulator
 
@@ -65,17 +67,22 @@ def max_rss_kib() -> int:
     return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
-def fly_mission(scenario: Scenario, step_s: float = 60.0, hook: StepHook | None = None):
+def fly_mission(
+    scenario: Scenario,
+    step_s: float = 60.0,
+    hook: StepHook | None = None,
+    planner: Planner = plan_maneuver,
+) -> CampaignResult:
     """Fly ``scenario.mission`` from the scenario's initial states to its end: each step the
     executive takes the states (as the guidance node in lockstep), starts a phase when due
-    and plans it, the sim executes the schedule; ``hook`` sees every step (a bag writer).
-    Returns a CampaignResult; RuntimeError when a phase cannot be planned or executed."""
+    and plans it (``planner``, a test may substitute one), the sim executes the schedule;
+    ``hook`` sees every step (a bag writer). RuntimeError when a phase cannot be executed."""
     if scenario.mission is None:
         raise ValueError(f"scenario '{scenario.name}' has no mission")
     sim = Simulator(scenario, SimSettings(step_s=step_s, cmd_timeout_s=2 * step_s))
     deputy = scenario.deputies[0].name
     tasks = mission_tasks(scenario, deputy)
-    ex = MissionExecutive(tasks[0].spec, phases=tasks)
+    ex = MissionExecutive(tasks[0].spec, planner=planner, phases=tasks)
     ex.start_pending = True  # autostart, as the node
     out = CampaignResult(n_phases=len(tasks))
     t_end = scenario.t_final_s

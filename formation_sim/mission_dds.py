@@ -95,7 +95,7 @@ class MissionFlight:
     bag_ok: bool
     bag_problems: list[str]
     guidance_status: dict[str, object]  # the guidance node's last status (values as str)
-    sim_status: str
+    sim_status: dict[str, object]  # the sim's last status (values as str)
     total_messages: int
 
     @property
@@ -132,6 +132,11 @@ class MissionFlight:
         if self.warm_wall_ns is None:
             return {m.name: math.nan for m in self.memory}
         return {m.name: m.growth(self.warm_wall_ns)[3] for m in self.memory}
+
+    def dv_delivered_mps(self) -> float:
+        """The delta-v the sim delivered to the deputy over the run (its last status)."""
+        key = f"{self.scenario.deputies[0].name}.dv_used_mps"
+        return float(self.sim_status.get("values", {}).get(key, math.nan))
 
     @property
     def clean_exit(self) -> bool:
@@ -248,7 +253,7 @@ def _judge(
     warm_s = sc.mission.phases[0].t_final_s
     warm_ns: int | None = None
     guidance: dict[str, object] = {}
-    sim_status = ""
+    sim_status: dict[str, object] = {}
     total = 0
     want_guidance = GUIDANCE_STATUS.format(deputy=deputy)
     ok, problems = False, ["no bag"]
@@ -260,7 +265,7 @@ def _judge(
                     if st["name"] == want_guidance:
                         guidance = st
                     elif st["name"] == SIM_STATUS:
-                        sim_status = str(st["message"])
+                        sim_status = st
                 continue
             if topic not in stamps:
                 continue

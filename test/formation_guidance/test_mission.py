@@ -1,40 +1,21 @@
 """The mission scenario key and the mission executive (formation_guidance/mission.py), fast:
 a planner that schedules no burn (its target is the coasted state) stands in for the STM
 planner, so each case flies the executive through every phase in a fraction of a second.
-The real planner over the whole campaign is test/formation_sim/test_mission_soak.py and,
-over DDS, test/integration/test_mission_dds.py."""
+The real planner over the whole campaign: test/integration/test_mission_dds.py (over DDS)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
+from mission_helpers import coast_planner
 
 from formation_guidance.errors import ScenarioError
-from formation_guidance.frames import relative_state
 from formation_guidance.mission import PHASE_LEAD_S, MissionExecutive, mission_tasks, with_coasts
-from formation_guidance.planning import PLAN_INTEGRATOR, Plan
+from formation_guidance.planning import PLAN_INTEGRATOR
 from formation_guidance.propagator import propagate
 from formation_guidance.scenario import load_scenario
-from formation_guidance.two_impulse import Evaluation
 
 CAMPAIGN = "canx45_campaign"
 STEP_S = 120.0
-
-
-def coast_planner(offset_m: dict[str, float]):
-    """A planner without burns whose target is the coasted relative state at t_f, displaced
-    along x by ``offset_m[phase]`` (a missed target)."""
-
-    def plan(spec, chief0, deputy0, t0_s):
-        tf = t0_s + spec.window_s(chief0)
-        end = propagate(np.array([chief0, deputy0]), t0_s, tf, spec.gravity, (), PLAN_INTEGRATOR)
-        target = relative_state(end.final[0], end.final[1], spec.gravity)
-        target[0] += offset_m.get(spec.name, 0.0)
-        err = np.zeros(6)
-        return Plan(spec.name, spec.method, spec.deputy, t0_s, tf, chief0, deputy0, [], target,
-                    Evaluation(target, err[:3], err[3:], 0.0), spec.gravity)  # fmt: skip
-
-    return plan
 
 
 def fly(ex: MissionExecutive, sc, t_end_s: float, on_step=None) -> None:
@@ -64,7 +45,7 @@ def short():
 
 def executive(sc, offsets=None) -> MissionExecutive:
     tasks = mission_tasks(sc, "deputy1")
-    return MissionExecutive(tasks[0].spec, planner=coast_planner(offsets or {}), phases=tasks)
+    return MissionExecutive(tasks[0].spec, planner=coast_planner(offsets), phases=tasks)
 
 
 def test_campaign_timeline_is_fixed_at_t0() -> None:

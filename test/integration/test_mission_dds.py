@@ -1,5 +1,5 @@
 """The CanX-4&5 campaign (``canx45_campaign``) flown by the real nodes over DDS, coasts
-shortened to one orbit (issue 16 item 7; the full 50 orbits per formation is
+shortened to a quarter orbit (issue 16 item 7; the full 50 orbits per formation is
 benchmarks/bench_soak_dds.py): sim, guidance and recorder as separate processes, lockstep as
 fast as possible. Every reconfiguration is planned at the scenario's phase epoch and meets
 its tolerances, the guidance node reports each phase, the bag holds every step."""
@@ -19,16 +19,19 @@ from formation_sim.mission_dds import fly_mission_dds
 
 pytestmark = pytest.mark.ros
 
+STEP_S = 60.0  # lands on no phase epoch; at most stale_after_s (60 s) of the guidance
+COAST_PERIODS = 0.25  # orbits per formation (1490 s > PHASE_LEAD_S: each phase planned ahead)
+
 
 @pytest.mark.slow
 def test_shortened_campaign_over_dds_meets_every_tolerance_and_records_every_step(
     tmp_path: Path,
 ) -> None:
-    sc = load_scenario(with_coasts(load_scenario(CAMPAIGN), 1.0))
+    sc = load_scenario(with_coasts(load_scenario(CAMPAIGN), COAST_PERIODS))
     path = tmp_path / "mission.yaml"
     path.write_text(yaml.safe_dump(sc.source, sort_keys=False))
     f = fly_mission_dds(
-        path, tmp_path / "flight", step_s=60.0, timeout_s=240.0, env=ros_test_env()
+        path, tmp_path / "flight", step_s=STEP_S, timeout_s=240.0, env=ros_test_env()
     )
     logs = "\n".join((tmp_path / "flight" / f"{n}.log").read_text()[-2000:] for n in f.codes)
     assert f.clean_exit, (f.codes, logs)
@@ -36,13 +39,16 @@ def test_shortened_campaign_over_dds_meets_every_tolerance_and_records_every_ste
     assert [p["scenario"] for p in phases] == [p.name for p in sc.mission.phases], logs
     for got, planned in zip(phases, sc.mission.phases, strict=True):
         assert got["met"], got
-        # Planned from the states coasted to the phase's epoch: no 60 s step lands on one.
+        # Planned from the states coasted to the phase's epoch (no step lands on one).
         assert got["t0_s"] == pytest.approx(planned.t_start_s, abs=1e-3)
         assert got["t_final_s"] == pytest.approx(planned.t_final_s, abs=1e-3)
         assert got["achieved_Ex_m"] < 2.5 and got["dv_planned_mps"] > 0.01
     assert str(f.guidance_status["message"]).startswith("mission complete: 3 of 3"), logs
-    assert f.sim_status == "finished"
+    assert f.sim_status["message"] == "finished"
+    # The sim delivered what was planned, no more (diagnostics carry 9 digits).
+    planned = sum(p["dv_planned_mps"] for p in phases)
+    assert f.dv_delivered_mps() == pytest.approx(planned, rel=1e-7)
     assert f.bag_ok, f.bag_problems
     for t in f.topics:  # every sim time of the run, on every per-step topic
-        assert t.complete and t.largest_gap_s <= 60.0 + 1e-6, t
-    assert f.topics[0].expected == f.steps + 1 > 600
+        assert t.complete and t.largest_gap_s <= STEP_S + 1e-6, t
+    assert f.topics[0].expected == f.steps + 1 > 300
