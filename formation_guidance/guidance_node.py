@@ -491,6 +491,8 @@ class GuidanceNodeBase(LifecycleNode):
             self, "deputy", sc.deputies[0].name if sc else "deputy1", "deputy to guide"
         )
         base = None
+        if sc is not None and sc.mission and methods.METHODS[method].kind != "impulsive":
+            raise ParameterError(f"parameter method: a mission is flown as burns, not {method}")
         if sc is not None:
             try:  # a mission: the first phase's task (each phase has its own, mission.py)
                 base = (

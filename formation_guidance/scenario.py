@@ -181,7 +181,8 @@ class Scenario:
             names = ", ".join(p.name for p in self.mission.phases)
             raise ScenarioError(
                 f"scenario '{self.name}' is a mission of {len(self.mission.phases)} "
-                f"reconfigurations ({names}): each is planned on its own (phase_spec)"
+                f"reconfigurations ({names}), flown phase after phase by formation-guidance "
+                "(docs/soak.md); plan, simulate or demo one of them"
             )
         d = self.deputy(deputy)
         if d.target is None:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from common import ros_test_env
+from common import init_test_context, ros_test_env
 
 from formation_guidance.mission import with_coasts
 from formation_guidance.scenario import load_scenario
@@ -52,3 +52,18 @@ def test_shortened_campaign_over_dds_meets_every_tolerance_and_records_every_ste
     for t in f.topics:  # every sim time of the run, on every per-step topic
         assert t.complete and t.largest_gap_s <= STEP_S + 1e-6, t
     assert f.topics[0].expected == f.steps + 1 > 300
+
+
+def test_guidance_node_refuses_to_fly_a_mission_with_a_continuous_method() -> None:
+    import rclpy
+
+    from formation_guidance.errors import ParameterError
+    from formation_guidance.guidance_node import make_node
+
+    context = init_test_context()
+    args = ["--ros-args", "-p", f"scenario:={CAMPAIGN}", "-p", "method:=lyapunov"]
+    try:
+        with pytest.raises(ParameterError, match="parameter method: a mission is flown as burns"):
+            make_node(context=context, cli_args=args)
+    finally:
+        rclpy.try_shutdown(context=context)
