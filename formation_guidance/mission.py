@@ -8,7 +8,8 @@ timeline of the scenario holds whatever the sim's step (the sim steps onto no ph
 later first state (a step longer than the lead, a hold) plans from that state instead. Each
 phase is judged at its t_f by its executive (Eyer & Damaren 2009 Eq. 7), recorded, and the
 next phase is armed. One start request (autostart) starts the whole mission; a phase that
-fails or holds stops it there, and a new start request replans that phase from now.
+fails or holds stops it there, and a new start request (or an activation) replans that
+phase: from its epoch while that lies ahead, else from now.
 
 The executive has the GuidanceExecutive interface the guidance node drives (inputs, start,
 plan hand-off, check, hold, status): the node runs it in place of the one-phase executive. Its
@@ -116,6 +117,8 @@ class MissionExecutive:
         self.outcomes: list[PhaseOutcome] = []
         self.index = 0
         self._armed = False  # the mission was started (autostart or a request)
+        self._restart = False  # an activation or start asks to replan a held or failed phase
+        self._held = ""  # why the mission holds while coasting (no phase flying)
         self.current = self._executive(0)
         self.gate = self.current.gate  # one gate for the whole flight
         del spec  # each phase has its own; the node's is the first one's
@@ -178,14 +181,21 @@ class MissionExecutive:
 
     @property
     def start_pending(self) -> bool:
-        """A start is to be made now: the mission runs and the current phase is due."""
-        if not self._armed or self.done or self.current.phase != "idle":
+        """A start is to be made now: the mission runs and the current phase is due, or it
+        was held or failed and an activation asked to go on."""
+        if not self._armed or self.done:
             return False
-        return self.current.now_s >= self._phase_start_s() - PHASE_LEAD_S
+        phase = self.current.phase
+        if phase == "idle":
+            return self.current.now_s >= self._phase_start_s() - PHASE_LEAD_S
+        return self._restart and phase in ("holding", "failed")
 
     @start_pending.setter
     def start_pending(self, value: bool) -> None:
-        self._armed = bool(value)
+        """Arm (an activation with autostart) or disarm the mission."""
+        self._armed = self._restart = bool(value)
+        if value:
+            self._held = ""
         self.current.start_pending = bool(value)
 
     def _phase_start_s(self) -> float:
@@ -244,7 +254,7 @@ class MissionExecutive:
         if self.done:
             self._armed = False
             return StartDecision(False, "start refused: the mission is complete")
-        self._armed = True
+        self._armed, self._held = True, ""
         ex = self.current
         start = self._phase_start_s()
         if ex.phase == "idle" and ex.now_s < start - PHASE_LEAD_S:
@@ -255,9 +265,12 @@ class MissionExecutive:
             )
         sync = ex.synchronized_states()
         lead = max(start - sync[0], 0.0) if sync is not None else 0.0
-        # A restart (after a hold or failure) plans from now, not from the old epoch.
-        ex.plan_lead_s = self.plan_lead_s + (lead if ex.phase == "idle" else 0.0)
-        return ex.request_start(wait)
+        # A restart (after a hold or failure) keeps the epoch while it lies ahead.
+        ex.plan_lead_s = self.plan_lead_s + lead
+        decision = ex.request_start(wait)
+        if decision.accepted:
+            self._restart = False  # a later hold (bad states) waits for a new request
+        return decision
 
     def start_planning(self) -> tuple[float, NDArray] | None:
         d = self.request_start()
@@ -273,7 +286,13 @@ class MissionExecutive:
         self.current.plan_failed(why)
 
     def hold(self, why: str) -> bool:
-        self._armed = False
+        """Stop (deactivated, a publisher lost): a phase flying or planned is held as a
+        single manoeuvre is (True: cancel its schedule); while coasting the phase keeps its
+        epoch. A start request or an activation goes on from here."""
+        self._armed = self._restart = False
+        if self.current.phase == "idle":
+            self._held = why
+            return False
         return self.current.hold(why)
 
     def check(self) -> bool:
@@ -308,6 +327,13 @@ class MissionExecutive:
         st = self.current.status()
         head = f"phase {self.index + 1}/{n} ({self.phases[self.index].name})"
         values |= {"mission_phase": self.index + 1, "phase_scenario": self.phases[self.index].name}
+        if self.current.phase == "idle" and self._held:
+            msg = (
+                f"{head}: holding zero thrust: {self._held} (coasting; the phase starts at "
+                f"t={self._phase_start_s():.1f}s once started again)"
+            )
+            vals = {**st.values, **values, "stage": "holding"}
+            return GuidanceStatus("warn", msg, vals, "holding", True)
         if self.current.phase == "idle" and (self.outcomes or self._armed):
             last = f"{self._last_result()}; " if self.outcomes else ""
             msg = f"{last}coasting, {head} at t={self._phase_start_s():.1f}s"

@@ -160,3 +160,37 @@ def test_method_parameter_applies_to_every_phase(short) -> None:
     assert ex.method == "stm_corrected"
     ex.method = "stm"  # the node's method parameter, set while idle
     assert {p.spec.method for p in ex.phases} == {"stm"} and ex.spec.method == "stm"
+
+
+def test_a_hold_while_coasting_keeps_the_epoch_and_a_reactivation_replans_a_held_phase(
+    short,
+) -> None:
+    plans = []
+    inner = coast_planner()
+    tasks = mission_tasks(short, "deputy1")
+    ex = MissionExecutive(
+        tasks[0].spec, planner=lambda *a: plans.append(inner(*a)) or plans[-1], phases=tasks
+    )
+    ex.start_pending = True
+    log: dict[str, object] = {}
+
+    def step(t: float) -> None:
+        if t == 2 * STEP_S:  # coasting: the first epoch is at 1490 s
+            assert not ex.hold("deactivated")  # nothing flies: nothing to cancel
+            log["held"] = ex.status()
+            ex.start_pending = True  # reactivated (autostart)
+        if ex.phase == "executing" and "replanned_at" not in log:
+            assert ex.hold("deactivated")  # a phase flying: its schedule is cancelled
+            ex.start_pending = True  # reactivated: replanned from fresh states
+            log["replanned_at"] = t
+
+    fly(ex, short, short.t_final_s, step)
+    held = log["held"]
+    assert held.holding and held.level == "warn"
+    assert "holding zero thrust: deactivated (coasting" in held.message
+    phases = short.mission.phases
+    assert log["replanned_at"] < phases[0].t_start_s  # so the epoch holds
+    assert [o.t0_s for o in ex.outcomes] == pytest.approx([p.t_start_s for p in phases])
+    assert all(o.met for o in ex.outcomes)
+    assert len(plans) == 4  # the held phase was planned again, from states of its own time
+    assert plans[1].t0_s == plans[0].t0_s and plans[1].chief0 is not plans[0].chief0
