@@ -54,9 +54,11 @@ def report(f: MissionFlight) -> bool:
     dv_ok = abs(f.dv_delivered_mps() - planned) <= 1e-6 * max(planned, 1e-9)
     print(f"delta-v delivered by the sim {f.dv_delivered_mps():.6f} m/s, planned "
           f"{planned:.6f} m/s (target: equal)")  # fmt: skip
-    per_step_ms = 1e3 * f.wall_s / max(f.steps, 1)
+    per_step_ms = 1e3 * f.flight_wall_s / max(f.steps - 1, 1)
     print(f"steps {f.steps}, sim time {sc.t_final_s:.1f} s ({sc.t_final_s / sc.period_s:.1f} "
-          f"orbits), wall {f.wall_s:.1f} s ({per_step_ms:.2f} ms/step)")  # fmt: skip
+          f"orbits); flight wall (first to last step in the bag) {f.flight_wall_s:.1f} s, "
+          f"{per_step_ms:.2f} ms/step, {sc.t_final_s / f.flight_wall_s:.0f} x real time; "
+          f"processes start to stop {f.wall_s:.1f} s")  # fmt: skip
     growth = f.memory_growth()
     mem_ok = f.warm_wall_ns is not None
     for m in f.memory:

@@ -97,6 +97,7 @@ class MissionFlight:
     guidance_status: dict[str, object]  # the guidance node's last status (values as str)
     sim_status: dict[str, object]  # the sim's last status (values as str)
     total_messages: int
+    flight_wall_s: float  # receive times of the first and last sim time on /clock
 
     @property
     def steps(self) -> int:
@@ -255,6 +256,7 @@ def _judge(
     guidance: dict[str, object] = {}
     sim_status: dict[str, object] = {}
     total = 0
+    first_ns = last_ns = None
     want_guidance = GUIDANCE_STATUS.format(deputy=deputy)
     ok, problems = False, ["no bag"]
     if bag.exists():
@@ -272,8 +274,12 @@ def _judge(
             t = _stamp(topic, msg)
             counts[topic] += 1
             stamps[topic].add(round(t * 1e9))
-            if topic == topics.CLOCK and warm_ns is None and t >= warm_s:
-                warm_ns = log_ns
+            if topic == topics.CLOCK:
+                if warm_ns is None and t >= warm_s:
+                    warm_ns = log_ns
+                if t > 0.0 and first_ns is None:
+                    first_ns = log_ns  # the first step: t = 0 is offered until answered
+                last_ns = log_ns
         report = bag_check.check_bag(bag)
         ok, problems = report.ok, list(report.problems)
     expected = expected_stamps(sc.t_final_s, step_s)
@@ -285,4 +291,5 @@ def _judge(
     return MissionFlight(
         sc, step_s, bag, wall, codes, memory, warm_ns, checks, ok, problems, guidance,
         sim_status, total,
+        (last_ns - first_ns) * 1e-9 if first_ns is not None else math.nan,
     )  # fmt: skip

@@ -31,7 +31,7 @@ def test_shortened_campaign_over_dds_meets_every_tolerance_and_records_every_ste
     path = tmp_path / "mission.yaml"
     path.write_text(yaml.safe_dump(sc.source, sort_keys=False))
     f = fly_mission_dds(
-        path, tmp_path / "flight", step_s=STEP_S, timeout_s=240.0, env=ros_test_env()
+        path, tmp_path / "flight", STEP_S, 0.2, timeout_s=240.0, env=ros_test_env()
     )
     logs = "\n".join((tmp_path / "flight" / f"{n}.log").read_text()[-2000:] for n in f.codes)
     assert f.clean_exit, (f.codes, logs)
@@ -52,6 +52,10 @@ def test_shortened_campaign_over_dds_meets_every_tolerance_and_records_every_ste
     for t in f.topics:  # every sim time of the run, on every per-step topic
         assert t.complete and t.largest_gap_s <= STEP_S + 1e-6, t
     assert f.topics[0].expected == f.steps + 1 > 300
+    # Each process's memory, sampled through the flight, flat once the first phase is over.
+    growth = f.memory_growth()
+    assert set(growth) == {"sim", "guidance", "recorder"}
+    assert all(g < 0.10 for g in growth.values()), growth
 
 
 def test_guidance_node_refuses_to_fly_a_mission_with_a_continuous_method() -> None:
