@@ -19,11 +19,11 @@ status carries every finished phase's result as ``phase<k>.*`` values (k from 1)
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 from numpy.typing import NDArray
 
+from formation_guidance.errors import ScenarioError
 from formation_guidance.guidance_status import GuidanceStatus
 from formation_guidance.impulsive_executive import (
     ExecuteDecision,
@@ -49,7 +49,7 @@ class PhaseTask:
 
 @dataclass(frozen=True)
 class PhaseOutcome:
-    """A finished phase: its plan and its errors at t_f (NaN when it never reached t_f)."""
+    """A phase judged at its t_f: its plan window, planned delta-v and achieved errors."""
 
     name: str
     t0_s: float
@@ -58,7 +58,6 @@ class PhaseOutcome:
     pos_err_m: float  # Ex: |achieved - target| position at t_f
     vel_err_mps: float  # Ev
     met: bool
-    how: str  # "complete" or why the phase ended otherwise
 
     def values(self, k: int) -> dict[str, object]:
         """The outcome as status values ``phase<k>.*``."""
@@ -109,7 +108,7 @@ class MissionExecutive:
         phases: list[PhaseTask],
     ) -> None:
         if not phases:
-            raise ValueError("a mission needs at least one phase")
+            raise ScenarioError("mission.phases: must be a non-empty list")
         self.phases = list(phases)
         self.stale_after_s = stale_after_s
         self.plan_lead_s = plan_lead_s
@@ -219,26 +218,21 @@ class MissionExecutive:
 
     # -- phases -------------------------------------------------------------------------------
 
-    def _record(self, how: str) -> None:
-        ex = self.current
-        p, a = ex.plan, ex.achieved
-        nan = math.nan
+    def _next_phase(self) -> None:
+        """The current phase was judged at its t_f: record it and arm the next one."""
+        p, a = self.current.plan, self.current.achieved
+        assert p is not None
         self.outcomes.append(
             PhaseOutcome(
                 name=self.phases[self.index].name,
-                t0_s=p.t0_s if p is not None else nan,
-                t_final_s=p.t_final_s if p is not None else nan,
-                dv_planned_mps=p.predicted.dv_total_mps if p is not None else nan,
-                pos_err_m=float(a.get("achieved_Ex_m", nan)),
-                vel_err_mps=float(a.get("achieved_Ev_mps", nan)),
-                met=bool(a.get("constraints_met", False)),
-                how=how,
+                t0_s=p.t0_s,
+                t_final_s=p.t_final_s,
+                dv_planned_mps=p.predicted.dv_total_mps,
+                pos_err_m=float(a["achieved_Ex_m"]),
+                vel_err_mps=float(a["achieved_Ev_mps"]),
+                met=bool(a["constraints_met"]),
             )
         )
-
-    def _next_phase(self) -> None:
-        """The current phase reached t_f: record it and arm the next one."""
-        self._record("complete")
         if self.done:
             return
         self.index += 1
