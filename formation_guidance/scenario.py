@@ -204,7 +204,9 @@ class Scenario:
             initial=d.initial,
         )
 
-    def phase_spec(self, k: int, deputy: str | None = None, method: str | None = None):
+    def phase_spec(
+        self, k: int, deputy: str | None = None, method: str | None = None
+    ) -> GuidanceSpec:
         """The guidance task of phase ``k`` of the mission for one deputy: the phase
         scenario's target and manoeuvre, this scenario's thruster, force model and chief, the
         window fixed to the phase's ``window_s``."""
@@ -415,9 +417,9 @@ SECTIONS: dict[str, Section] = {
                 Key(
                     "scenario",
                     "string",
-                    "built-in name or path (relative: to this file) of a scenario of one "
-                    "deputy with the same name, a target and a method the guidance node flies "
-                    "as burns (stm, stm_corrected, gauss_impulsive, vadali_multi_impulse)",
+                    "built-in name or path (relative: to this file) of a scenario giving each "
+                    "deputy of this one (by name) a target, with a method the guidance node "
+                    "flies as burns (stm, stm_corrected, gauss_impulsive, vadali_multi_impulse)",
                     REQUIRED,
                 ),
                 Key(
