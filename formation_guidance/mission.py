@@ -9,7 +9,8 @@ later first state (a step longer than the lead, a hold) plans from that state in
 phase is judged at its t_f by its executive (Eyer & Damaren 2009 Eq. 7), recorded, and the
 next phase is armed. One start request (autostart) starts the whole mission; a phase that
 fails or holds stops it there, and a new start request (or an activation) replans that
-phase: from its epoch while that lies ahead, else from now.
+phase: from its epoch while that lies ahead, else from now. A phase whose window ended before
+the executive could fly it (a node restarted mid-mission) is reported skipped.
 
 The executive has the GuidanceExecutive interface the guidance node drives (inputs, start,
 plan hand-off, check, hold, status): the node runs it in place of the one-phase executive. Its
@@ -19,6 +20,7 @@ status carries every finished phase's result as ``phase<k>.*`` values (k from 1)
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 from numpy.typing import NDArray
@@ -46,6 +48,11 @@ class PhaseTask:
     spec: GuidanceSpec
     t_start_s: float
 
+    @property
+    def t_final_s(self) -> float:
+        """The end of its window when planned at its epoch."""
+        return self.t_start_s + float(self.spec.duration_s)
+
 
 @dataclass(frozen=True)
 class PhaseOutcome:
@@ -58,6 +65,7 @@ class PhaseOutcome:
     pos_err_m: float  # Ex: |achieved - target| position at t_f
     vel_err_mps: float  # Ev
     met: bool
+    skipped: bool = False  # its window ended before this executive could fly it
 
     def values(self, k: int) -> dict[str, object]:
         """The outcome as status values ``phase<k>.*``."""
@@ -70,6 +78,7 @@ class PhaseOutcome:
             p + "achieved_Ex_m": self.pos_err_m,
             p + "achieved_Ev_mps": self.vel_err_mps,
             p + "constraints_met": self.met,
+            p + "skipped": self.skipped,
         }
 
 
@@ -209,6 +218,14 @@ class MissionExecutive:
         self.current.on_state(name, t_s, x)
         if self.current.phase == "complete" and not self.done:
             self._next_phase()
+        # A node started late (restarted mid-mission) cannot fly a phase whose window is
+        # over: say so and go on with the next (one whose epoch passed is flown from now).
+        while (
+            not self.done
+            and self.current.phase == "idle"
+            and self.current.now_s > self.phases[self.index].t_final_s + 1e-6
+        ):
+            self._skip_phase()
 
     def state_problem(self) -> str | None:
         return self.current.state_problem()
@@ -217,6 +234,11 @@ class MissionExecutive:
         return self.current.synchronized_states()
 
     # -- phases -------------------------------------------------------------------------------
+
+    def _skip_phase(self) -> None:
+        p, nan = self.phases[self.index], math.nan
+        self.outcomes.append(PhaseOutcome(p.name, nan, nan, nan, nan, nan, False, True))
+        self._advance()
 
     def _next_phase(self) -> None:
         """The current phase was judged at its t_f: record it and arm the next one."""
@@ -233,6 +255,9 @@ class MissionExecutive:
                 met=bool(a["constraints_met"]),
             )
         )
+        self._advance()
+
+    def _advance(self) -> None:
         if self.done:
             return
         self.index += 1
@@ -310,11 +335,13 @@ class MissionExecutive:
         for k, o in enumerate(self.outcomes, start=1):
             values |= o.values(k)
         met = sum(o.met for o in self.outcomes)
+        skipped = sum(o.skipped for o in self.outcomes)
         if self.done:
             ok = met == n
             msg = (
                 f"mission complete: {met} of {n} reconfigurations met their tolerances"
-                f" ({self._last_result()})"
+                + (f", {skipped} skipped" if skipped else "")
+                + f" ({self._last_result()})"
             )
             vals = {"stage": "complete", "t_s": float(self.now_s), **values}
             return GuidanceStatus("ok" if ok else "warn", msg, vals, "complete", False)
@@ -340,6 +367,8 @@ class MissionExecutive:
     def _last_result(self) -> str:
         o = self.outcomes[-1]
         k = len(self.outcomes)
+        if o.skipped:
+            return f"phase {k} {o.name}: skipped, its window ended before guidance started"
         return (
             f"phase {k} {o.name}: Ex {o.pos_err_m:.4f} m, Ev {o.vel_err_mps:.2e} m/s, "
             f"constraints {'met' if o.met else 'NOT met'}"

@@ -18,10 +18,12 @@ CAMPAIGN = "canx45_campaign"
 STEP_S = 120.0
 
 
-def fly(ex: MissionExecutive, sc, t_end_s: float, on_step=None) -> None:
+def fly(ex: MissionExecutive, sc, t_end_s: float, on_step=None, t0_s: float = 0.0) -> None:
     """Step the truth (coasting: the stand-in plans no burns) and feed the executive as the
-    guidance node in lockstep: states, then a start when due, planned at once."""
+    guidance node in lockstep from ``t0_s``: states, then a start when due, planned at once."""
     x, t = sc.initial_states(), 0.0
+    if t0_s > 0.0:  # a node started late: the states it first hears
+        x, t = propagate(x, 0.0, t0_s, sc.gravity, (), PLAN_INTEGRATOR).final, t0_s
     while True:
         ex.on_clock(t)
         ex.on_state(sc.chief_name, t, x[0])
@@ -194,3 +196,20 @@ def test_a_hold_while_coasting_keeps_the_epoch_and_a_reactivation_replans_a_held
     assert all(o.met for o in ex.outcomes)
     assert len(plans) == 4  # the held phase was planned again, from states of its own time
     assert plans[1].t0_s == plans[0].t0_s and plans[1].chief0 is not plans[0].chief0
+
+
+def test_a_node_started_mid_mission_skips_phases_whose_window_is_over(short) -> None:
+    phases = short.mission.phases
+    # Started (restarted) inside the second phase's window: the first is over.
+    t0 = phases[1].t_start_s + STEP_S * 5.5
+    ex = executive(short)
+    ex.start_pending = True
+    fly(ex, short, short.t_final_s, t0_s=t0)
+    out = ex.outcomes
+    assert [o.skipped for o in out] == [True, False, False]
+    assert not out[0].met and out[0].t0_s != out[0].t0_s  # NaN: never planned
+    assert out[1].t0_s == pytest.approx(t0) and out[1].met  # its epoch passed: from now
+    assert out[2].t0_s == pytest.approx(phases[2].t_start_s) and out[2].met
+    st = ex.status()
+    assert "2 of 3 reconfigurations met their tolerances, 1 skipped" in st.message
+    assert st.values["phase1.skipped"] is True and st.level == "warn"
