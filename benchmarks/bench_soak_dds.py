@@ -73,9 +73,14 @@ def report(f: MissionFlight) -> bool:
         print(f"bag {t.topic:<24} {t.messages:>7} messages, {t.stamps:>6} sim times of "
               f"{t.expected} steps{'' if t.complete else '  INCOMPLETE'} (largest gap "
               f"{t.largest_gap_s:g} s)")  # fmt: skip
+    lost = sum(t.expected - t.stamps for t in f.topics)
+    refused = f.sim_status.get("values", {}).get("refused_messages", "?")
+    print(f"messages lost (sim times missing over the per-step topics): {lost} (target 0); "
+          f"refused by the sim: {refused} (target 0)")  # fmt: skip
     print(f"bag {f.bag}: {f.total_messages} messages; check "
           f"{'OK' if f.bag_ok else 'FAILED: ' + '; '.join(f.bag_problems[:3])}")  # fmt: skip
     ok = f.all_met and mem_ok and f.bag_complete and f.clean_exit and bool(growth) and dv_ok
+    ok = ok and lost == 0 and refused == "0"
     print("PASS" if ok else "FAIL")
     return ok
 
