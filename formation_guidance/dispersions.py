@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formation_guidance.errors import PlanningError
-from formation_guidance.gravity import GravityModel, gravity_accel
+from formation_guidance.frames import relative_state
 from formation_guidance.propagator import Burn, propagate_ensemble
 from formation_guidance.two_impulse import TwoImpulseProblem, rotation_about
 
@@ -78,30 +78,6 @@ def dispersed_burns(
             b = dataclasses.replace(b, t_start_s=b.t_start_s + dt, accel_eci_mps2=a)
         out.append(b.on(index))
     return out
-
-
-def relative_states(chief: NDArray, deputy: NDArray, model: GravityModel) -> NDArray:
-    """``frames.relative_state`` for M pairs at once (M, 6): Sengupta 2003 Eqs 3.2-3.4, the
-    frame's angular velocity with the chief's normal acceleration (test_campaign checks it
-    equals the per-pair function)."""
-    r, v = chief[:, :3], chief[:, 3:]
-    C = dcms(chief)
-    h = np.cross(r, v)
-    rn, hn = np.linalg.norm(r, axis=1), np.linalg.norm(h, axis=1)
-    a_n = np.einsum("ij,ij->i", gravity_accel(r, model), h)
-    w = np.stack([rn * a_n / hn**2, np.zeros_like(rn), hn / rn**2], axis=1)
-    rho = np.einsum("mij,mj->mi", C, deputy[:, :3] - r)
-    rho_dot = np.einsum("mij,mj->mi", C, deputy[:, 3:] - v) - np.cross(w, rho)
-    return np.concatenate([rho, rho_dot], axis=1)
-
-
-def dcms(chief: NDArray) -> NDArray:
-    """ECI -> LVLH rotations (M, 3, 3) of M chief states (``frames.dcm_lvlh_eci`` batched)."""
-    r, v = chief[:, :3], chief[:, 3:]
-    h = np.cross(r, v)
-    x_hat = r / np.linalg.norm(r, axis=1)[:, None]
-    z_hat = h / np.linalg.norm(h, axis=1)[:, None]
-    return np.stack([x_hat, np.cross(z_hat, x_hat), z_hat], axis=1)
 
 
 # --- robust impulse times ----------------------------------------------------------------
@@ -186,7 +162,7 @@ def robust_times(
             y0.append(states0[s])
             sets.append(dispersed_burns(burns, z[s], disp))
     final = propagate_ensemble(np.array(y0), t0, problem.tf_s, problem.model, sets)
-    rel = relative_states(final[:, 0], final[:, 1], problem.model)
+    rel = relative_state(final[:, 0], final[:, 1], problem.model)
     exs = np.linalg.norm((rel - problem.x_target)[:, :3], axis=1).reshape(len(plans), samples + 1)
     p95 = np.percentile(exs[:, 1:], 95, axis=1)
     return RobustTimes(

@@ -14,27 +14,30 @@ from formation_guidance.gravity import GravityModel, gravity_accel
 
 
 def dcm_lvlh_eci(r_c_eci_m: NDArray, v_c_eci_mps: NDArray) -> NDArray:
-    """ECI -> LVLH rotation; rows x_hat, y_hat, z_hat in ECI (Sengupta 2003 Eq. 3.2 transposed)."""
+    """ECI -> LVLH rotation; rows x_hat, y_hat, z_hat in ECI (Sengupta 2003 Eq. 3.2 transposed).
+
+    States (3,) give (3, 3); stacks (..., 3) give (..., 3, 3).
+    """
     r = np.asarray(r_c_eci_m, dtype=float)
     h = np.cross(r, np.asarray(v_c_eci_mps, dtype=float))
-    x_hat = r / np.linalg.norm(r)
-    z_hat = h / np.linalg.norm(h)
+    x_hat = r / np.linalg.norm(r, axis=-1, keepdims=True)
+    z_hat = h / np.linalg.norm(h, axis=-1, keepdims=True)
     y_hat = np.cross(z_hat, x_hat)
-    return np.array([x_hat, y_hat, z_hat])
+    return np.stack([x_hat, y_hat, z_hat], axis=-2)
 
 
 def lvlh_angular_velocity(
     r_c_eci_m: NDArray, v_c_eci_mps: NDArray, a_c_eci_mps2: NDArray | None = None
 ) -> NDArray:
-    """Angular velocity of the LVLH frame w.r.t. ECI, in LVLH components (rad/s)."""
+    """Angular velocity of the LVLH frame w.r.t. ECI, in LVLH components (rad/s); (..., 3)."""
     r = np.asarray(r_c_eci_m, dtype=float)
     h_vec = np.cross(r, np.asarray(v_c_eci_mps, dtype=float))
-    h = np.linalg.norm(h_vec)
-    rn = np.linalg.norm(r)
-    wx = 0.0
+    h = np.linalg.norm(h_vec, axis=-1)
+    rn = np.linalg.norm(r, axis=-1)
+    wx = np.zeros_like(rn)
     if a_c_eci_mps2 is not None:
-        wx = rn * float(np.asarray(a_c_eci_mps2) @ h_vec) / h**2
-    return np.array([wx, 0.0, h / rn**2])
+        wx = rn * np.einsum("...i,...i->...", np.asarray(a_c_eci_mps2, dtype=float), h_vec) / h**2
+    return np.stack([wx, np.zeros_like(rn), h / rn**2], axis=-1)
 
 
 def lvlh_from_eci(
@@ -46,14 +49,15 @@ def lvlh_from_eci(
 ) -> tuple[NDArray, NDArray]:
     """Deputy position (m) and rotating-frame velocity (m/s) in the chief's LVLH frame.
 
-    ``r_d``/``v_d`` may be (3,) or (N, 3) for N deputies. Sengupta 2003 Eqs 3.3-3.4.
+    ``r_d``/``v_d`` may be (3,) or (N, 3) for N deputies of one chief, or (M, 3) pairs with
+    chief stacks (M, 3). Sengupta 2003 Eqs 3.3-3.4.
     """
     C = dcm_lvlh_eci(r_c_eci_m, v_c_eci_mps)
     w = lvlh_angular_velocity(r_c_eci_m, v_c_eci_mps, a_c_eci_mps2)
     dr = np.asarray(r_d_eci_m, dtype=float) - r_c_eci_m
     dv = np.asarray(v_d_eci_mps, dtype=float) - v_c_eci_mps
-    rho = dr @ C.T
-    rho_dot = dv @ C.T - np.cross(w, rho)
+    rho = np.einsum("...ij,...j->...i", C, dr)
+    rho_dot = np.einsum("...ij,...j->...i", C, dv) - np.cross(w, rho)
     return rho, rho_dot
 
 
@@ -64,21 +68,26 @@ def eci_from_lvlh(
     rho_dot_lvlh_mps: NDArray,
     a_c_eci_mps2: NDArray | None = None,
 ) -> tuple[NDArray, NDArray]:
-    """Exact inverse of ``lvlh_from_eci``: deputy ECI position (m) and velocity (m/s)."""
+    """Exact inverse of ``lvlh_from_eci``: deputy ECI position (m) and velocity (m/s); the
+    same shapes as ``lvlh_from_eci``."""
     C = dcm_lvlh_eci(r_c_eci_m, v_c_eci_mps)
     w = lvlh_angular_velocity(r_c_eci_m, v_c_eci_mps, a_c_eci_mps2)
     rho = np.asarray(rho_lvlh_m, dtype=float)
     rho_dot = np.asarray(rho_dot_lvlh_mps, dtype=float)
-    r_d = r_c_eci_m + rho @ C
-    v_d = v_c_eci_mps + (rho_dot + np.cross(w, rho)) @ C
+    r_d = r_c_eci_m + np.einsum("...i,...ij->...j", rho, C)
+    v_d = v_c_eci_mps + np.einsum("...i,...ij->...j", rho_dot + np.cross(w, rho), C)
     return r_d, v_d
 
 
 def relative_state(chief: NDArray, deputy: NDArray, model: GravityModel) -> NDArray:
-    """Deputy LVLH state [r_m, v_mps] (6,) from ECI states, Sengupta 2003 Eqs 3.3-3.4."""
-    a_c = gravity_accel(chief[:3], model)
-    rho, rho_dot = lvlh_from_eci(chief[:3], chief[3:], deputy[:3], deputy[3:], a_c)
-    return np.concatenate([rho, rho_dot])
+    """Deputy LVLH state [r_m, v_mps] (6,) from ECI states (6,), or (M, 6) for M pairs (M, 6),
+    Sengupta 2003 Eqs 3.3-3.4."""
+    chief, deputy = np.asarray(chief, dtype=float), np.asarray(deputy, dtype=float)
+    a_c = gravity_accel(chief[..., :3], model)
+    rho, rho_dot = lvlh_from_eci(
+        chief[..., :3], chief[..., 3:], deputy[..., :3], deputy[..., 3:], a_c
+    )
+    return np.concatenate([rho, rho_dot], axis=-1)
 
 
 def euler_parameters_313(raan_rad: float, i_rad: float, theta_rad: float) -> NDArray:

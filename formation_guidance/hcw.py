@@ -31,18 +31,22 @@ def hcw_stm(n: float, dt: float) -> NDArray:
 
     As printed, Eq. 13 has 4 - c for Phi[0, 0] (should be 4 - 3c), -6(s - n dt) for Phi[4, 0]
     (should be -6 n (1 - c)), and s, c of n t instead of n dt. Verified against expm(A dt).
+    ``dt`` an array (...,) gives (..., 6, 6).
     """
+    dt = np.asarray(dt, dtype=float)
     s, c = np.sin(n * dt), np.cos(n * dt)
-    return np.array(
+    z, o = np.zeros_like(s), np.ones_like(s)  # so that an array dt broadcasts every entry
+    phi = np.array(
         [
-            [4 - 3 * c, 0, 0, s / n, 2 * (1 - c) / n, 0],
-            [6 * (s - n * dt), 1, 0, -2 * (1 - c) / n, (4 * s - 3 * n * dt) / n, 0],
-            [0, 0, c, 0, 0, s / n],
-            [3 * n * s, 0, 0, c, 2 * s, 0],
-            [-6 * n * (1 - c), 0, 0, -2 * s, 4 * c - 3, 0],
-            [0, 0, -n * s, 0, 0, c],
+            [4 - 3 * c, z, z, s / n, 2 * (1 - c) / n, z],
+            [6 * (s - n * dt), o, z, -2 * (1 - c) / n, (4 * s - 3 * n * dt) / n, z],
+            [z, z, c, z, z, s / n],
+            [3 * n * s, z, z, c, 2 * s, z],
+            [-6 * n * (1 - c), z, z, -2 * s, 4 * c - 3, z],
+            [z, z, -n * s, z, z, c],
         ]
     )
+    return np.moveaxis(phi, (0, 1), (-2, -1))
 
 
 def solve_two_impulse(

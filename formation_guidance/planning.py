@@ -28,7 +28,11 @@ from formation_guidance.two_impulse import (
     PLAN_INTEGRATOR,
     SEARCH_INTEGRATOR,
     Evaluation,
+    Steps,
     TwoImpulseProblem,
+    prepare_ephemerides,
+    run_steps,
+    run_steps_batched,
 )
 
 __all__ = [
@@ -39,6 +43,7 @@ __all__ = [
     "correct_two_impulse",
     "plan_from_dict",
     "plan_maneuver",
+    "plan_maneuvers",
     "plan_two_impulse",
 ]
 
@@ -195,6 +200,21 @@ def plan_from_burns(
 ) -> Plan:
     """A plan flying ``burns``, predicted with PLAN_INTEGRATOR; with ``check_timing`` a
     PlanningError when a burn ends after the window or two overlap."""
+    return run_steps(
+        plan_from_burns_steps(problem, spec, method, burns, extra, check_timing=check_timing)
+    )
+
+
+def plan_from_burns_steps(
+    problem: TwoImpulseProblem,
+    spec: GuidanceSpec,
+    method: str,
+    burns: list[Burn],
+    extra: dict[str, Any],
+    *,
+    check_timing: bool = True,
+) -> Steps[Plan]:
+    """``plan_from_burns`` as a generator of flights (``two_impulse.Flight``)."""
     tf = problem.tf_s
     if check_timing:
         if burns and burns[-1].t_end_s > tf + 1e-9:
@@ -205,7 +225,7 @@ def plan_from_burns(
         for b0, b1 in itertools.pairwise(burns):
             if b0.t_end_s > b1.t_start_s + 1e-9:
                 raise PlanningError("two burns overlap")
-    ev = problem.evaluate([burns], PLAN_INTEGRATOR)[0]
+    ev = (yield from problem.evaluate_steps([burns], PLAN_INTEGRATOR))[0]
     return Plan(
         scenario=spec.name,
         method=method,
@@ -355,12 +375,18 @@ def _plan_stm_corrected(
     if fixed is not None:
         plan = plan_two_impulse(spec, chief0, deputy0, *fixed, t0_s=t0_s, method="stm")
         return correct_two_impulse(plan, spec)
-    from formation_guidance.stm_corrected import optimize_corrected
-
     problem = TwoImpulseProblem.from_spec(spec, chief0, deputy0, t0_s, SEARCH_INTEGRATOR)
+    return run_steps(_stm_corrected_steps(spec, problem))
+
+
+def _stm_corrected_steps(spec: GuidanceSpec, problem: TwoImpulseProblem) -> Steps[Plan]:
+    """``_plan_stm_corrected`` (times optimised) as a generator of flights, so that
+    ``plan_maneuvers`` can fly many samples' planners in lockstep."""
+    from formation_guidance.stm_corrected import optimize_corrected_steps
+
     t_start = time.perf_counter()
     try:
-        sol = optimize_corrected(problem)
+        sol = yield from optimize_corrected_steps(problem)
         t1, t2 = sol.correction.t_imp
         info = {
             "t1_s": sol.t1_s,
@@ -371,10 +397,10 @@ def _plan_stm_corrected(
                 "outer_iterations": sol.outer_iterations,
             },
         }
-        impulses = [(t1, sol.u[:3]), (t2, sol.u[3:])]
-        plan = plan_from_impulses(problem, spec, "stm_corrected", impulses, info)
+        burns = problem.burns([(t1, sol.u[:3]), (t2, sol.u[3:])])
+        plan = yield from plan_from_burns_steps(problem, spec, "stm_corrected", burns, info)
         if spec.meets(plan.predicted.err):
-            return _cheaper_of(plan, problem, spec, time.perf_counter() - t_start)
+            return (yield from _cheaper_of(plan, problem, spec, time.perf_counter() - t_start))
         why = "the corrected impulses miss the tolerances as finite burns"
     except PlanningError as exc:
         why = str(exc)
@@ -386,13 +412,17 @@ def _plan_stm_corrected(
 COSTLY_RATIO = 1.25
 
 
-def _cheaper_of(plan: Plan, problem: TwoImpulseProblem, spec: GuidanceSpec, spent_s: float):
+def _cheaper_of(
+    plan: Plan, problem: TwoImpulseProblem, spec: GuidanceSpec, spent_s: float
+) -> Steps[Plan]:
     """``plan``, or the finite-burn plan when ``plan`` costs more than COSTLY_RATIO times the
     impulsive optimum (``finite_burn.linear_dv_estimate`` aimed at the coast miss) and the
     finite-burn plan is cheaper."""
-    from formation_guidance.finite_burn import demand, linear_dv_estimate
+    from formation_guidance.finite_burn import linear_dv_estimate
 
-    bound = linear_dv_estimate(problem, rhs=demand(problem))
+    # finite_burn.demand (the coast miss), its coast flown as a step of this generator.
+    coast = yield from problem.evaluate_steps([[]])
+    bound = linear_dv_estimate(problem, rhs=-coast[0].err)
     ratio = plan.predicted.dv_total_mps / bound
     if not ratio > COSTLY_RATIO:
         return plan
@@ -498,3 +528,29 @@ def plan_maneuver(
         known = ", ".join(methods.names("impulsive"))
         raise PlanningError(f"method '{spec.method}' has no planner (known: {known})")
     return planner(spec, np.asarray(chief0, float), np.asarray(deputy0, float), float(t0_s))
+
+
+def plan_maneuvers(spec: GuidanceSpec, states0: NDArray, t0_s: float = 0.0) -> list[Any]:
+    """``plan_maneuver`` for M (chief, deputy) ECI state pairs ``states0`` (M, 2, 6) at t0: a
+    Plan or the PlanningError per pair. stm_corrected (times optimised) flies the M
+    planners in lockstep, their flights in shared ensembles (``run_steps_batched``): the same
+    method, the same answers to integration round-off, a fraction of the time; the other
+    methods plan one pair after the other."""
+    states0 = np.asarray(states0, float)
+    try:
+        batched = spec.method == "stm_corrected" and _fixed_times(spec) is None
+    except PlanningError:
+        batched = False  # each pair's plan_maneuver gives the error
+    if not batched or "robust" in spec.options:
+        out: list[Any] = []
+        for chief0, deputy0 in states0:
+            try:
+                out.append(plan_maneuver(spec, chief0, deputy0, t0_s))
+            except PlanningError as exc:
+                out.append(exc)
+        return out
+    problems = [
+        TwoImpulseProblem.from_spec(spec, c, d, float(t0_s), SEARCH_INTEGRATOR) for c, d in states0
+    ]
+    prepare_ephemerides(problems)
+    return run_steps_batched([_stm_corrected_steps(spec, p) for p in problems])

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import optimize
 
 from formation_guidance.errors import PlanningError
-from formation_guidance.two_impulse import TwoImpulseProblem, dv_total
+from formation_guidance.two_impulse import Steps, TwoImpulseProblem, dv_total, run_steps
 
 
 @dataclass
@@ -39,6 +40,14 @@ class Correction:
 
 
 def correct_impulses(
+    problem: TwoImpulseProblem, t_imp: tuple[float, float], **options: Any
+) -> Correction:
+    """``correct_impulses_steps`` (the options are its keywords), its flights flown one by
+    one."""
+    return run_steps(correct_impulses_steps(problem, t_imp, **options))
+
+
+def correct_impulses_steps(
     problem: TwoImpulseProblem,
     t_imp: tuple[float, float],
     *,
@@ -50,7 +59,7 @@ def correct_impulses(
     max_iter: int = 8,
     fd_step_mps: float = 1e-5,
     midpoint: bool = False,
-) -> Correction:
+) -> Steps[Correction]:
     """Correct [dv1; dv2] at fixed absolute times so the finite-burn flight hits x_T.
 
     ``chord``: u <- u - [B1 B2]^-1 x~(u), the HCW inputs of Eq. 14 as a fixed Jacobian (one
@@ -58,7 +67,8 @@ def correct_impulses(
     [B1 B2] at the burn midpoints instead of the starts. ``broyden``: the chord Jacobian
     updated from each flight (no extra propagation). ``newton``: the Jacobian
     of x~ by forward differences (six more propagations per iteration, one ensemble).
-    Stops when Ex < tol_m and |v~| < vel_tol_mps, or after max_iter iterations.
+    Stops when Ex < tol_m and |v~| < vel_tol_mps, or after max_iter iterations. A generator
+    of flights (``two_impulse.Flight``): ``run_steps`` or ``run_steps_batched`` drive it.
     """
     if method not in ("chord", "broyden", "newton"):
         raise PlanningError(f"correction method must be chord, broyden or newton, got {method!r}")
@@ -75,7 +85,7 @@ def correct_impulses(
         J_chord = problem.hcw_inputs(np.asarray(t_imp) + 0.5 * ton)
     else:
         J_chord = B
-    err = problem.overshoot([(t_imp, u)])[0]
+    err = (yield from problem.overshoot_steps([(t_imp, u)]))[0]
     hist = [float(np.linalg.norm(err[:3]))]
     for _ in range(max_iter):
         if hist[-1] < tol_m and np.linalg.norm(err[3:]) < vel_tol_mps:
@@ -86,12 +96,12 @@ def correct_impulses(
             step = np.linalg.solve(J_chord, err)
         else:
             pert = [u + fd_step_mps * np.eye(6)[k] for k in range(6)]
-            errs = problem.overshoot([(t_imp, q) for q in pert])
+            errs = yield from problem.overshoot_steps([(t_imp, q) for q in pert])
             J = (errs - err).T / fd_step_mps
             step = np.linalg.solve(J, err)
         u = u - step
         shift = shift - B @ step
-        err_new = problem.overshoot([(t_imp, u)])[0]
+        err_new = (yield from problem.overshoot_steps([(t_imp, u)]))[0]
         if method == "broyden":
             # Good Broyden update of the chord Jacobian from the flight just flown (no extra
             # propagation): J += (d_err - J d_u) d_u^T / |d_u|^2 with d_u = -step.
@@ -122,8 +132,15 @@ def _linear_optimum(
         dv = np.where(ok, dv_total(np.nan_to_num(u)), np.inf)
         x0 = a[int(np.argmin(dv))]
 
+    solved: dict[bytes, NDArray] = {}
+
     def lin(x):
-        return p.linear_impulses(p.t0_s + x[0], p.t0_s + x[1], shift)
+        # SLSQP asks for f and g, and their difference quotients, at the same points: solve
+        # each point once.
+        key = np.asarray(x, float).tobytes()
+        if key not in solved:
+            solved[key] = p.linear_impulses(p.t0_s + x[0], p.t0_s + x[1], shift)
+        return solved[key]
 
     def f(x):
         u = lin(x)
@@ -169,12 +186,22 @@ class CorrectedSolution:
 def optimize_corrected(
     problem: TwoImpulseProblem, *, max_outer: int = 8, time_tol_s: float = 0.05
 ) -> CorrectedSolution:
+    """Re-optimise (t1, t2) with the impulse correction inside (``optimize_corrected_steps``,
+    its flights flown one by one)."""
+    return run_steps(optimize_corrected_steps(problem, max_outer=max_outer, time_tol_s=time_tol_s))
+
+
+def optimize_corrected_steps(
+    problem: TwoImpulseProblem, *, max_outer: int = 8, time_tol_s: float = 0.05
+) -> Steps[CorrectedSolution]:
     """Re-optimise (t1, t2) with the impulse correction inside (beyond Eyer & Damaren 2009).
 
     Fixed point on the target shift s of the chord form: (t1, t2) minimise the HCW dv aimed
     at x_T + s (analytic, no propagation), then the impulses are chord-corrected at those
     times, warm-started from s, which updates s. The shift changes slowly with the times, so
     a few outer iterations converge; every iterate ends with a corrected, flown solution.
+    A generator of flights, as ``correct_impulses_steps``; ``wall_s`` is the time from its
+    start to its end (in lockstep with others, theirs too).
     """
     t_start, props0 = time.perf_counter(), problem.propagations
     shift = np.zeros(6)
@@ -183,7 +210,9 @@ def optimize_corrected(
     outer = 0
     for outer in range(1, max_outer + 1):  # noqa: B007 (reported after the loop)
         x_new = _linear_optimum(problem, shift, x)
-        corr = correct_impulses(problem, tuple(problem.t0_s + x_new), target_shift=shift)
+        corr = yield from correct_impulses_steps(
+            problem, tuple(problem.t0_s + x_new), target_shift=shift
+        )
         shift = corr.target_shift
         ok = corr.Ex_m < 1e-3 and np.all(
             problem.timing_margins(problem.t0_s + x_new[None, :], corr.u[None, :]) >= -1e-6

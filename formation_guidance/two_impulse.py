@@ -11,8 +11,9 @@ which is why the search integrator can be loose (checked in test/formation_guida
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Generator, Sequence
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -133,7 +134,12 @@ class TwoImpulseProblem:
 
     def hcw_inputs(self, t_imp: Sequence[float]) -> NDArray:
         """[B1 B2] (6, 6): final-state response to unit impulses at absolute times t_imp."""
-        return np.hstack([hcw_stm(self.n, self.tf_s - t)[:, 3:] for t in t_imp])
+        return self.hcw_inputs_grid(*([t] for t in t_imp))[0]
+
+    def hcw_inputs_grid(self, *t_imp: Sequence[float]) -> NDArray:
+        """[B1 B2 ...] (M, 6, 3K) for K sequences of M absolute impulse times."""
+        phis = hcw_stm(self.n, self.tf_s - np.array(t_imp, float))[..., 3:]  # (K, M, 6, 3)
+        return np.concatenate(list(phis), axis=-1)
 
     def free_response(self) -> NDArray:
         """x_T - Phi(tf, t0) x0: what the impulses must add (Eq. 14 right-hand side)."""
@@ -156,7 +162,9 @@ class TwoImpulseProblem:
         rhs = self.free_response()
         if target_shift is not None:
             rhs = rhs + target_shift
-        B = np.array([self.hcw_inputs((a, b)) for a, b in zip(t1_s, t2_s, strict=True)])
+        if t1_s.shape != t2_s.shape:
+            raise PlanningError(f"{t1_s.size} first and {t2_s.size} second impulse times")
+        B = self.hcw_inputs_grid(t1_s.ravel(), t2_s.ravel())
         ok = np.linalg.cond(B) < SINGULAR_CONDITION
         if ok.any():
             rhs_b = np.broadcast_to(rhs, (int(ok.sum()), 6))[..., None]
@@ -211,7 +219,7 @@ class TwoImpulseProblem:
         )  # fmt: skip
         r = sum(b * c for b, c in zip(basis, nodes, strict=True))
         v = sum(b * c for b, c in zip(d_basis, nodes, strict=True)) / h
-        return np.array([dcm_lvlh_eci(ri, vi) for ri, vi in zip(r, v, strict=True)])
+        return dcm_lvlh_eci(r, v)
 
     def burns(
         self,
@@ -260,32 +268,160 @@ class TwoImpulseProblem:
         settings: IntegratorSettings | None = None,
     ) -> list[Evaluation]:
         """Fly each burn set from (chief0, deputy0) to tf, one ensemble: outcome vs target."""
+        return run_steps(self.evaluate_steps(burn_sets, settings))
+
+    def evaluate_steps(
+        self,
+        burn_sets: Sequence[Sequence[Burn]],
+        settings: IntegratorSettings | None = None,
+    ) -> Steps[list[Evaluation]]:
+        """``evaluate`` as a step of a planner generator (``Flight``; ``run_steps``)."""
         if not burn_sets:
             return []
-        states0 = np.broadcast_to(np.array([self.chief0, self.deputy0]), (len(burn_sets), 2, 6))
-        prop = [[b.on(1) for b in bs] for bs in burn_sets]
-        final = propagate_ensemble(
-            states0, self.t0_s, self.tf_s, self.model, prop, settings or self.settings
-        )
-        self.propagations += len(burn_sets)
-        out = []
-        for f, bs in zip(final, burn_sets, strict=True):
-            rel = relative_state(f[0], f[1], self.model)
-            err = rel - self.x_target
-            out.append(Evaluation(rel, err[:3], err[3:], float(sum(b.dv_mps for b in bs))))
-        return out
+        return (yield Flight(self, [list(bs) for bs in burn_sets], settings or self.settings))
 
     def overshoot(self, cases: Sequence[tuple[Sequence[float], NDArray]], **burn_kw) -> NDArray:
         """[x~, v~] (M, 6) at tf for M cases (t_imp, u = [dv1; dv2]) flown as finite burns."""
-        if not cases:
-            return np.zeros((0, 6))
+        return run_steps(self.overshoot_steps(cases, **burn_kw))
+
+    def overshoot_steps(
+        self, cases: Sequence[tuple[Sequence[float], NDArray]], **burn_kw
+    ) -> Steps[NDArray]:
+        """``overshoot`` as a step of a planner generator (``Flight``; ``run_steps``)."""
         sets = [
             self.burns(list(zip(t, np.reshape(u, (-1, 3)), strict=True)), **burn_kw)
             for t, u in cases
         ]
-        return np.array([e.err for e in self.evaluate(sets)])
+        evals = yield from self.evaluate_steps(sets)
+        return np.array([e.err for e in evals]).reshape(-1, 6)
 
     def violation(self, err: NDArray) -> NDArray:
         """Largest scaled constraint excess max_i(|x~_i| / tol_x, |v~_i| / tol_v) - 1 per case
         (<= 0: every component within its tolerance, Eyer & Damaren 2009 Section 4)."""
         return tolerance_excess(err, self.pos_tol_m, self.vel_tol_mps)
+
+
+# --- flights: planners written as generators, flown one at a time or many in lockstep ----
+
+T = TypeVar("T")
+
+
+@dataclass
+class Flight:
+    """What a planner written as a generator asks for: ``burn_sets`` flown from its problem's
+    (chief0, deputy0) at t0 to tf with ``settings``; it is sent back their Evaluations."""
+
+    problem: TwoImpulseProblem
+    burn_sets: list[list[Burn]]
+    settings: IntegratorSettings
+
+
+# A planner generator: yields Flights, is sent their Evaluations, returns its result.
+Steps = Generator[Flight, list[Evaluation], T]
+
+
+def run_steps(steps: Steps[T]) -> T:
+    """Drive one planner generator, flying each Flight as it is asked for."""
+    try:
+        flight = next(steps)
+        while True:
+            flight = steps.send(fly([flight])[0])
+    except StopIteration as stop:
+        return stop.value
+
+
+def run_steps_batched(all_steps: Sequence[Steps[Any]]) -> list[Any]:
+    """Drive many planner generators in lockstep: each round the Flights of all of them are
+    flown together (``fly``: one ensemble), so a campaign's samples share integrations. Each
+    generator sees exactly what ``run_steps`` would show it (to integration round-off).
+    Returns their results in order; a generator that raises PlanningError gives the error."""
+    out: list[Any] = [None] * len(all_steps)
+    waiting: dict[int, Flight] = {}
+
+    def advance(i: int, answer: list[Evaluation] | None) -> None:
+        try:
+            gen = all_steps[i]
+            waiting[i] = next(gen) if answer is None else gen.send(answer)
+        except StopIteration as stop:
+            out[i] = stop.value
+            waiting.pop(i, None)
+        except PlanningError as exc:
+            out[i] = exc
+            waiting.pop(i, None)
+
+    for i in range(len(all_steps)):
+        advance(i, None)
+    while waiting:
+        ids = list(waiting)
+        for i, answer in zip(ids, fly([waiting[i] for i in ids]), strict=True):
+            advance(i, answer)
+    return out
+
+
+def fly(flights: Sequence[Flight]) -> list[list[Evaluation]]:
+    """Fly the burn sets of several flights: those with the same t0, model and settings in
+    one ``propagate_ensemble``, each case to its own problem's tf (the ensemble stops at the
+    earliest tf; the cases whose tf is later, by the milliseconds a navigation error moves
+    the period, finish in one more ensemble per tf). Evaluations against each problem's
+    target (Eyer & Damaren 2009 Eq. 7); counts ``propagations``."""
+    out: list[list[Evaluation] | None] = [None] * len(flights)
+    groups: list[list[int]] = []
+    for i, f in enumerate(flights):
+        for g in groups:
+            h = flights[g[0]]
+            if (h.settings, h.problem.t0_s, h.problem.model) == (
+                f.settings, f.problem.t0_s, f.problem.model
+            ):  # fmt: skip
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    for g in groups:
+        probs = [flights[i].problem for i in g for _ in flights[i].burn_sets]
+        sets = [bs for i in g for bs in flights[i].burn_sets]
+        if not sets:
+            for i in g:
+                out[i] = []
+            continue
+        model, settings, t0 = probs[0].model, flights[g[0]].settings, probs[0].t0_s
+        tf = np.array([p.tf_s for p in probs])
+        states0 = np.array([[p.chief0, p.deputy0] for p in probs])
+        final = propagate_ensemble(states0, t0, float(tf.min()), model, sets, settings)
+        for t_end in np.unique(tf[tf > tf.min()]):
+            k = np.flatnonzero(tf == t_end)
+            final[k] = propagate_ensemble(
+                final[k], float(tf.min()), float(t_end), model, [sets[j] for j in k], settings
+            )
+        rel = relative_state(final[:, 0], final[:, 1], model)
+        evals = []
+        for r, p, bs in zip(rel, probs, sets, strict=True):
+            e = r - p.x_target
+            evals.append(Evaluation(r, e[:3], e[3:], float(sum(b.dv_mps for b in bs))))
+        k = 0
+        for i in g:
+            n = len(flights[i].burn_sets)
+            out[i] = evals[k : k + n]
+            flights[i].problem.propagations += n
+            k += n
+    return out  # type: ignore[return-value]
+
+
+def prepare_ephemerides(problems: Sequence[TwoImpulseProblem]) -> None:
+    """The chief ephemerides of ``TwoImpulseProblem.dcms`` for many problems of one t0 and
+    model at once: their chiefs flown together in one ``propagate`` (PLAN_INTEGRATOR) onto
+    every problem's 30 s grid (to the integrator's tolerance the same as one by one)."""
+    todo = [p for p in problems if p._ephemeris is None]
+    if not todo:
+        return
+    t0, model = todo[0].t0_s, todo[0].model
+    if any(p.t0_s != t0 or p.model != model for p in todo):
+        raise PlanningError("prepare_ephemerides: the problems must share t0 and the model")
+    grids = [np.unique(np.r_[np.arange(p.t0_s, p.tf_s, EPHEMERIS_STEP_S), p.tf_s]) for p in todo]
+    t_all = np.unique(np.concatenate(grids))
+    traj = propagate(
+        np.array([p.chief0 for p in todo]), t0, float(t_all[-1]), model, (), PLAN_INTEGRATOR,
+        t_eval=t_all,
+    )  # fmt: skip
+    for k, (p, grid) in enumerate(zip(todo, grids, strict=True)):
+        x = traj.states[np.searchsorted(t_all, grid), k]
+        p._ephemeris = (grid, x, gravity_accel(x[:, :3], model))

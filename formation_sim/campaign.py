@@ -40,18 +40,12 @@ from numpy.typing import NDArray
 
 from formation_guidance import dispersions as dsp
 from formation_guidance import methods
-from formation_guidance.dispersions import (
-    RobustTimes,
-    dcms,
-    dispersed_burns,
-    relative_states,
-    sample_normals,
-)
+from formation_guidance.dispersions import RobustTimes, dispersed_burns, sample_normals
 from formation_guidance.elements import eci_from_elements, elements_from_eci
 from formation_guidance.errors import FormationError, PlanningError, ScenarioError
-from formation_guidance.frames import eci_from_lvlh, relative_state
+from formation_guidance.frames import dcm_lvlh_eci, eci_from_lvlh, relative_state
 from formation_guidance.gravity import gravity_accel
-from formation_guidance.planning import Plan, plan_maneuver
+from formation_guidance.planning import Plan, plan_maneuver, plan_maneuvers
 from formation_guidance.problem import tolerance_excess
 from formation_guidance.propagator import Burn, propagate_ensemble
 from formation_guidance.scenario import REQUIRED, Key, Scenario, Section, check_section
@@ -238,7 +232,7 @@ def fly(
     model = campaign.scenario.gravity
     spec = campaign.scenario.guidance_spec(campaign.deputy, campaign.method)
     final = propagate_ensemble(states0, t0_s, tf_s, model, burn_sets)
-    rel = relative_states(final[:, 0], final[:, 1], model)
+    rel = relative_state(final[:, 0], final[:, 1], model)
     err = rel - targets
     dv = np.array([_window_dv(b, t0_s, tf_s) for b in burn_sets])
     with np.errstate(invalid="ignore"):
@@ -290,7 +284,7 @@ def correct_batch(ctx: Context, navs: NDArray) -> tuple[list[list[Burn]], NDArra
     no_burns = [[] for _ in range(m)]
     c1 = propagate_ensemble(navs[:, :1], t0, t_imp[0], model, no_burns)[:, 0]
     c2 = propagate_ensemble(c1[:, None], t_imp[0], t_imp[1], model, no_burns)[:, 0]
-    C = np.stack([dcms(c1), dcms(c2)], axis=1)  # (M, 2, 3, 3)
+    C = np.stack([dcm_lvlh_eci(c[:, :3], c[:, 3:]) for c in (c1, c2)], axis=1)  # (M, 2, 3, 3)
     a_max = spec.accel_max_mps2
 
     def t2_of(u_rows: NDArray) -> NDArray:
@@ -341,10 +335,13 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
     states0, burn_sets, targets, plan_s, planned, t_fin = [], [], [], [], [], []
     truths = np.array([dispersed_initial(ctx, z) for z in z_all])
     navs = truths + np.tile(nav_sig, 2).reshape(2, 6) * z_all[:, dsp.NAV].reshape(-1, 2, 6)
+    t = time.perf_counter()
     if camp.replan == "correct":
-        t = time.perf_counter()
         corrected = correct_batch(ctx, navs)
-        per_sample = (time.perf_counter() - t) / len(idx)
+    elif camp.replan:
+        # The chunk's planners in lockstep, their flights shared (planning.plan_maneuvers).
+        replans = plan_maneuvers(spec, navs, nominal.t0_s)
+    per_sample = (time.perf_counter() - t) / len(idx)
     for k, z in enumerate(z_all):
         truth = truths[k]
         plan, ok, wall = nominal, True, 0.0
@@ -353,13 +350,9 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
             plan = dataclasses.replace(nominal, burns=burns, target_lvlh_final=target)
             wall = per_sample
         elif camp.replan:
-            nav = navs[k]
-            t = time.perf_counter()
-            try:
-                plan = plan_maneuver(spec, nav[0], nav[1], nominal.t0_s)
-            except PlanningError:
-                ok = False
-            wall = time.perf_counter() - t
+            plan, wall = replans[k], per_sample
+            if isinstance(plan, PlanningError):
+                plan, ok = nominal, False
         z_b = z[dsp.BURN0 :].reshape(n_burns, dsp.PER_BURN)
         states0.append(truth)
         burn_sets.append(dispersed_burns(plan.burns, z_b, disp) if ok else [])

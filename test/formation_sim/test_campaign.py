@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from formation_guidance import cli
-from formation_guidance.dispersions import perpendicular_basis, relative_states
+from formation_guidance.dispersions import perpendicular_basis
 from formation_guidance.errors import ScenarioError
 from formation_sim import campaign as cmp
 
@@ -263,7 +263,8 @@ def test_batched_relative_states_and_pointing_basis(small) -> None:
     deputy = chief + rng.normal(size=(5, 6)) * [1e3, 1e3, 1e3, 1.0, 1.0, 1.0]
     model = GravityModel()
     want = np.array([relative_state(c, d, model) for c, d in zip(chief, deputy, strict=True)])
-    np.testing.assert_allclose(relative_states(chief, deputy, model), want, atol=1e-9)
+    # frames.relative_state on stacks (the campaign's batched form) is the per-pair function.
+    np.testing.assert_allclose(relative_state(chief, deputy, model), want, atol=1e-9)
     for d in rng.normal(size=(6, 3)):
         d /= np.linalg.norm(d)
         e1, e2 = perpendicular_basis(d)
