@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from scipy import optimize
 
 from formation_guidance.errors import PlanningError
+from formation_guidance.hcw import hcw_system_matrix
 from formation_guidance.two_impulse import Steps, TwoImpulseProblem, dv_total, run_steps
 
 
@@ -116,8 +117,8 @@ def _linear_optimum(
 ) -> NDArray:
     """Least-dv (t1, t2) (relative s) of the HCW solve aimed at x_T + shift, burns valid.
 
-    No propagation: the linear dv is analytic. A grid finds the basin (or ``x0`` is used),
-    then SLSQP polishes it with the timing margins as constraints.
+    No propagation: the linear dv and its gradient are analytic. A grid finds the basin (or
+    ``x0`` is used), then SLSQP polishes it with the timing margins as constraints.
     """
     p = problem
     if x0 is None:
@@ -132,26 +133,55 @@ def _linear_optimum(
         dv = np.where(ok, dv_total(np.nan_to_num(u)), np.inf)
         x0 = a[int(np.argmin(dv))]
 
-    solved: dict[bytes, NDArray] = {}
+    A = hcw_system_matrix(p.n)
+    a_max = p.accel_max_mps2
+    solved: dict[bytes, tuple[NDArray, NDArray]] = {}
 
     def lin(x):
-        # SLSQP asks for f and g, and their difference quotients, at the same points: solve
-        # each point once.
+        """u (6,) and du/dx (6, 2), each point solved once (SLSQP asks for f, g and their
+        gradients at the same points). From B u = rhs with dB_k/dt_k = -A B_k (the STM's
+        Phi' = A Phi at tf - t_k): du/dt_k = B^-1 A B_k u_k."""
         key = np.asarray(x, float).tobytes()
         if key not in solved:
-            solved[key] = p.linear_impulses(p.t0_s + x[0], p.t0_s + x[1], shift)
+            t = (p.t0_s + x[0], p.t0_s + x[1])
+            u = p.linear_impulses(*t, shift)
+            J = np.zeros((6, 2))
+            if np.all(np.isfinite(u)):
+                B = p.hcw_inputs(t)
+                dB_u = np.stack([A @ (B[:, :3] @ u[:3]), A @ (B[:, 3:] @ u[3:])], axis=1)
+                J = np.linalg.solve(B, dB_u)
+            solved[key] = (u, J)
         return solved[key]
 
+    def unit_rows(u):
+        # d|u_i|/du_i = u_i / |u_i| (0 for a zero impulse: a subgradient).
+        n = np.linalg.norm(np.reshape(u, (2, 3)), axis=1, keepdims=True)
+        return np.divide(np.reshape(u, (2, 3)), n, out=np.zeros((2, 3)), where=n > 0)
+
     def f(x):
-        u = lin(x)
+        u, _ = lin(x)
         return float(dv_total(u)) if np.all(np.isfinite(u)) else 1e3
 
+    def f_jac(x):
+        u, J = lin(x)
+        if not np.all(np.isfinite(u)):
+            return np.zeros(2)
+        w = unit_rows(u)
+        return w[0] @ J[:3] + w[1] @ J[3:]
+
     def g(x):
-        u = lin(x)
+        u, _ = lin(x)
         return p.timing_margins(p.t0_s + x[None, :], np.nan_to_num(u)[None, :])[0] / 100.0
 
+    def g_jac(x):
+        u, J = lin(x)
+        w = unit_rows(np.nan_to_num(u))
+        rows = [[1.0, 0.0], [-1.0, 1.0] - w[0] @ J[:3] / a_max, [0.0, -1.0] - w[1] @ J[3:] / a_max]
+        return np.array(rows) / 100.0
+
     res = optimize.minimize(
-        f, np.asarray(x0, float), method="SLSQP", constraints=[{"type": "ineq", "fun": g}],
+        f, np.asarray(x0, float), jac=f_jac, method="SLSQP",
+        constraints=[{"type": "ineq", "fun": g, "jac": g_jac}],
         options={"maxiter": 100, "ftol": 1e-12},
     )  # fmt: skip
     # SLSQP meets the timing constraints only to its tolerance: put t1 back inside [0, D].
