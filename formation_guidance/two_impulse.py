@@ -359,11 +359,9 @@ def run_steps_batched(all_steps: Sequence[Steps[Any]]) -> list[Any]:
 
 
 def fly(flights: Sequence[Flight]) -> list[list[Evaluation]]:
-    """Fly the burn sets of several flights: those with the same t0, model and settings in
-    one ``propagate_ensemble``, each case to its own problem's tf (the ensemble stops at the
-    earliest tf; the cases whose tf is later, by the milliseconds a navigation error moves
-    the period, finish in one more ensemble per tf). Evaluations against each problem's
-    target (Eyer & Damaren 2009 Eq. 7); counts ``propagations``."""
+    """Fly the burn sets of several flights, those with the same t0, model and settings in one
+    ensemble (``fly_relative``), each case to its own problem's tf: Evaluations against each
+    problem's target (Eyer & Damaren 2009 Eq. 7); counts ``propagations``."""
     out: list[list[Evaluation] | None] = [None] * len(flights)
     groups: list[list[int]] = []
     for i, f in enumerate(flights):
@@ -383,16 +381,11 @@ def fly(flights: Sequence[Flight]) -> list[list[Evaluation]]:
             for i in g:
                 out[i] = []
             continue
-        model, settings, t0 = probs[0].model, flights[g[0]].settings, probs[0].t0_s
-        tf = np.array([p.tf_s for p in probs])
         states0 = np.array([[p.chief0, p.deputy0] for p in probs])
-        final = propagate_ensemble(states0, t0, float(tf.min()), model, sets, settings)
-        for t_end in np.unique(tf[tf > tf.min()]):
-            k = np.flatnonzero(tf == t_end)
-            final[k] = propagate_ensemble(
-                final[k], float(tf.min()), float(t_end), model, [sets[j] for j in k], settings
-            )
-        rel = relative_state(final[:, 0], final[:, 1], model)
+        tf = np.array([p.tf_s for p in probs])
+        rel = fly_relative(
+            states0, probs[0].t0_s, tf, probs[0].model, sets, flights[g[0]].settings
+        )
         evals = []
         for r, p, bs in zip(rel, probs, sets, strict=True):
             e = r - p.x_target
@@ -404,6 +397,29 @@ def fly(flights: Sequence[Flight]) -> list[list[Evaluation]]:
             flights[i].problem.propagations += n
             k += n
     return out  # type: ignore[return-value]
+
+
+def fly_relative(
+    states0: NDArray,
+    t0_s: float,
+    tf_s: float | NDArray,
+    model: GravityModel,
+    burn_sets: Sequence[Sequence[Burn]],
+    settings: IntegratorSettings | None = None,
+) -> NDArray:
+    """Deputy LVLH states (M, 6) at tf of M cases (chief, deputy) ``states0`` (M, 2, 6) flown
+    from t0 with their burns in one ``propagate_ensemble``: ``tf_s`` one time or one per case
+    (the ensemble stops at the earliest; the cases whose tf is later, by the milliseconds a
+    navigation error moves the period, finish in one more ensemble per tf)."""
+    tf = np.broadcast_to(np.asarray(tf_s, float), (len(burn_sets),))
+    t_min = float(tf.min())
+    final = propagate_ensemble(states0, t0_s, t_min, model, burn_sets, settings)
+    for t_end in np.unique(tf[tf > t_min]):
+        k = np.flatnonzero(tf == t_end)
+        final[k] = propagate_ensemble(
+            final[k], t_min, float(t_end), model, [burn_sets[j] for j in k], settings
+        )
+    return relative_state(final[:, 0], final[:, 1], model)
 
 
 def prepare_ephemerides(problems: Sequence[TwoImpulseProblem]) -> None:

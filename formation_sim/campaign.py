@@ -50,6 +50,7 @@ from formation_guidance.problem import tolerance_excess
 from formation_guidance.propagator import Burn, propagate_ensemble
 from formation_guidance.scenario import REQUIRED, Key, Scenario, Section, check_section
 from formation_guidance.scenario import load_scenario as _load_scenario
+from formation_guidance.two_impulse import fly_relative
 
 EXECUTORS = ("local", "processes", "dask")
 _NONNEG = {"lo": 0.0}
@@ -224,17 +225,17 @@ def fly(
     burn_sets: Sequence[Sequence[Burn]],
     targets: NDArray,
     t0_s: float,
-    tf_s: float,
+    tf_s: float | NDArray,
 ) -> tuple[NDArray, NDArray, NDArray]:
-    """Fly M cases (states0 (M, 2, 6): chief, deputy; burns on row 1) from t0 to tf in one
-    ensemble: LVLH errors [x~, v~] (M, 6) against ``targets`` (M, 6), dv flown within the
-    window (M,), tolerances met (M,)."""
+    """Fly M cases (states0 (M, 2, 6): chief, deputy; burns on row 1) from t0 to tf (one time,
+    or one per case) in one ensemble (``two_impulse.fly_relative``, ENSEMBLE_INTEGRATOR):
+    LVLH errors [x~, v~] (M, 6) against ``targets`` (M, 6), dv flown within the window (M,),
+    tolerances met (M,)."""
     model = campaign.scenario.gravity
     spec = campaign.scenario.guidance_spec(campaign.deputy, campaign.method)
-    final = propagate_ensemble(states0, t0_s, tf_s, model, burn_sets)
-    rel = relative_state(final[:, 0], final[:, 1], model)
-    err = rel - targets
-    dv = np.array([_window_dv(b, t0_s, tf_s) for b in burn_sets])
+    err = fly_relative(states0, t0_s, tf_s, model, burn_sets) - targets
+    tf = np.broadcast_to(np.asarray(tf_s, float), (len(burn_sets),))
+    dv = np.array([_window_dv(b, t0_s, t) for b, t in zip(burn_sets, tf, strict=True)])
     with np.errstate(invalid="ignore"):
         met = tolerance_excess(err, spec.pos_tol_m, spec.vel_tol_mps) <= 0.0
     return err, dv, met
@@ -360,8 +361,10 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
         plan_s.append(wall)
         planned.append(ok)
         t_fin.append(plan.t_final_s)
-    t0, tf = nominal.t0_s, max(t_fin)
-    err, dv, met = fly(camp, np.array(states0), burn_sets, np.array(targets), t0, tf)
+    # Each sample to its plan's t_f (a replanned window follows the navigated chief's period).
+    err, dv, met = fly(
+        camp, np.array(states0), burn_sets, np.array(targets), nominal.t0_s, np.array(t_fin)
+    )
     err[~np.array(planned)] = np.nan
     dv[~np.array(planned)] = np.nan
     met &= np.array(planned)
