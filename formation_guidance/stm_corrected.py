@@ -133,60 +133,74 @@ def _linear_optimum(
         dv = np.where(ok, dv_total(np.nan_to_num(u)), np.inf)
         x0 = a[int(np.argmin(dv))]
 
-    A = hcw_system_matrix(p.n)
-    a_max = p.accel_max_mps2
-    solved: dict[bytes, tuple[NDArray, NDArray]] = {}
-
-    def lin(x):
-        """u (6,) and du/dx (6, 2), each point solved once (SLSQP asks for f, g and their
-        gradients at the same points). From B u = rhs with dB_k/dt_k = -A B_k (the STM's
-        Phi' = A Phi at tf - t_k): du/dt_k = B^-1 A B_k u_k."""
-        key = np.asarray(x, float).tobytes()
-        if key not in solved:
-            t = (p.t0_s + x[0], p.t0_s + x[1])
-            u = p.linear_impulses(*t, shift)
-            J = np.zeros((6, 2))
-            if np.all(np.isfinite(u)):
-                B = p.hcw_inputs(t)
-                dB_u = np.stack([A @ (B[:, :3] @ u[:3]), A @ (B[:, 3:] @ u[3:])], axis=1)
-                J = np.linalg.solve(B, dB_u)
-            solved[key] = (u, J)
-        return solved[key]
-
-    def unit_rows(u):
-        # d|u_i|/du_i = u_i / |u_i| (0 for a zero impulse: a subgradient).
-        n = np.linalg.norm(np.reshape(u, (2, 3)), axis=1, keepdims=True)
-        return np.divide(np.reshape(u, (2, 3)), n, out=np.zeros((2, 3)), where=n > 0)
-
-    def f(x):
-        u, _ = lin(x)
-        return float(dv_total(u)) if np.all(np.isfinite(u)) else 1e3
-
-    def f_jac(x):
-        u, J = lin(x)
-        if not np.all(np.isfinite(u)):
-            return np.zeros(2)
-        w = unit_rows(u)
-        return w[0] @ J[:3] + w[1] @ J[3:]
-
-    def g(x):
-        u, _ = lin(x)
-        return p.timing_margins(p.t0_s + x[None, :], np.nan_to_num(u)[None, :])[0] / 100.0
-
-    def g_jac(x):
-        u, J = lin(x)
-        w = unit_rows(np.nan_to_num(u))
-        rows = [[1.0, 0.0], [-1.0, 1.0] - w[0] @ J[:3] / a_max, [0.0, -1.0] - w[1] @ J[3:] / a_max]
-        return np.array(rows) / 100.0
-
+    lin = LinearDv(p, shift)
     res = optimize.minimize(
-        f, np.asarray(x0, float), jac=f_jac, method="SLSQP",
-        constraints=[{"type": "ineq", "fun": g, "jac": g_jac}],
+        lin.dv, np.asarray(x0, float), jac=lin.dv_grad, method="SLSQP",
+        constraints=[{"type": "ineq", "fun": lin.margins, "jac": lin.margins_jac}],
         options={"maxiter": 100, "ftol": 1e-12},
     )  # fmt: skip
     # SLSQP meets the timing constraints only to its tolerance: put t1 back inside [0, D].
     x = np.clip(res.x, 0.0, p.duration_s)
-    return x if np.all(g(x) >= 0.0) else np.asarray(x0, float)
+    return x if np.all(lin.margins(x) >= 0.0) else np.asarray(x0, float)
+
+
+class LinearDv:
+    """The HCW two-impulse dv of Eq. 14 aimed at x_T + shift and the timing margins, as
+    functions of x = (t1, t2) relative to t0, with analytic gradients (for SLSQP).
+
+    From B u = rhs with dB_k/dt_k = -A B_k (the STM's Phi' = A Phi at tf - t_k):
+    du/dt_k = B^-1 A B_k u_k; d|u_k|/du_k = u_k / |u_k|. Each point is solved once (SLSQP
+    asks for the values and gradients at the same points)."""
+
+    def __init__(self, problem: TwoImpulseProblem, shift: NDArray) -> None:
+        self.problem, self.shift = problem, shift
+        self._A = hcw_system_matrix(problem.n)
+        self._solved: dict[bytes, tuple[NDArray, NDArray]] = {}
+
+    def solve(self, x: NDArray) -> tuple[NDArray, NDArray]:
+        """u (6,) (NaN where [B1 B2] is singular) and du/dx (6, 2)."""
+        key = np.asarray(x, float).tobytes()
+        if key not in self._solved:
+            p = self.problem
+            t = (p.t0_s + x[0], p.t0_s + x[1])
+            u = p.linear_impulses(*t, self.shift)
+            J = np.zeros((6, 2))
+            if np.all(np.isfinite(u)):
+                B = p.hcw_inputs(t)
+                dB_u = np.stack([self._A @ (B[:, :3] @ u[:3]), self._A @ (B[:, 3:] @ u[3:])], 1)
+                J = np.linalg.solve(B, dB_u)
+            self._solved[key] = (u, J)
+        return self._solved[key]
+
+    def dv(self, x: NDArray) -> float:
+        """|dv1| + |dv2| (m/s); 1e3 where singular."""
+        u, _ = self.solve(x)
+        return float(dv_total(u)) if np.all(np.isfinite(u)) else 1e3
+
+    def dv_grad(self, x: NDArray) -> NDArray:
+        u, J = self.solve(x)
+        if not np.all(np.isfinite(u)):
+            return np.zeros(2)
+        w = _unit_rows(u)
+        return w[0] @ J[:3] + w[1] @ J[3:]
+
+    def margins(self, x: NDArray) -> NDArray:
+        """``timing_margins`` / 100 s (3,): all >= 0 when the burns fit."""
+        p = self.problem
+        u, _ = self.solve(x)
+        return p.timing_margins(p.t0_s + x[None, :], np.nan_to_num(u)[None, :])[0] / 100.0
+
+    def margins_jac(self, x: NDArray) -> NDArray:
+        u, J = self.solve(x)
+        w, a = _unit_rows(np.nan_to_num(u)), self.problem.accel_max_mps2
+        rows = [[1.0, 0.0], [-1.0, 1.0] - w[0] @ J[:3] / a, [0.0, -1.0] - w[1] @ J[3:] / a]
+        return np.array(rows) / 100.0
+
+
+def _unit_rows(u: NDArray) -> NDArray:
+    """u_k / |u_k| for the two impulses (2, 3); 0 for a zero impulse (a subgradient)."""
+    n = np.linalg.norm(np.reshape(u, (2, 3)), axis=1, keepdims=True)
+    return np.divide(np.reshape(u, (2, 3)), n, out=np.zeros((2, 3)), where=n > 0)
 
 
 @dataclass

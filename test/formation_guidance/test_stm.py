@@ -20,20 +20,23 @@ import yaml
 from formation_guidance import cli
 from formation_guidance.baseline import baseline_maneuver, hcw_fly
 from formation_guidance.errors import PlanningError, ScenarioError
-from formation_guidance.frames import dcm_lvlh_eci
+from formation_guidance.frames import dcm_lvlh_eci, relative_state
 from formation_guidance.hcw import solve_two_impulse
-from formation_guidance.planning import plan_from_dict, plan_maneuver
-from formation_guidance.propagator import propagate
+from formation_guidance.planning import plan_from_dict, plan_maneuver, plan_maneuvers
+from formation_guidance.propagator import Burn, propagate, propagate_ensemble
 from formation_guidance.relative_orbits import pco_state
 from formation_guidance.scenario import builtin_scenarios, load_scenario
-from formation_guidance.stm_corrected import correct_impulses
+from formation_guidance.stm_corrected import LinearDv, correct_impulses
 from formation_guidance.stm_paper import DesignSpace, optimize_stm
 from formation_guidance.stm_studies import thrust_error_sensitivity, timing_sensitivity
 from formation_guidance.two_impulse import (
     PLAN_INTEGRATOR,
+    SEARCH_INTEGRATOR,
     TwoImpulseProblem,
     dv_total,
+    fly_relative,
     rotation_about,
+    run_steps_batched,
 )
 from formation_sim.offline import simulate_scenario
 
@@ -195,6 +198,69 @@ def test_impulse_correction_converges(pco_problem, method, max_props):
     np.testing.assert_allclose(
         p.linear_impulses(*PCO_T, target_shift=corr.target_shift), corr.u, rtol=1e-9, atol=1e-12
     )
+
+
+def test_linear_dv_gradients_are_its_derivatives(pco_problem):
+    """The analytic gradients SLSQP gets (stm_corrected.LinearDv) against central differences
+    of the values, at times where no impulse is zero."""
+    lin = LinearDv(pco_problem, np.array([3.0, -2.0, 1.0, 1e-3, 2e-3, -1e-3]))
+    h = 1e-3
+    for x in ([0.6, 1639.7], [300.0, 1200.0], [50.0, 2500.0]):
+        x = np.array(x)
+        steps = [h * np.eye(2)[k] for k in range(2)]
+        fd = np.array([(lin.dv(x + e) - lin.dv(x - e)) / (2 * h) for e in steps])
+        np.testing.assert_allclose(lin.dv_grad(x), fd, rtol=1e-5, atol=1e-12)
+        fd = np.stack([(lin.margins(x + e) - lin.margins(x - e)) / (2 * h) for e in steps], 1)
+        np.testing.assert_allclose(lin.margins_jac(x), fd, rtol=1e-5, atol=1e-12)
+
+
+def test_batched_stm_corrected_plans_are_the_one_by_one_plans():
+    """plan_maneuvers (the planners in lockstep, flights in shared ensembles) plans each
+    navigation-dispersed pair as plan_maneuver does: the same burns, dv and errors (to
+    integration round-off)."""
+    sc = load_scenario(ATO_ATO)
+    spec = sc.guidance_spec("deputy1", "stm_corrected")
+    x = sc.initial_states()
+    rng = np.random.default_rng(5)
+    sigma = np.r_[np.full(3, 0.5), np.full(3, 5e-4)]
+    pairs = np.array([x[[0, 1]] + sigma * rng.standard_normal((2, 6)) for _ in range(2)])
+    batched = plan_maneuvers(spec, pairs)
+    for b, pair in zip(batched, pairs, strict=True):
+        one = plan_maneuver(spec, pair[0], pair[1])
+        assert b.t_final_s == one.t_final_s and len(b.burns) == len(one.burns) == 2
+        for bb, ob in zip(b.burns, one.burns, strict=True):
+            assert bb.t_start_s == pytest.approx(ob.t_start_s, abs=1e-6)
+            assert bb.duration_s == pytest.approx(ob.duration_s, abs=1e-6)
+        assert b.predicted.dv_total_mps == pytest.approx(one.predicted.dv_total_mps, rel=1e-9)
+        np.testing.assert_allclose(b.predicted.err, one.predicted.err, atol=1e-5)
+        assert spec.meets(b.predicted.err)
+
+
+def test_flights_end_at_each_cases_own_time_and_errors_stay_per_planner(pco_problem):
+    """fly_relative stops every case at its own t_f (ensemble, then the later ones); a
+    planner generator that raises gives its error while the others finish."""
+    p = pco_problem
+    burn = Burn(1, p.t0_s + 10.0, 20.0, (1e-4, -2e-4, 5e-5), (0.0, 0.0, 0.0))
+    tf = np.array([p.tf_s, p.tf_s + 0.004, p.tf_s + 0.004])
+    y0 = np.array([[p.chief0, p.deputy0]] * 3)
+    got = fly_relative(y0, p.t0_s, tf, p.model, [[burn], [burn], []], SEARCH_INTEGRATOR)
+    for k in range(3):
+        final = propagate_ensemble(
+            y0[k : k + 1], p.t0_s, tf[k], p.model, [[[burn], [burn], []][k]], SEARCH_INTEGRATOR
+        )[0]
+        want = relative_state(final[0], final[1], p.model)
+        np.testing.assert_allclose(got[k], want, atol=1e-6)
+
+    def refuses():
+        yield from p.evaluate_steps([[]])
+        raise PlanningError("no plan")
+
+    def coasts():
+        return (yield from p.evaluate_steps([[]]))[0].Ex_m
+
+    ok, bad = run_steps_batched([coasts(), refuses()])
+    assert ok == pytest.approx(p.evaluate([[]])[0].Ex_m, abs=1e-9)
+    assert isinstance(bad, PlanningError)
 
 
 def test_timing_and_thrust_sensitivity(pco_problem):

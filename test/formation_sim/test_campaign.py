@@ -4,6 +4,7 @@ Parquet results and summary, and the CLI."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import os
@@ -156,6 +157,29 @@ def test_replan_correct_lands_samples_guidance_knows(small, tmp_path) -> None:
     assert np.median(fixed["Ex_m"]) > 3 * np.median(rows["Ex_m"])
     np.testing.assert_array_equal(rows["formation_scale"], fixed["formation_scale"])
     assert np.all(rows["plan_time_s"] > 0)
+
+
+def test_replan_true_plans_the_chunk_in_lockstep_with_identical_rows_everywhere(
+    tmp_path,
+) -> None:
+    """replan: true with stm_corrected (times optimised): each chunk's planners run in
+    lockstep (planning.plan_maneuvers); every sample is planned from its navigation states
+    and the rows are the same through the process pool."""
+    path = _write(
+        tmp_path, samples=3, chunk=2, replan=True, method="stm_corrected",
+        dispersions={"nav_pos_m": 0.5, "nav_vel_mps": 5e-4, "burn_start_s": 0.5},
+    )  # fmt: skip
+    scenario = copy.deepcopy(SCENARIO)
+    for key in ("t1_s", "t2_s"):
+        del scenario["maneuver"][key]
+    (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(scenario))
+    camp = cmp.load_campaign(path)
+    nominal = cmp.nominal_plan(camp)
+    rows = cmp.run_campaign(camp, "local", nominal=nominal).rows
+    assert rows["planned"].all() and np.all(rows["plan_time_s"] > 0)
+    # Planned from wrong states: 0.5 mm/s of relative velocity error is metres after an orbit.
+    assert np.all(np.isfinite(rows["Ex_m"])) and np.all(rows["Ex_m"] > 1.0)
+    _same_rows(cmp.run_campaign(camp, "processes", 2, nominal=nominal).rows, rows)
 
 
 def test_robust_times_judge_candidates_on_the_campaign_samples(small) -> None:
