@@ -179,7 +179,8 @@ def test_replan_true_plans_the_chunk_in_lockstep_with_identical_rows_everywhere(
     assert rows["planned"].all() and np.all(rows["plan_time_s"] > 0)
     # Planned from wrong states: 0.5 mm/s of relative velocity error is metres after an orbit.
     assert np.all(np.isfinite(rows["Ex_m"])) and np.all(rows["Ex_m"] > 1.0)
-    _same_rows(cmp.run_campaign(camp, "processes", 2, nominal=nominal).rows, rows)
+    pool = cmp.run_campaign(camp, "processes", 2, nominal=nominal).rows
+    _same_rows(*({k: r[k] for k in r if k != "plan_time_s"} for r in (pool, rows)))  # wall time
 
 
 def test_robust_times_judge_candidates_on_the_campaign_samples(small) -> None:
