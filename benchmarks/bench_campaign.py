@@ -7,16 +7,19 @@ Prints:
    target <= 20 s.
 2. M samples (default 1,000) replanned from each sample's dispersed navigation states with
    ``replan: correct`` (stm_corrected's chord correction at the nominal times, batched),
-   executor local; target <= 90 s. Then ``--full-replan-samples`` (default 20) with
-   ``replan: true`` (the stm_corrected planner per sample, times re-optimised), executor
-   processes with 2 workers: the measured rate and the time it implies for 1,000.
+   executor local. Then ``--full-replan-samples`` (default 1,000) with ``replan: true`` (the
+   stm_corrected planner from each sample's dispersed states, times re-optimised; each chunk
+   of ``--replan-chunk`` samples planned in lockstep, ``planning.plan_maneuvers``), executor
+   processes with 2 workers: wall time against the 90 s target for 1,000 (extrapolated, and
+   said so, when fewer are asked for), and the workers' CPU time per sample.
 3. A Dask LocalCluster with 1 and then 2 workers on the same campaign as 1 (``--dask-samples``,
    default 4,000): wall times (cluster start-up excluded) and the speed-up; the process pool
    with 1 and 2 workers beside it (what the machine gives two processes at that moment);
    the data per task (pickled context shipped once, one chunk's result) and task count.
 
 Run: ``.venv/bin/python benchmarks/bench_campaign.py [--samples 10000] [--replan-samples 1000]
-[--dask-samples 4000] [--runs 1]`` (0 skips a part). On a shared machine compare the ratios.
+[--full-replan-samples 1000] [--dask-samples 4000] [--runs 1]`` (0 skips a part). On a shared
+machine compare the ratios.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from __future__ import annotations
 import argparse
 import os
 import pickle
+import resource
 import statistics
 import time
 
@@ -68,11 +72,18 @@ def _quiet(_n: int) -> None:
     pass
 
 
+def _children_cpu_s() -> float:
+    """CPU seconds of this process's finished children (the pool's workers, once reaped)."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=10_000)
     ap.add_argument("--replan-samples", type=int, default=1_000)
-    ap.add_argument("--full-replan-samples", type=int, default=20)
+    ap.add_argument("--full-replan-samples", type=int, default=1_000)
+    ap.add_argument("--replan-chunk", type=int, default=100)
     ap.add_argument("--dask-samples", type=int, default=4_000)
     ap.add_argument("--runs", type=int, default=1, help="runs per timing (median)")
     args = ap.parse_args()
@@ -104,24 +115,31 @@ def main() -> None:
         )
         s = res.summary
         print(
-            f"\n2. {args.replan_samples} samples replanned (replan: correct), local: {wall:.2f} s "
-            f"(target <= 90 s for 1,000)\n"
+            f"\n2. {args.replan_samples} samples replanned (replan: correct), local: "
+            f"{wall:.2f} s\n"
             f"   planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
             f"p95 {s['Ex_m']['p95']:.3f} m; within tolerances {100 * s['fraction_met']:.1f}%"
         )
     if args.full_replan_samples:
-        rc = _campaign(args.full_replan_samples, True, 2)
+        n = args.full_replan_samples
+        rc = _campaign(n, True, args.replan_chunk)
+        before = _children_cpu_s()
         wall, res = median_time(
             lambda: run_campaign(rc, "processes", 2, nominal=nominal, progress=_quiet), 1
         )
+        cpu = _children_cpu_s() - before
         s = res.summary
-        per = wall / args.full_replan_samples
+        scale = 1000 / n
+        how = "measured" if n == 1000 else f"extrapolated x{scale:g} from {n} samples"
         print(
-            f"   {args.full_replan_samples} samples replanned (replan: true, the stm_corrected "
-            f"planner), processes x2: {wall:.1f} s ({per:.2f} s per sample; 1,000 samples: "
-            f"{1000 * per:.0f} s at this rate)\n"
-            f"   planning time per sample: median {statistics.median(res.rows['plan_time_s']):.2f}"
-            f" s; planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
+            f"   {n} samples replanned (replan: true, the stm_corrected planner from each "
+            f"sample's dispersed states, chunks of {args.replan_chunk} planned in lockstep), "
+            f"processes x2: {wall:.1f} s\n"
+            f"   1,000 samples: {wall * scale:.1f} s wall ({how}; target <= 90 s); "
+            f"workers' CPU {cpu / n:.3f} s per sample (target <= ~0.18 s per sample per core), "
+            f"i.e. {cpu * scale / 2:.1f} s on two free cores (load average "
+            f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)\n"
+            f"   planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
             f"p95 {s['Ex_m']['p95']:.3f} m; within tolerances {100 * s['fraction_met']:.1f}%"
         )
 
