@@ -194,15 +194,12 @@ def plan_from_burns(
     spec: GuidanceSpec,
     method: str,
     burns: list[Burn],
-    extra: dict[str, Any],
-    *,
-    check_timing: bool = True,
+    *args: Any,
+    **kw: Any,
 ) -> Plan:
-    """A plan flying ``burns``, predicted with PLAN_INTEGRATOR; with ``check_timing`` a
-    PlanningError when a burn ends after the window or two overlap."""
-    return run_steps(
-        plan_from_burns_steps(problem, spec, method, burns, extra, check_timing=check_timing)
-    )
+    """A plan flying ``burns`` (``plan_from_burns_steps``, same arguments), its prediction
+    flown at once."""
+    return run_steps(plan_from_burns_steps(problem, spec, method, burns, *args, **kw))
 
 
 def plan_from_burns_steps(
@@ -214,7 +211,9 @@ def plan_from_burns_steps(
     *,
     check_timing: bool = True,
 ) -> Steps[Plan]:
-    """``plan_from_burns`` as a generator of flights (``two_impulse.Flight``)."""
+    """A plan flying ``burns`` (extra: the plan's ``extra``), predicted with PLAN_INTEGRATOR;
+    with ``check_timing`` a PlanningError when a burn ends after the window or two overlap.
+    A generator of flights (``two_impulse.Flight``)."""
     tf = problem.tf_s
     if check_timing:
         if burns and burns[-1].t_end_s > tf + 1e-9:
