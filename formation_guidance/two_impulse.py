@@ -278,7 +278,8 @@ class TwoImpulseProblem:
         """``evaluate`` as a step of a planner generator (``Flight``; ``run_steps``)."""
         if not burn_sets:
             return []
-        return (yield Flight(self, [list(bs) for bs in burn_sets], settings or self.settings))
+        sets = [[b.on(1) for b in bs] for bs in burn_sets]  # the deputy is row 1 here
+        return (yield Flight(self, sets, settings or self.settings))
 
     def overshoot(self, cases: Sequence[tuple[Sequence[float], NDArray]], **burn_kw) -> NDArray:
         """[x~, v~] (M, 6) at tf for M cases (t_imp, u = [dv1; dv2]) flown as finite burns."""
