@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from scipy import optimize
 
 from formation_guidance.errors import PlanningError
-from formation_guidance.hcw import hcw_system_matrix
+from formation_guidance.hcw import SINGULAR_CONDITION, hcw_system_matrix
 from formation_guidance.two_impulse import Steps, TwoImpulseProblem, dv_total, run_steps
 
 
@@ -125,8 +125,9 @@ def _linear_optimum(
         D = p.duration_s
         T1, T2 = np.meshgrid(np.linspace(0, 0.6 * D, n1), np.linspace(0, D, n2), indexing="ij")
         a = np.stack([T1.ravel(), T2.ravel()], axis=1)
+        a = a[a[:, 0] < a[:, 1]]  # (the others are no timing)
         u = p.linear_impulses_grid(p.t0_s + a[:, 0], p.t0_s + a[:, 1], shift)
-        ok = np.all(np.isfinite(u), 1) & (a[:, 0] < a[:, 1])
+        ok = np.all(np.isfinite(u), 1)
         ok &= np.all(p.timing_margins(p.t0_s + a, np.nan_to_num(u)) >= 0, axis=1)
         if not ok.any():
             raise PlanningError("no valid impulse timing in the linear model")
@@ -155,6 +156,7 @@ class LinearDv:
     def __init__(self, problem: TwoImpulseProblem, shift: NDArray) -> None:
         self.problem, self.shift = problem, shift
         self._A = hcw_system_matrix(problem.n)
+        self._rhs = problem.free_response() + shift  # Eq. 14's right-hand side, shifted
         self._solved: dict[bytes, tuple[NDArray, NDArray]] = {}
 
     def solve(self, x: NDArray) -> tuple[NDArray, NDArray]:
@@ -162,11 +164,10 @@ class LinearDv:
         key = np.asarray(x, float).tobytes()
         if key not in self._solved:
             p = self.problem
-            t = (p.t0_s + x[0], p.t0_s + x[1])
-            u = p.linear_impulses(*t, self.shift)
-            J = np.zeros((6, 2))
-            if np.all(np.isfinite(u)):
-                B = p.hcw_inputs(t)
+            B = p.hcw_inputs((p.t0_s + x[0], p.t0_s + x[1]))
+            u, J = np.full(6, np.nan), np.zeros((6, 2))
+            if np.linalg.cond(B) < SINGULAR_CONDITION:  # as linear_impulses
+                u = np.linalg.solve(B, self._rhs)
                 dB_u = np.stack([self._A @ (B[:, :3] @ u[:3]), self._A @ (B[:, 3:] @ u[3:])], 1)
                 J = np.linalg.solve(B, dB_u)
             self._solved[key] = (u, J)
