@@ -72,6 +72,14 @@ def _quiet(_n: int) -> None:
     pass
 
 
+def _outcome(s: dict) -> str:
+    """What a summary says of the samples' outcome, on one line."""
+    return (
+        f"planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
+        f"p95 {s['Ex_m']['p95']:.3f} m; within tolerances {100 * s['fraction_met']:.1f}%"
+    )
+
+
 def _children_cpu_s() -> float:
     """CPU seconds of this process's finished children (the pool's workers, once reaped)."""
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -96,29 +104,24 @@ def main() -> None:
         f"dv {nominal.predicted.dv_total_mps:.5f} m/s, Ex {nominal.predicted.Ex_m:.2e} m"
     )
 
-    if args.samples:
-        wall, res = median_time(
-            lambda: run_campaign(camp, "local", nominal=nominal, progress=_quiet), args.runs
+    def local(c):
+        return median_time(
+            lambda: run_campaign(c, "local", nominal=nominal, progress=_quiet), args.runs
         )
-        s = res.summary
+
+    if args.samples:
+        wall, res = local(camp)
         print(
             f"\n1. {args.samples} samples, no replanning, local: {wall:.2f} s "
             f"({args.samples / wall:.0f} samples/s; target <= 20 s for 10,000)\n"
-            f"   Ex p50 {s['Ex_m']['p50']:.3f} m, p95 {s['Ex_m']['p95']:.3f} m; "
-            f"within tolerances {100 * s['fraction_met']:.1f}%"
+            f"   {_outcome(res.summary)}"
         )
 
     if args.replan_samples:
-        rc = _campaign(args.replan_samples, "correct", 500)
-        wall, res = median_time(
-            lambda: run_campaign(rc, "local", nominal=nominal, progress=_quiet), args.runs
-        )
-        s = res.summary
+        wall, res = local(_campaign(args.replan_samples, "correct", 500))
         print(
             f"\n2. {args.replan_samples} samples replanned (replan: correct), local: "
-            f"{wall:.2f} s\n"
-            f"   planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
-            f"p95 {s['Ex_m']['p95']:.3f} m; within tolerances {100 * s['fraction_met']:.1f}%"
+            f"{wall:.2f} s\n   {_outcome(res.summary)}"
         )
     if args.full_replan_samples:
         n = args.full_replan_samples
@@ -139,8 +142,7 @@ def main() -> None:
             f"workers' CPU {cpu / n:.3f} s per sample (target <= ~0.18 s per sample per core), "
             f"i.e. {cpu * scale / 2:.1f} s on two free cores (load average "
             f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)\n"
-            f"   planned {100 * s['fraction_planned']:.1f}%; Ex p50 {s['Ex_m']['p50']:.3f} m, "
-            f"p95 {s['Ex_m']['p95']:.3f} m; within tolerances {100 * s['fraction_met']:.1f}%"
+            f"   {_outcome(s)}"
         )
 
     if args.dask_samples:
