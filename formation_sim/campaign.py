@@ -5,8 +5,10 @@ start times, thrust magnitude and pointing, chief semi-major axis, formation siz
 ``replan``, navigation errors on the states guidance plans from. Every sample draws its
 inputs from its own generator (``dispersions.sample_normals``: the i-th child of
 ``SeedSequence(seed).spawn``), and samples are flown in fixed chunks of ``chunk`` samples,
-one vectorised ``propagate_ensemble`` call per chunk. Neither depends on the executor or the
-number of workers, so a seed gives the same rows everywhere (bit for bit on one machine).
+one vectorised ``propagate_ensemble`` call per chunk; with ``replan: true`` the chunk's
+samples are planned together (``planning.plan_maneuvers``: the planners in lockstep, their
+flights in shared ensembles). Neither depends on the executor or the number of workers, so
+a seed gives the same rows everywhere (bit for bit on one machine).
 
 Executors: ``local`` (the chunks in this process), ``processes`` (a local process pool; a
 pool that loses a worker is replaced and the unfinished chunks run again), ``dask`` (a Dask
@@ -361,7 +363,7 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
         plan_s.append(wall)
         planned.append(ok)
         t_fin.append(plan.t_final_s)
-    # Each sample to its plan's t_f (a replanned window follows the navigated chief's period).
+    # Each sample to its own plan's t_f, against its own plan's target.
     err, dv, met = fly(
         camp, np.array(states0), burn_sets, np.array(targets), nominal.t0_s, np.array(t_fin)
     )
