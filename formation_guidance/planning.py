@@ -529,7 +529,9 @@ def plan_maneuver(
     return planner(spec, np.asarray(chief0, float), np.asarray(deputy0, float), float(t0_s))
 
 
-def plan_maneuvers(spec: GuidanceSpec, states0: NDArray, t0_s: float = 0.0) -> list[Any]:
+def plan_maneuvers(
+    spec: GuidanceSpec, states0: NDArray, t0_s: float = 0.0
+) -> list[Plan | PlanningError]:
     """``plan_maneuver`` for M (chief, deputy) ECI state pairs ``states0`` (M, 2, 6) at t0: a
     Plan or the PlanningError per pair. stm_corrected (times optimised) flies the M
     planners in lockstep, their flights in shared ensembles (``run_steps_batched``): the same
@@ -541,7 +543,7 @@ def plan_maneuvers(spec: GuidanceSpec, states0: NDArray, t0_s: float = 0.0) -> l
     except PlanningError:
         batched = False  # each pair's plan_maneuver gives the error
     if not batched or "robust" in spec.options:
-        out: list[Any] = []
+        out: list[Plan | PlanningError] = []
         for chief0, deputy0 in states0:
             try:
                 out.append(plan_maneuver(spec, chief0, deputy0, t0_s))
