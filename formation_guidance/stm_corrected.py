@@ -2,7 +2,10 @@
 
 The six impulse components are corrected against the nonlinear model (chord iteration with
 the HCW [B1 B2] as a fixed Jacobian, or Newton with a finite-difference Jacobian), and
-(t1, t2) are re-optimised with that correction inside.
+(t1, t2) are re-optimised with that correction inside. Both are written as generators of
+flights (``two_impulse.Flight``: ``*_steps``), so that many problems can be solved in
+lockstep with shared ensembles (``two_impulse.run_steps_batched``); ``correct_impulses`` and
+``optimize_corrected`` fly one problem's flights as they come.
 """
 
 from __future__ import annotations
