@@ -11,7 +11,8 @@ Prints:
    stm_corrected planner from each sample's dispersed states, times re-optimised; each chunk
    of ``--replan-chunk`` samples planned in lockstep, ``planning.plan_maneuvers``), executor
    processes with 2 workers: wall time against the 90 s target for 1,000 (extrapolated, and
-   said so, when fewer are asked for), and the workers' CPU time per sample.
+   said so, when fewer are asked for), and the workers' CPU time per sample. Then the first
+   ``--check-samples`` (default 30) samples' plans in lockstep against one by one.
 3. A Dask LocalCluster with 1 and then 2 workers on the same campaign as 1 (``--dask-samples``,
    default 4,000): wall times (cluster start-up excluded) and the speed-up; the process pool
    with 1 and 2 workers beside it (what the machine gives two processes at that moment);
@@ -34,8 +35,12 @@ import time
 import numpy as np
 from _timing import median_time
 
+from formation_guidance.dispersions import NAV, sample_normals
+from formation_guidance.errors import PlanningError
+from formation_guidance.planning import plan_maneuver, plan_maneuvers
 from formation_sim.campaign import (
     Context,
+    dispersed_initial,
     local_cluster,
     nominal_plan,
     parse_campaign,
@@ -80,6 +85,42 @@ def _outcome(s: dict) -> str:
     )
 
 
+def _lockstep_vs_one_by_one(camp, k: int) -> None:
+    """The first k samples' navigation states planned in lockstep (plan_maneuvers) and one by
+    one (plan_maneuver): how far the plans are apart (both refusing counts as identical)."""
+    sc = camp.scenario
+    spec = sc.guidance_spec(camp.deputy, camp.method)
+    ctx = Context(camp, None, sc.initial_states(), sc.deputy_index(camp.deputy))
+    sig = np.tile(
+        np.r_[np.full(3, DISPERSIONS["nav_pos_m"]), np.full(3, DISPERSIONS["nav_vel_mps"])], 2
+    )
+    navs = []
+    for i in range(k):
+        z = sample_normals(camp.seed, i, 2)
+        navs.append(dispersed_initial(ctx, z) + sig.reshape(2, 6) * z[NAV].reshape(2, 6))
+    same, dt, ddv = 0, 0.0, 0.0
+    for b, nav in zip(plan_maneuvers(spec, np.array(navs)), navs, strict=True):
+        try:
+            one = plan_maneuver(spec, nav[0], nav[1])
+        except PlanningError as exc:
+            one = exc
+        if isinstance(b, PlanningError) or isinstance(one, PlanningError):
+            same += isinstance(b, PlanningError) and isinstance(one, PlanningError)
+            continue
+        t_b = np.array([x.t_start_s for x in b.burns])
+        t_one = np.array([x.t_start_s for x in one.burns])
+        if t_b.shape != t_one.shape:
+            dt = np.inf
+            continue
+        same += bool(np.array_equal(t_b, t_one))
+        dt = max(dt, float(np.max(np.abs(t_b - t_one))))
+        ddv = max(ddv, abs(b.predicted.dv_total_mps - one.predicted.dv_total_mps))
+    print(
+        f"   lockstep vs one by one, first {k} samples: burn times identical in {same}/{k}; "
+        f"max |burn time difference| {dt:.2g} s, max |dv difference| {ddv:.2g} m/s"
+    )
+
+
 def _children_cpu_s() -> float:
     """CPU seconds of this process's finished children (the pool's workers, once reaped)."""
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -92,6 +133,7 @@ def main() -> None:
     ap.add_argument("--replan-samples", type=int, default=1_000)
     ap.add_argument("--full-replan-samples", type=int, default=1_000)
     ap.add_argument("--replan-chunk", type=int, default=100)
+    ap.add_argument("--check-samples", type=int, default=30)
     ap.add_argument("--dask-samples", type=int, default=4_000)
     ap.add_argument("--runs", type=int, default=1, help="runs per timing (median)")
     args = ap.parse_args()
@@ -144,6 +186,8 @@ def main() -> None:
             f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)\n"
             f"   {_outcome(s)}"
         )
+    if args.check_samples:
+        _lockstep_vs_one_by_one(_campaign(args.check_samples, True, 100), args.check_samples)
 
     if args.dask_samples:
         from dask.distributed import Client
