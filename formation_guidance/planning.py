@@ -535,8 +535,9 @@ def plan_maneuvers(
     """``plan_maneuver`` for M (chief, deputy) ECI state pairs ``states0`` (M, 2, 6) at t0: a
     Plan or the PlanningError per pair. stm_corrected (times optimised) flies the M
     planners in lockstep, their flights in shared ensembles (``run_steps_batched``): the same
-    method, the same answers to integration round-off, a fraction of the time; the other
-    methods plan one pair after the other."""
+    method and answers (flights equal to round-off; a sample whose re-optimisation stop test
+    round-off decides may take one outer iteration more, docs/campaign.md) in a fraction of
+    the time. The other methods plan one pair after the other."""
     states0 = np.asarray(states0, float)
     try:
         batched = spec.method == "stm_corrected" and _fixed_times(spec) is None

@@ -334,7 +334,7 @@ def run_steps(steps: Steps[T]) -> T:
 def run_steps_batched(all_steps: Sequence[Steps[Any]]) -> list[Any]:
     """Drive many planner generators in lockstep: each round the Flights of all of them are
     flown together (``fly``: one ensemble), so a campaign's samples share integrations. Each
-    generator sees exactly what ``run_steps`` would show it (to integration round-off).
+    generator sees what ``run_steps`` would show it, to integration round-off.
     Returns their results in order; a generator that raises PlanningError gives the error."""
     out: list[Any] = [None] * len(all_steps)
     waiting: dict[int, Flight] = {}

@@ -217,7 +217,8 @@ def test_linear_dv_gradients_are_its_derivatives(pco_problem):
 def test_batched_stm_corrected_plans_are_the_one_by_one_plans():
     """plan_maneuvers (the planners in lockstep, flights in shared ensembles) plans each
     navigation-dispersed pair as plan_maneuver does: the same burns, dv and errors (to
-    integration round-off)."""
+    integration round-off; these pairs' stop tests are not decided by round-off, which for
+    some pairs they are: docs/campaign.md)."""
     sc = load_scenario(ATO_ATO)
     spec = sc.guidance_spec("deputy1", "stm_corrected")
     x = sc.initial_states()
