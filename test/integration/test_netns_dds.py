@@ -46,10 +46,10 @@ PREFIX = "fg_netns_"  # every namespace this test makes: fg_netns_<role>_<pytest
 NS = (f"{PREFIX}sim_{os.getpid()}", f"{PREFIX}gd_{os.getpid()}")
 ADDR = ("10.216.0.1", "10.216.0.2")  # only inside the two namespaces this test makes
 VETH = ("fgveth0", "fgveth1")  # made inside the namespaces, never in the machine's own
-STEP_S, T_END_S, RATE = 30.0, 2400.0, 200.0  # sim step, end (sim s), real-time factor
+STEP_S, T_END_S, RATE = 30.0, 1800.0, 300.0  # sim step, end (sim s), real-time factor
 CMD_TIMEOUT_S = 60.0  # sim s: the sim zeroes a command this old, refuses one this stale
-STALE_WALL_S = 2.0  # guidance's wall-clock watchdog
-LINK_DOWN_S = 3.0  # wall s, at least; and until guidance has reported STALE
+STALE_WALL_S = 1.5  # guidance's wall-clock watchdog
+LINK_DOWN_S = 2.5  # wall s, at least; and until guidance has reported STALE
 
 PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
@@ -149,6 +149,9 @@ def link(tmp_path: Path):
             assert _ip("-n", ns, "addr", "add", f"{addr}/24", "dev", dev).returncode == 0
             assert _ip("-n", ns, "link", "set", dev, "up").returncode == 0
         for ns, dev in zip(NS, VETH, strict=True):
+            out = _ip("-n", ns, "-br", "link").stdout.splitlines()
+            links = [ln.split()[0].split("@")[0] for ln in out]
+            assert links == ["lo", dev], out  # nothing else: DDS has no way out of the pair
             _wait_running(ns, dev)  # before any participant reads the interfaces
         profiles = []
         for k in range(2):
@@ -231,7 +234,7 @@ def test_link_cut_mid_flight_guidance_holds_sim_zeroes_thrust_flight_resumes(
         )  # fmt: skip
         # Flying once the sim's log says it runs (guidance's first command crossed the link).
         wait_for(lambda: "running" in logs["sim"].read_text(), 45, message=tails)
-        time.sleep(2.0)  # ~400 s of sim time under control
+        time.sleep(1.0)  # ~300 s of sim time under control
         assert _ip("-n", NS[1], "link", "set", VETH[1], "down").returncode == 0
         t_cut = time.time()  # the link is down from here at the latest
         stale_at = wait_for(
