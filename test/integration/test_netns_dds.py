@@ -12,9 +12,10 @@ netns or veth support).
 The processes start only once both veth ends are operationally up (IFF_RUNNING): Fast DDS
 reads the interfaces once, when a participant is made, and drops a whitelisted interface that
 is not running ("All whitelist interfaces were filtered out"); that participant then hears
-nothing for its whole life. The kernel can report a veth end not running for up to ~1 s after
-``ip link set up`` returns, so starting the nodes at once made guidance deaf now and then (the
-sim held for its first command until the hold timeout).
+nothing for its whole life. The end set up second (guidance's) is reported not running for
+about a second after ``ip link set up`` returns (0.89-1.02 s measured here), about as long as a
+node takes to start, so starting the nodes at once made guidance deaf now and then (the sim
+held for its first command until the hold timeout).
 
 The figures (link down, hold detected after, gap in the bag, commands late and lost) are
 printed on one ``netns figures:`` line; reports/netns_link_cut_report.py collects them."""
