@@ -285,6 +285,11 @@ def test_link_cut_mid_flight_guidance_holds_sim_zeroes_thrust_flight_resumes(
     sim_status = statuses("formation_sim")
     refusals = [s["message"] for _, s in statuses("formation_sim/input")]
     guidance = [s for _, s in statuses("formation_guidance/deputy1")]
+    # What guidance refused of the backlog (older than its stale limit against its newest
+    # input), by topic, from its last input report.
+    g_input = [s["values"] for _, s in statuses("formation_guidance/deputy1/input")]
+    g_refused = {k.removeprefix("refused."): int(v) for k, v in (g_input or [{}])[-1].items()
+                 if k.startswith("refused.")}  # fmt: skip
     figures = {
         "link_down_s": round(t_up - t_cut, 3),
         "hold_detected_after_s": round(stale_at - t_cut, 3),
@@ -297,6 +302,7 @@ def test_link_cut_mid_flight_guidance_holds_sim_zeroes_thrust_flight_resumes(
         "late_stamps_sim_s": [min(c[2] for c in late), max(c[2] for c in late)] if late else [],
         "states_unanswered_in_gap": lost_in_gap,
         "states_unanswered_elsewhere": len(lost) - lost_in_gap,
+        "guidance_refused": g_refused,
         "sim_refused": int(sim_status[-1][1]["values"]["refused_messages"]),
         "sim_stale_commands": int(sim_status[-1][1]["values"]["deputy1.stale_commands"]),
     }
