@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from formation_guidance import taylor_kernel
 from formation_guidance.scenario import load_scenario
 from msgs_py import topics
 from msgs_py.processes import start_node
@@ -122,6 +123,7 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     if not args.legacy:
         g_params["executor"] = args.executor
         s_params["executor"] = args.sim_executor
+        s_params["integrator"] = args.integrator
     guidance = start_node(
         "guidance",
         "formation_guidance.guidance_node",
@@ -279,7 +281,15 @@ def main() -> None:
     ap.add_argument("--step-s", type=float, default=10.0)
     ap.add_argument("--executor", default="single", choices=("single", "multi", "events"))
     ap.add_argument("--sim-executor", default="single", choices=("single", "multi", "events"))
-    ap.add_argument("--legacy", action="store_true", help="code without executor parameters")
+    ap.add_argument(
+        "--integrator",
+        default="taylor" if taylor_kernel.available() else "dop853",
+        choices=("dop853", "taylor"),
+        help="the sim's integrator parameter (default: taylor when heyoka is installed)",
+    )
+    ap.add_argument(
+        "--legacy", action="store_true", help="code without executor/integrator parameters"
+    )
     ap.add_argument("--timeout-s", type=float, default=600.0)
     ap.add_argument("--demo", action="store_true", help="time formation demo --lockstep")
     ap.add_argument("--parts", action="store_true", help="time the non-ROS parts of a step")

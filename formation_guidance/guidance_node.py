@@ -1041,9 +1041,12 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
         return t - self._last_cmd_t >= self.ccore.config.control_period_s - 1e-6
 
     def _lockstep_step(self, t: float) -> None:
-        if self._due(t):
-            self._control(t)
+        if not self._due(t):
+            self._ack(t)
+            return
+        status = self._control(t, publish_status=False)
         self._ack(t)
+        self._publish_status(t, status)  # after the ack: off the sim's critical path
 
     def _set_method(self, method: object) -> str:
         return "method can change only between stm and stm_corrected"
@@ -1078,13 +1081,17 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
     def _on_silence(self, why: str) -> None:
         self._control(max(self.boundary.now_s, self._last_cmd_t))  # zero thrust, says why
 
-    def _control(self, now: float) -> None:
+    def _control(self, now: float, publish_status: bool = True) -> GuidanceStatus:
+        """Command from the latest states; the status is published too unless the caller
+        publishes it (lockstep: after its ack). Returns the status."""
         out = self.ccore.step(now)
         self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
         self._last_cmd_t = now
-        self._publish_status(now, out.status)
+        if publish_status:
+            self._publish_status(now, out.status)
         if out.holding:
             self.get_logger().warn(out.message, throttle_duration_sec=5.0)
+        return out.status
 
 
 def _ros_default(value: object) -> object:

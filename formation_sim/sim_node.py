@@ -25,11 +25,19 @@ import numpy as np
 from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
+from formation_guidance import taylor_kernel
 from formation_guidance.errors import MessageError, ParameterError, PropagationError
 from formation_guidance.frames import relative_state
+from formation_guidance.propagator import propagate
 from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
-from formation_sim.simulator import NavigationError, RealTimePacer, SimSettings, Simulator
+from formation_sim.simulator import (
+    SIM_INTEGRATORS,
+    NavigationError,
+    RealTimePacer,
+    SimSettings,
+    Simulator,
+)
 from msgs_py import convert, topics
 from msgs_py.node_common import (
     declare,
@@ -64,6 +72,7 @@ class SimNodeConfig:
     dv_budget_mps: float = -1.0  # < 0: the scenario's thruster.dv_budget_mps
     cmd_deadline_s: float = 0.0  # wall s without a command while running: zero it (0: off)
     cmd_lease_s: float = 0.0  # liveliness lease of the command publishers (0: off)
+    integrator: str = "dop853"  # simulator.SIM_INTEGRATORS key
 
 
 def default_lockstep_nodes(scenario) -> tuple[str, ...]:
@@ -160,7 +169,21 @@ class SimNode(LifecycleNode):
             cmd_lease_s=float(
                 declare(self, "cmd_lease_s", 0.0, "accel_cmd publishers' liveliness lease; 0: off")
             ),
+            integrator=str(
+                declare(
+                    self, "integrator", "dop853", "dop853 (numpy) | taylor (heyoka, extra fast)"
+                )
+            ),
         )
+        if cfg.integrator not in SIM_INTEGRATORS:
+            raise ParameterError(
+                f"parameter integrator: must be one of {', '.join(SIM_INTEGRATORS)}, "
+                f"got {cfg.integrator!r}"
+            )
+        if cfg.integrator == "taylor" and not taylor_kernel.available():
+            raise ParameterError(
+                "parameter integrator: taylor needs heyoka: pip install 'formation-guidance[fast]'"
+            )
         for key, offered in (
             ("cmd_deadline_s", topics.OFFERED_DEADLINE_S),
             ("cmd_lease_s", topics.OFFERED_LEASE_S),
@@ -203,8 +226,19 @@ class SimNode(LifecycleNode):
         budget = cfg.dv_budget_mps if cfg.dv_budget_mps >= 0 else None
         self.sim = Simulator(
             self.scenario,
-            SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout, dv_budget_mps=budget),
+            SimSettings(
+                step_s=cfg.step_s,
+                cmd_timeout_s=timeout,
+                dv_budget_mps=budget,
+                integrator=SIM_INTEGRATORS[cfg.integrator],
+            ),
         )
+        if cfg.integrator == "taylor":
+            # Build (or load from heyoka's cache) the compiled integrator now, not in the
+            # first step: a throwaway 1 s coast of the initial states.
+            propagate(
+                self.sim.states, 0.0, 1.0, self.scenario.gravity, (), self.sim.settings.integrator
+            )
         # Commands are judged against the sim's own time: not beyond one step ahead, not
         # older than their timeout (they could have no effect); refusals go to /diagnostics.
         self.boundary = convert.Boundary(stale_s=timeout, step_s=cfg.step_s, now_s=0.0)
@@ -313,31 +347,38 @@ class SimNode(LifecycleNode):
         return self._pubs[(topics.Role.STATE, self.scenario.chief_name)].get_subscription_count()
 
     def publish_all(self) -> None:
+        """Publish the step's messages, the guidance's inputs first: the navigation states
+        (what a lockstep guidance waits for) go out before the true states, the relative
+        states and /clock, so that the guidance computes while the sim publishes the rest
+        (a lockstep step is otherwise serial; bench_latency.py measures it)."""
         t = self.sim.t_s
         self._readers_at_publish = self._state_readers()
-        self._pubs[(topics.Role.CLOCK, None)].publish(convert.clock_from_seconds(t))
+        Role = topics.Role
         truth = self.sim.states
         states = self.nav.measure(t, truth)
+        truth_msgs = []
         for k, name in enumerate(self.sim.names):
             x, xt = states[k], truth[k]
             sig = self.nav.sigmas[k]
             truth_msg = convert.odometry_from_state(t, name, xt[:3], xt[3:])
-            self._pubs[(topics.Role.STATE_TRUTH, name)].publish(truth_msg)
             # Without navigation error the navigation state is the truth, message and all:
-            # publish the one message twice rather than build it again (a lockstep step
-            # builds every message on the critical path).
+            # publish the one message twice rather than build it again.
             nav_msg = (
                 convert.odometry_from_state(t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]))
                 if np.any(sig)
                 else truth_msg
             )
-            self._pubs[(topics.Role.STATE, name)].publish(nav_msg)
+            self._pubs[(Role.STATE, name)].publish(nav_msg)
+            truth_msgs.append(truth_msg)
+        for name, truth_msg in zip(self.sim.names, truth_msgs, strict=True):
+            self._pubs[(Role.STATE_TRUTH, name)].publish(truth_msg)
         lvlh = topics.lvlh_frame(self.scenario.chief_name)
         for k, name in enumerate(self._deputies, start=1):
             rel = relative_state(states[0], states[k], self.scenario.gravity)
-            self._pubs[(topics.Role.RELATIVE_STATE, name)].publish(
+            self._pubs[(Role.RELATIVE_STATE, name)].publish(
                 convert.odometry_from_state(t, name, rel[:3], rel[3:], lvlh)
             )
+        self._pubs[(Role.CLOCK, None)].publish(convert.clock_from_seconds(t))
 
     def status(self, level: str, message: str) -> None:
         values = {"t_s": self.sim.t_s, "t_end_s": self.t_end}

@@ -40,6 +40,15 @@ from formation_guidance.propagator import Burn, IntegratorSettings, propagate
 from formation_guidance.scenario import Scenario
 
 SIM_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
+# The sim node's ``integrator`` parameter: the numpy DOP853 above (the default and the
+# reference the golden bags were flown with), or the compiled Taylor kernel (heyoka, extra
+# ``fast``; formation_guidance/taylor_kernel.py) at the tolerance `formation simulate
+# --integrator taylor` uses: ~5x cheaper per 10 s step, within 1e-7 m of DOP853 over 1000
+# steps (test_simulator).
+SIM_INTEGRATORS = {
+    "dop853": SIM_INTEGRATOR,
+    "taylor": IntegratorSettings(method="taylor", rtol=1e-15),
+}
 G0_MPS2 = 9.80665  # standard gravity, defines Isp in seconds
 
 
