@@ -10,6 +10,7 @@ standard lifecycle services (msgs_py/lifecycle_client.py).
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import threading
 import time
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from formation_guidance import methods
+from formation_guidance import methods, taylor_kernel
 from formation_guidance.errors import ScenarioError
 from formation_guidance.flight_summary import PAPER_FIGURES, FlightResult, summary_table
 from formation_guidance.problem import within_tolerance
@@ -27,7 +28,7 @@ from formation_guidance.state_gate import same_time
 from msgs_py import qos, topics
 from msgs_py.lifecycle_client import LifecycleError
 from msgs_py.node_common import take_pending
-from msgs_py.processes import NodeProcess, start_node
+from msgs_py.processes import STOP_TIMEOUT_S, NodeProcess, start_node
 from msgs_py.ros_env import ensure_localhost_discovery
 
 SIM_STEP_S = 10.0
@@ -306,6 +307,50 @@ class _Supervisor:
         rclpy.try_shutdown(context=self._ctx)
 
 
+class _DomainProbe:
+    """``msgs_py.graph.clock_publishers`` in a thread (its own rclpy context), so that its
+    discovery wait overlaps the start of the node processes."""
+
+    def __init__(self) -> None:
+        from msgs_py.graph import clock_publishers
+
+        self._found = 0
+        self._thread = threading.Thread(target=self._run, args=(clock_publishers,), daemon=True)
+        self._thread.start()
+
+    def _run(self, clock_publishers) -> None:
+        self._found = clock_publishers()
+
+    def refusal(self) -> str:
+        """Why this domain is refused ("" when free), once the probe is done."""
+        self._thread.join()
+        if not self._found:
+            return ""
+        domain = os.environ.get("ROS_DOMAIN_ID", "0")
+        return (
+            f"ROS domain {domain} already has {self._found} publisher(s) of /clock (another "
+            "sim?); set ROS_DOMAIN_ID to a free domain"
+        )
+
+
+def _stop_all(procs: dict[str, NodeProcess]) -> dict[str, int | None]:
+    """Stop every process, the recorder last (it finishes the bag with what the others sent):
+    SIGINT to all the others at once, then wait for each (their shutdowns overlap)."""
+    import signal
+
+    others = [p for n, p in procs.items() if n != "recorder"]
+    for p in others:
+        if p.running():
+            p.popen.send_signal(signal.SIGINT)
+    for p in others:
+        if p.wait(STOP_TIMEOUT_S) is None:  # one SIGINT each: a second would cut its shutdown
+            p.popen.kill()
+            p.popen.wait(timeout=10)
+    if "recorder" in procs:
+        procs["recorder"].stop()
+    return {n: p.returncode for n, p in procs.items()}
+
+
 def _first_failure(procs: dict[str, NodeProcess]) -> str | None:
     """The node that ended with a non-zero code on its own, if any (the sim included)."""
     return next((n for n, p in procs.items() if p.poll() not in (None, 0)), None)
@@ -337,23 +382,18 @@ def run_demo(
     guided = preflight(scenario)
     if lockstep is None:
         lockstep = real_time_factor == 0 and methods.is_continuous(scenario.maneuver.method)
-    from msgs_py.graph import clock_publishers
-
-    if n := clock_publishers():
-        domain = os.environ.get("ROS_DOMAIN_ID", "0")
-        print(
-            f"error: ROS domain {domain} already has {n} publisher(s) of /clock (another sim?); "
-            "set ROS_DOMAIN_ID to a free domain",
-            file=sys.stderr,
-        )
-        return 2
     stamp = time.strftime("%Y%m%d-%H%M%S")
     bag_path = Path(bag) if bag else Path("out") / f"{scenario.name}_{stamp}"
     if bag_path.exists():
         print(f"error: {bag_path} exists; choose another --bag", file=sys.stderr)
         return 2
-    bag_path.parent.mkdir(parents=True, exist_ok=True)
+    # Another sim on this domain? Looked for (discovery takes up to DISCOVERY_WAIT_S) while
+    # the node processes start: they are managed and wait unconfigured, so none of ours
+    # publishes /clock, writes the bag or flies before the answer (_DomainProbe.refusal).
+    probe = _DomainProbe()
     log_dir = bag_path.parent / f"{bag_path.name}_logs"
+    made_log_dir = not log_dir.exists()
+    bag_path.parent.mkdir(parents=True, exist_ok=True)
     log_dir.mkdir(parents=True, exist_ok=True)
     deputies = [d.name for d in scenario.deputies]
     scen_arg = str(scenario_name)
@@ -424,9 +464,19 @@ def run_demo(
                 "real_time_factor": pacing,
                 # lockstep ids default to formation_guidance/<deputy> of each guided deputy
                 "lockstep": lockstep and bool(guided),
+                # The compiled Taylor kernel when installed (extra fast, in the test extras):
+                # ~5x cheaper per step than the numpy DOP853, which lockstep waits for.
+                "integrator": "taylor" if taylor_kernel.available() else "dop853",
             },
             "formation_sim",
         )
+        refusal = probe.refusal()
+        if refusal:
+            _stop_all(procs)
+            if made_log_dir:
+                shutil.rmtree(log_dir, ignore_errors=True)  # nothing of this run is left
+            print(f"error: {refusal}", file=sys.stderr)
+            return 2
         supervisor = _Supervisor()
         try:
             supervisor.bring_up(managed)
@@ -452,11 +502,8 @@ def run_demo(
         if first is None and procs["sim"].poll() is None and not lifecycle_error:
             print("error: the sim did not finish in time", file=sys.stderr)
     finally:
-        codes = {}
-        for name in [n for n in procs if n != "recorder"] + ["recorder"]:
-            if name in procs:
-                procs[name].stop()
-                codes[name] = procs[name].returncode
+        codes = _stop_all(procs)
+        probe.refusal()  # joined on every path
     wall = time.monotonic() - wall0
     failed = {n: c for n, c in codes.items() if c not in (0, None)}
     if first is not None:

@@ -279,8 +279,9 @@ class SimNode(LifecycleNode):
                 )
             )
         if self.barrier is not None:
-            self._inputs.append(
-                subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
+            # First in the list: taken before the commands (``_take_inputs``).
+            self._inputs.insert(
+                0, subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
             )
         self._phase = "hold"
         self._last_hold_pub = 0.0
@@ -578,7 +579,11 @@ class SimNode(LifecycleNode):
 
     def _take_inputs(self) -> None:
         """Every command, schedule and ack already received, taken directly (exact, and far
-        cheaper than executor spins; formerly three idle spins per lockstep step)."""
+        cheaper than executor spins; formerly three idle spins per lockstep step). The acks
+        first: a node publishes its command for t before its ack of t, so once an ack is
+        taken its command is in and the takes after it get it; taken the other way round, a
+        command and its ack arriving between the two takes left the command for after the
+        step ("arrived late", seen about once per 1000 steps)."""
         take_pending(self._inputs)
 
 

@@ -14,6 +14,7 @@ standard ``/<node>/change_state`` and ``/<node>/get_state`` services).
 from __future__ import annotations
 
 import contextlib
+import gc
 import inspect
 import itertools
 import re
@@ -64,7 +65,18 @@ def transition(node: Any, what: str, work: Callable[[], None]) -> Any:
         if getattr(node, "managed", False):
             node.get_logger().error(f"{what} failed: {exc}")
         return TransitionCallbackReturn.FAILURE
+    if what == "configure":
+        settle_heap()
     return TransitionCallbackReturn.SUCCESS
+
+
+def settle_heap() -> None:
+    """Collect once, then move every object alive now (modules, the node, the scenario) out
+    of the garbage collector's reach (``gc.freeze``): a full collection in a node's loop then
+    scans only what the loop allocated, not the ~10^6 objects of rclpy, numpy and scipy, which
+    cost a lockstep step tens of ms now and then (the p99 of bench_latency.py)."""
+    gc.collect()
+    gc.freeze()
 
 
 def bring_up(node: Any) -> None:
@@ -151,6 +163,7 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
             # Only while configuring is a ValueError a bad parameter (exit 2).
             print(f"error: {one_line(exc)}", file=sys.stderr)
             return 2
+        settle_heap()  # imports and a configured node: frozen before the loop
         spin = getattr(node, "spin", None)
         if spin is not None:
             # Own spin loops (sim, player) use this executor when they take one.

@@ -76,6 +76,7 @@ NODE_NAME = "formation_recorder"
 COMPRESSIONS = ("zstd", "none")
 SERVICE_PERIOD_S = 0.05  # wall s between executor spins (services, timers) and flag checks
 CHUNK_PERIOD_S = 1.0  # wall s: the most a SIGKILL can lose (formation bag recover)
+BATCH_PERIOD_S = 0.02  # wall s between takes while messages flow
 DRAIN_TIMEOUT_S = 1.0  # upper bound on taking already-received messages after a stop
 DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")  # every node's own chatter
 
@@ -353,7 +354,10 @@ def _spin_until_stopped(node: RecorderNode, stop: threading.Event) -> None:
         subs = node.recording_subscriptions()
         if subs:
             wait_subscriptions(node.context, subs, SERVICE_PERIOD_S)
-            take_pending(subs)
+            if take_pending(subs):
+                # Let the next messages gather (KEEP_ALL queues: none is lost): one wake-up
+                # per batch, not per message, leaves the CPUs to a lockstep flight.
+                stop.wait(BATCH_PERIOD_S)
         now = time.monotonic()
         if now >= next_serve or not subs:
             executor.spin_once(timeout_sec=0.0 if subs else SERVICE_PERIOD_S)

@@ -31,19 +31,34 @@ BURN_COLOR = (0.84, 0.15, 0.16, 1.0)
 
 
 def path_from_positions(
-    t_s: float, frame_id: str, times_s: list[float], positions_m: list[NDArray]
+    t_s: float,
+    frame_id: str,
+    times_s: list[float],
+    positions_m: list[NDArray],
+    cache: dict[float, PoseStamped] | None = None,
 ) -> Path:
-    """A Path stamped ``t_s`` in ``frame_id``; one pose per sample (orientation identity)."""
+    """A Path stamped ``t_s`` in ``frame_id``; one pose per sample (orientation identity).
+
+    ``cache`` (sample time -> pose, for samples whose position never changes, as in
+    ``viz.TrajectoryHistory``) keeps the poses between calls: a growing path then builds
+    only its new poses (the viz node republishes paths of thousands of samples)."""
     msg = Path()
     msg.header.stamp = time_from_seconds(t_s)
     msg.header.frame_id = frame_id
+    poses = []
     for t, r in zip(times_s, positions_m, strict=True):
-        pose = PoseStamped()
-        pose.header.stamp = time_from_seconds(t)
-        pose.header.frame_id = frame_id
-        pose.pose.position = Point(x=float(r[0]), y=float(r[1]), z=float(r[2]))
-        pose.pose.orientation.w = 1.0
-        msg.poses.append(pose)
+        pose = cache.get(t) if cache is not None else None
+        if pose is None:
+            pose = PoseStamped()
+            pose.header.stamp = time_from_seconds(t)
+            pose.header.frame_id = frame_id
+            pose.pose.position = Point(x=float(r[0]), y=float(r[1]), z=float(r[2]))
+            pose.pose.orientation.w = 1.0
+        poses.append(pose)
+    msg.poses = poses
+    if cache is not None:  # exactly this path's samples: dropped ones leave the cache
+        cache.clear()
+        cache.update(zip(times_s, poses, strict=True))
     return msg
 
 

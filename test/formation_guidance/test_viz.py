@@ -71,6 +71,23 @@ def test_path_round_trip() -> None:
     np.testing.assert_array_equal(pos_back, np.array(pos))
 
 
+def test_path_with_a_cache_builds_only_new_poses_and_equals_the_uncached_path() -> None:
+    h = TrajectoryHistory(every_s=20.0, max_points=4)
+    cache: dict = {}
+    built = []
+    for k in range(8):  # t = 0 .. 70: the tip is replaced, the oldest dropped beyond 4
+        h.add(10.0 * k, np.array([k, 2.0 * k, -1.0]))
+        built.append(path_from_positions(10.0 * k, "chief_lvlh", h.times_s, h.positions_m, cache))
+        plain = path_from_positions(10.0 * k, "chief_lvlh", h.times_s, h.positions_m)
+        assert built[-1] == plain  # rclpy messages compare by value
+        assert sorted(cache) == h.times_s  # the cache holds exactly the path's samples
+    # The last path reuses the pose object of every sample it shares with the one before.
+    before = {p.header.stamp.sec: p for p in built[-2].poses}
+    shared = [p for p in built[-1].poses if p.header.stamp.sec in before]
+    assert len(shared) >= 2
+    assert all(p is before[p.header.stamp.sec] for p in shared)
+
+
 def test_marker_array_round_trip() -> None:
     direction = np.array([0.6, 0.8, 0.0])
     scene = FormationScene(

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from formation_guidance import taylor_kernel
 from formation_guidance.errors import PropagationError
 from formation_guidance.frames import dcm_lvlh_eci
 from formation_guidance.propagator import Burn, propagate
@@ -18,6 +19,7 @@ from formation_sim.lockstep import LockstepBarrier
 from formation_sim.simulator import (
     G0_MPS2,
     SIM_INTEGRATOR,
+    SIM_INTEGRATORS,
     NavigationError,
     RealTimePacer,
     SimSettings,
@@ -231,3 +233,28 @@ def test_real_time_pacer_deadlines() -> None:
     assert p.deadline(20.0) == 5.0
     assert p.deadline(1020.0) == pytest.approx(15.0)
     assert RealTimePacer(1000.0, 0.0, 0.0).deadline(5961.0) == pytest.approx(5.961)
+
+
+@pytest.mark.skipif(not taylor_kernel.available(), reason="heyoka (extra fast) not installed")
+def test_taylor_sim_steps_agree_with_the_numpy_reference(canx) -> None:
+    """The sim node's ``integrator: taylor`` against the default DOP853, step by step over a
+    varying held command with a timeout inside a step: the same states to well below the
+    replay tolerance (1 mm) and the same ledger."""
+    sims = {
+        name: Simulator(canx, SimSettings(step_s=10.0, cmd_timeout_s=15.0, integrator=integ))
+        for name, integ in SIM_INTEGRATORS.items()
+    }
+    for k in range(60):
+        for sim in sims.values():
+            if k % 3 == 0:  # every third step a new command; it times out 15 s later
+                u = 5e-4 * np.array([np.cos(k / 7), np.sin(k / 7), 0.3])
+                sim.set_command("deputy1", sim.t_s, u, "lvlh")
+            sim.step()
+    ref, fast = sims["dop853"], sims["taylor"]
+    assert fast.t_s == ref.t_s == 600.0
+    err = np.abs(fast.states - ref.states)
+    assert err[:, :3].max() < 1e-6 and err[:, 3:].max() < 1e-9, err.max(axis=0)
+    assert fast.ledgers["deputy1"].dv_used_mps == pytest.approx(
+        ref.ledgers["deputy1"].dv_used_mps, rel=1e-12
+    )
+    assert fast.ledgers["deputy1"].stale == ref.ledgers["deputy1"].stale == 20

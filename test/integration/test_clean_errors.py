@@ -67,6 +67,7 @@ def test_bad_parameters_give_one_line_and_exit_2(exe: str, case: str, tmp_path: 
     [
         ("formation_sim.sim_node", ["-p", "hold_timeout_s:=-5.0"], "hold_timeout_s"),
         ("formation_sim.sim_node", ["-p", "t_end_s:=.nan"], "t_end_s"),
+        ("formation_sim.sim_node", ["-p", "integrator:=rk45"], "parameter integrator"),
         ("formation_guidance.guidance_node", ["-p", "stale_after_s:=-5.0"], "stale_after_s"),
         # control_period_s belongs to the continuous methods, not to stm_corrected
         (
