@@ -203,6 +203,14 @@ class ContinuousGuidanceExecutive:
     def on_state(self, name: str, t_s: float, x: NDArray) -> None:
         self.gate.on_state(name, t_s, x)
 
+    def prefetch(self, t_s: float) -> None:
+        """Work ahead for a step at t_s that no state decides (the desired motion's
+        propagation, ``DesiredTrajectory.prefetch``): for a caller idle until then, as a
+        lockstep guidance node is between its ack and the next states. Commands stay the
+        same bit for bit."""
+        if self.desired is not None:
+            self.desired.prefetch(t_s)
+
     def synchronized(self, t_s: float) -> bool:
         """Whether the latest chief and deputy states are both of sim time t_s."""
         sync = self.gate.synchronized()

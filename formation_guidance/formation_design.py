@@ -242,6 +242,7 @@ class DesiredTrajectory:
     def __post_init__(self) -> None:
         self._j2 = self.model.zonals.get(2, 0.0)
         self._t = self.t0_s
+        self._before: tuple[float, NDArray] | None = None  # (t, x) a prefetch went on from
         if self.x0 is not None:
             self._x = np.array(self.x0, dtype=float)
             return
@@ -254,12 +255,28 @@ class DesiredTrajectory:
         if self.kind == "mean":
             el = propagate_mean(self.mean0, t_s - self.t0_s, m.mu, self._j2, m.re_m)
             return np.concatenate(eci_from_mean_elements(el, m.mu, self._j2, m.re_m))
+        if self._before is not None:
+            # A prefetch went on to self._t: kept when asked for exactly that time (the same
+            # propagation), else undone, so every answer is what it would have been without.
+            if t_s != self._t:
+                self._t, self._x = self._before
+            self._before = None
         if t_s < self._t - 1e-9:
             self.__post_init__()
         if t_s > self._t:
             self._x = propagate(self._x, self._t, t_s, m).final[0]
             self._t = t_s
         return self._x.copy()
+
+    def prefetch(self, t_s: float) -> None:
+        """Propagate ahead to t_s now (``truth``; a no-op for ``mean``, which has nothing to
+        carry), for a caller with time to spare before it asks for t_s: a closed loop
+        between two steps. Answers stay exactly those without the prefetch (``state``)."""
+        if self.kind != "truth" or self._before is not None or not t_s > self._t:
+            return
+        before = (self._t, self._x.copy())
+        self.state(t_s)
+        self._before = before
 
     def mean_elements(self, t_s: float) -> OrbitalElements:
         """Desired Brouwer mean elements at t_s: the mean-rate propagation (``mean``) or the

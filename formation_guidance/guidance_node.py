@@ -1046,7 +1046,10 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
             return
         status = self._control(t, publish_status=False)
         self._ack(t)
-        self._publish_status(t, status)  # after the ack: off the sim's critical path
+        # After the ack, while the sim steps: off the sim's critical path.
+        self._publish_status(t, status)
+        if hasattr(self.ccore, "prefetch"):  # not collocation's executive
+            self.ccore.prefetch(t + self.ccore.config.control_period_s)
 
     def _set_method(self, method: object) -> str:
         return "method can change only between stm and stm_corrected"

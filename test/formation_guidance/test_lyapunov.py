@@ -469,3 +469,27 @@ def test_mean_oe_feedback_matches_basilisk_on_the_1km_to_2km_case():
     assert max(errs) < 3e-6, errs
     assert 1.5 < run.dv_used_mps < 1.7
     assert not any(v.get("saturated") for v in run.values)
+
+
+def test_prefetch_ahead_leaves_every_command_bit_for_bit_the_same():
+    """The lockstep guidance node prefetches the desired motion between its ack and the next
+    states (ContinuousGuidanceExecutive.prefetch): commands and statuses must be exactly those
+    without it, whether the next step comes at the prefetched time, earlier or later."""
+    sc = load_scenario("sengupta_lowe_pco1000_pco2000_a0_j2j6")
+    spec = sc.guidance_spec("deputy1")
+    x = sc.initial_states()
+    plain, ahead = (
+        ContinuousGuidanceExecutive(spec, ContinuousConfig.from_spec(spec)) for _ in "ab"
+    )
+    times = [0.0, 10.0, 20.0, 27.5, 40.0, 50.0, 62.0]  # steps shorter and longer than 10 s
+    for k, t in enumerate(times):
+        xd = x[1] + 1e-3 * k  # the deputy's state changes every step; the chief's does not
+        outs = []
+        for ex in (plain, ahead):
+            ex.on_state(sc.chief_name, t, x[0])
+            ex.on_state("deputy1", t, xd)
+            outs.append(ex.step(t))
+        ahead.prefetch(t + 10.0)
+        np.testing.assert_array_equal(outs[0].accel_eci_mps2, outs[1].accel_eci_mps2)
+        assert outs[0].values == outs[1].values
+    np.testing.assert_array_equal(plain.desired.state(70.0), ahead.desired.state(70.0))
