@@ -285,6 +285,23 @@ class _Supervisor:
         self._node = rclpy.create_node("formation_demo_supervisor", context=self._ctx)
         self._ex = SingleThreadedExecutor(context=self._ctx)
         self._ex.add_node(self._node)
+        self._created = time.monotonic()
+        self._closed = False
+
+    def refusal(self) -> str:
+        """Why this ROS domain is refused: another publisher of /clock, looked for until
+        DISCOVERY_WAIT_S after this node's start; "" when the domain is free."""
+        from msgs_py.graph import DISCOVERY_WAIT_S, clock_publishers
+
+        left = DISCOVERY_WAIT_S - (time.monotonic() - self._created)
+        n = clock_publishers(max(left, 0.0), node=self._node)
+        if not n:
+            return ""
+        domain = os.environ.get("ROS_DOMAIN_ID", "0")
+        return (
+            f"ROS domain {domain} already has {n} publisher(s) of /clock (another sim?); "
+            "set ROS_DOMAIN_ID to a free domain"
+        )
 
     def bring_up(self, managed: list[tuple[str, NodeProcess]]) -> None:
         """configure every (node name, process), then activate them in the same order;
@@ -302,35 +319,12 @@ class _Supervisor:
     def close(self) -> None:
         import rclpy
 
+        if self._closed:
+            return
+        self._closed = True
         self._ex.shutdown()
         self._node.destroy_node()
         rclpy.try_shutdown(context=self._ctx)
-
-
-class _DomainProbe:
-    """``msgs_py.graph.clock_publishers`` in a thread (its own rclpy context), so that its
-    discovery wait overlaps the start of the node processes."""
-
-    def __init__(self) -> None:
-        from msgs_py.graph import clock_publishers
-
-        self._found = 0
-        self._thread = threading.Thread(target=self._run, args=(clock_publishers,), daemon=True)
-        self._thread.start()
-
-    def _run(self, clock_publishers) -> None:
-        self._found = clock_publishers()
-
-    def refusal(self) -> str:
-        """Why this domain is refused ("" when free), once the probe is done."""
-        self._thread.join()
-        if not self._found:
-            return ""
-        domain = os.environ.get("ROS_DOMAIN_ID", "0")
-        return (
-            f"ROS domain {domain} already has {self._found} publisher(s) of /clock (another "
-            "sim?); set ROS_DOMAIN_ID to a free domain"
-        )
 
 
 def _stop_all(procs: dict[str, NodeProcess]) -> dict[str, int | None]:
@@ -387,10 +381,11 @@ def run_demo(
     if bag_path.exists():
         print(f"error: {bag_path} exists; choose another --bag", file=sys.stderr)
         return 2
-    # Another sim on this domain? Looked for (discovery takes up to DISCOVERY_WAIT_S) while
-    # the node processes start: they are managed and wait unconfigured, so none of ours
-    # publishes /clock, writes the bag or flies before the answer (_DomainProbe.refusal).
-    probe = _DomainProbe()
+    # Another sim on this domain? The supervisor's node looks (discovery takes up to
+    # DISCOVERY_WAIT_S) while the node processes start: they are managed and wait
+    # unconfigured, so none of ours publishes /clock, writes the bag or flies before the
+    # answer (_Supervisor.refusal).
+    supervisor = _Supervisor()
     log_dir = bag_path.parent / f"{bag_path.name}_logs"
     made_log_dir = not log_dir.exists()
     bag_path.parent.mkdir(parents=True, exist_ok=True)
@@ -470,14 +465,13 @@ def run_demo(
             },
             "formation_sim",
         )
-        refusal = probe.refusal()
+        refusal = supervisor.refusal()
         if refusal:
             _stop_all(procs)
             if made_log_dir:
                 shutil.rmtree(log_dir, ignore_errors=True)  # nothing of this run is left
             print(f"error: {refusal}", file=sys.stderr)
             return 2
-        supervisor = _Supervisor()
         try:
             supervisor.bring_up(managed)
         except LifecycleError as exc:
@@ -502,8 +496,8 @@ def run_demo(
         if first is None and procs["sim"].poll() is None and not lifecycle_error:
             print("error: the sim did not finish in time", file=sys.stderr)
     finally:
+        supervisor.close()  # idempotent
         codes = _stop_all(procs)
-        probe.refusal()  # joined on every path
     wall = time.monotonic() - wall0
     failed = {n: c for n, c in codes.items() if c not in (0, None)}
     if first is not None:

@@ -520,7 +520,7 @@ class SimNode(LifecycleNode):
             if left <= 0.0:
                 break
             pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
-        end = time.monotonic() + 0.5
+        end = time.monotonic() + 0.1  # acked: the last spins only answer services
         while self.context.ok() and time.monotonic() < end:
             self._spin_once(0.05)
 
