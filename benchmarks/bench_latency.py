@@ -189,7 +189,7 @@ def _demo_processes(domain: int) -> dict[int, tuple[str, float]]:
     return out
 
 
-def time_demo(args: argparse.Namespace) -> None:
+def time_demo(args: argparse.Namespace) -> dict[str, object]:
     import subprocess
 
     domain = os.getpid() % 50 + 150
@@ -219,6 +219,9 @@ def time_demo(args: argparse.Namespace) -> None:
     for module, c in sorted(seen.values(), key=lambda mc: -mc[1]):
         print(f"    {c:6.2f} s  {module}")
     print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+    wall = next((float(ln.split()[2]) for ln in pick if ln.startswith("wall time")), np.nan)
+    ok = proc.returncode == 0 and any(ln.endswith("OK") for ln in pick)
+    return {"demo_wall_s": wall, "command_wall_s": total, "cpu_s": cpu, "ok": ok}
 
 
 def time_parts(args: argparse.Namespace, n: int = 300) -> None:
@@ -232,7 +235,17 @@ def time_parts(args: argparse.Namespace, n: int = 300) -> None:
 
     sc = load_scenario(args.scenario)
     dep = sc.deputies[0].name
-    sim = Simulator(sc, SimSettings(step_s=args.step_s, cmd_timeout_s=2 * args.step_s))
+    settings = SimSettings(step_s=args.step_s, cmd_timeout_s=2 * args.step_s)
+    if not args.legacy:  # the sim node's integrator parameter
+        from formation_sim.simulator import SIM_INTEGRATORS
+
+        settings = SimSettings(
+            step_s=args.step_s,
+            cmd_timeout_s=2 * args.step_s,
+            integrator=SIM_INTEGRATORS[args.integrator],
+        )
+    sim = Simulator(sc, settings)
+    sim.step(args.step_s)  # the first step builds a compiled integrator: not timed
     nav = NavigationError.from_scenario(sc)
     u = np.array([1e-4, 0.0, 0.0])
 
@@ -267,11 +280,60 @@ def time_parts(args: argparse.Namespace, n: int = 300) -> None:
         ex.on_state(dep, t, x0[1])
         ex.step(t)
 
+    integ = "default" if args.legacy else args.integrator
     print(f"bench_latency --parts: {args.scenario}, step {args.step_s} s, {n} calls each")
-    print(f"  sim: propagate one step (held command)  {per_call_ms(sim_step):6.2f} ms")
+    print(f"  sim: propagate one step ({integ:>7})    {per_call_ms(sim_step):6.2f} ms")
     print(f"  sim: build the step's 6 messages        {per_call_ms(messages):6.2f} ms")
     print(f"  guidance: executive control step        {per_call_ms(control):6.2f} ms")
     print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+
+
+TARGET_P99_MS = 5.0  # issue 15: state -> command and lockstep step p99, per step
+TARGET_DEMO_S = 10.0  # issue 15: the 3-orbit Lyapunov demo in lockstep, wall
+
+
+def time_lockstep(args: argparse.Namespace) -> dict[str, object]:
+    domain = os.getpid() % 50 + 150
+    with tempfile.TemporaryDirectory() as tmp:
+        r = one_run(args, domain, Path(tmp))
+    where = os.environ.get("PYTHONPATH", "(installed package)")
+    print(f"bench_latency: {args.scenario}, step {args.step_s} s, code from {where}")
+    if not args.legacy:
+        print(
+            f"  executors: guidance {args.executor}, sim {args.sim_executor}; "
+            f"sim integrator {args.integrator}"
+        )
+    print(f"  state -> command latency   {percentiles(r['latency'])}")
+    print(f"  lockstep step cost         {percentiles(r['steps'])}")
+    print(f"  flight wall time           {r['flight_s']:.2f} s for {r['n_states']} states")
+    print(
+        f"  CPU per step               sim {1e3 * r['cpu_sim']:.2f} ms, "
+        f"guidance {1e3 * r['cpu_guidance']:.2f} ms"
+    )
+    print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+    return r
+
+
+def _p(x_s: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(x_s) * 1e3, q)) if x_s else float("nan")
+
+
+def print_targets(r: dict[str, object], d: dict[str, object]) -> None:
+    """Every figure of issue 15 item 3 against its target, in one table."""
+    rows = [
+        ("state -> command p99", _p(r["latency"], 99), TARGET_P99_MS, "ms"),
+        ("lockstep step p99", _p(r["steps"], 99), TARGET_P99_MS, "ms"),
+        ("demo wall time (its line)", d["demo_wall_s"], TARGET_DEMO_S, "s"),
+    ]
+    print("targets (issue 15 item 3):")
+    for name, value, target, unit in rows:
+        verdict = "met" if value <= target else "NOT met"
+        print(f"  {name:28s} {value:8.2f} {unit:2s}  target <= {target:g} {unit}: {verdict}")
+    print(
+        f"  (p50: state -> command {_p(r['latency'], 50):.2f} ms, "
+        f"step {_p(r['steps'], 50):.2f} ms; demo command wall {d['command_wall_s']:.1f} s, "
+        f"CPU {d['cpu_s']:.1f} s, flight {'OK' if d['ok'] else 'FAILED'})"
+    )
 
 
 def main() -> None:
@@ -293,27 +355,23 @@ def main() -> None:
     ap.add_argument("--timeout-s", type=float, default=600.0)
     ap.add_argument("--demo", action="store_true", help="time formation demo --lockstep")
     ap.add_argument("--parts", action="store_true", help="time the non-ROS parts of a step")
+    ap.add_argument(
+        "--all", action="store_true", help="parts, lockstep and demo, then every target"
+    )
     args = ap.parse_args()
     ensure_localhost_discovery()
+    if args.all:
+        time_parts(args)
+        r = time_lockstep(args)
+        d = time_demo(args)
+        return print_targets(r, d)
     if args.parts:
         return time_parts(args)
     if args.demo:
-        return time_demo(args)
-    domain = os.getpid() % 50 + 150
-    with tempfile.TemporaryDirectory() as tmp:
-        r = one_run(args, domain, Path(tmp))
-    where = os.environ.get("PYTHONPATH", "(installed package)")
-    print(f"bench_latency: {args.scenario}, step {args.step_s} s, code from {where}")
-    if not args.legacy:
-        print(f"  executors: guidance {args.executor}, sim {args.sim_executor}")
-    print(f"  state -> command latency   {percentiles(r['latency'])}")
-    print(f"  lockstep step cost         {percentiles(r['steps'])}")
-    print(f"  flight wall time           {r['flight_s']:.2f} s for {r['n_states']} states")
-    print(
-        f"  CPU per step               sim {1e3 * r['cpu_sim']:.2f} ms, "
-        f"guidance {1e3 * r['cpu_guidance']:.2f} ms"
-    )
-    print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+        time_demo(args)
+        return None
+    time_lockstep(args)
+    return None
 
 
 if __name__ == "__main__":

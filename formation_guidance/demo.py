@@ -123,21 +123,39 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
         wanted |= {topics.state_topic(name), topics.state_truth_topic(name)}
     for d in scenario.deputies:
         wanted.add(topics.burn_schedule_topic(d.name))
+    wanted.discard(topics.DIAGNOSTICS)
+    for d in scenario.deputies:
+        wanted.discard(topics.burn_schedule_topic(d.name))
     last_state: dict[str, tuple[float, np.ndarray]] = {}
     last_truth: dict[str, tuple[float, np.ndarray]] = {}
     schedules: dict[str, list] = {}
     statuses: dict[str, dict] = {}
-    for topic, _type, _t, _tp, msg in read_messages(bag, topics=sorted(wanted)):
+    # The last of each: read backwards, and only until every one is found (the flight's
+    # thousands of states and statuses are not decoded: issue 15, the demo's wall time).
+    names = set(scenario.spacecraft_names)
+    guided = [d.name for d in scenario.deputies if d.target is not None]
+    status_names = {"formation_sim"} | {f"formation_guidance/{name}" for name in guided}
+    schedule_topics = sorted(topics.burn_schedule_topic(d.name) for d in scenario.deputies)
+    for _topic, _type, _t, _tp, msg in read_messages(bag, topics=schedule_topics, reverse=True):
+        deputy, _t0, burns = burns_from_schedule(msg)
+        schedules.setdefault(deputy, burns)
+        if len(schedules) == len(schedule_topics):
+            break
+    latest = read_messages(bag, topics=sorted(wanted | {topics.DIAGNOSTICS}), reverse=True)
+    for topic, _type, _t, _tp, msg in latest:
         if topic.endswith(("/state", "/state_truth")):
             s = state_from_odometry(msg)
             into = last_truth if topic.endswith("/state_truth") else last_state
-            into[s.name] = (s.t_s, s.vector)
-        elif topic.endswith("/burn_schedule"):
-            deputy, _t0, burns = burns_from_schedule(msg)
-            schedules[deputy] = burns
+            into.setdefault(s.name, (s.t_s, s.vector))
         elif topic == topics.DIAGNOSTICS:
             for st in status_from_diagnostics(msg):
-                statuses[st["name"]] = st["values"] | {"message": st["message"]}
+                statuses.setdefault(st["name"], st["values"] | {"message": st["message"]})
+        if (
+            names <= last_state.keys()
+            and names <= last_truth.keys()
+            and status_names <= statuses.keys()
+        ):
+            break
     # Judge the truth; bags recorded before /<sc>/state_truth existed have only the states.
     last_state = last_truth or last_state
     out = []

@@ -458,13 +458,29 @@ def mcap_files(path: str | os.PathLike[str]) -> list[Path]:
 
 
 def _iter(
-    path: str | os.PathLike[str], topics: Iterable[str] | None, decode: bool
+    path: str | os.PathLike[str], topics: Iterable[str] | None, decode: bool, reverse: bool = False
 ) -> Iterator[BagMessage]:
     wanted = None if topics is None else list(topics)
-    for file in mcap_files(path):
+    files = mcap_files(path)
+    for file in reversed(files) if reverse else files:
         with file.open("rb") as f:
             reader = make_reader(f, decoder_factories=[DecoderFactory()] if decode else [])
-            if decode:
+            if decode and reverse:
+                summary = reader.get_summary()
+                if summary is None or not summary.chunk_indexes:  # unindexed: read it all
+                    every = reader.iter_decoded_messages(topics=wanted, log_time_order=False)
+                    stream = reversed(list(every))
+                else:  # chunk by chunk from the end, each decoded as the caller gets to it
+                    stream = reader.iter_decoded_messages(topics=wanted, reverse=True)
+                for schema, channel, message, decoded in stream:
+                    yield BagMessage(
+                        channel.topic,
+                        schema.name if schema else "",
+                        message.log_time,
+                        message.publish_time,
+                        decoded,
+                    )
+            elif decode:
                 stream = reader.iter_decoded_messages(topics=wanted, log_time_order=False)
                 for schema, channel, message, decoded in stream:
                     yield BagMessage(
@@ -488,14 +504,16 @@ def _iter(
 
 
 def read_messages(
-    path: str | os.PathLike[str], topics: Iterable[str] | None = None
+    path: str | os.PathLike[str], topics: Iterable[str] | None = None, reverse: bool = False
 ) -> Iterator[BagMessage]:
     """Messages of a bag (folder or .mcap) in file order, decoded from the bag's own schemas.
 
     Decoding uses ``mcap_ros2.decoder.DecoderFactory``, independent of rclpy; the decoded
-    objects have the message's field names as attributes.
+    objects have the message's field names as attributes. ``reverse``: the last message
+    first (log-time order backwards, which the recorder's file order is), read and decoded
+    only as far back as the caller iterates: a flight's last states without its thousands.
     """
-    return _iter(path, topics, decode=True)
+    return _iter(path, topics, decode=True, reverse=reverse)
 
 
 def read_raw_messages(
