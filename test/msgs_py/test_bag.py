@@ -89,6 +89,19 @@ def test_read_single_mcap_file_and_topic_filter(tmp_path: Path) -> None:
     assert [r.message for r in raw] == [serialize_message(m) for m in written["/chief/state"]]
 
 
+def test_reverse_reads_the_last_messages_first_chunk_by_chunk(tmp_path: Path) -> None:
+    """``reverse=True`` (the demo's summary: the last states of a long flight) yields the
+    forward order backwards, over several chunks (4 kB each here) and a topic filter."""
+    bag = tmp_path / "b"
+    _write_table_bag(bag, "zstd", per_topic=12)
+    wanted = ["/clock", "/deputy1/state", "/diagnostics"]
+    forward = [(m.topic, m.log_time_ns) for m in read_messages(bag, topics=wanted)]
+    backward = [(m.topic, m.log_time_ns) for m in read_messages(bag, topics=wanted, reverse=True)]
+    assert len(forward) == 36 and backward == forward[::-1]
+    with (bag / "b_0.mcap").open("rb") as f:
+        assert len(make_reader(f).get_summary().chunk_indexes) > 1
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     x=st.floats(allow_nan=False, width=64),
