@@ -52,6 +52,7 @@ from msgs_py.node_common import (
 
 NODE_NAME = "formation_sim"
 SERVICE_PERIOD_S = 0.05  # wall s between executor spins while waiting for lockstep acks
+DRAIN_S = 0.5  # wall s at the end for subscribers to acknowledge the last messages (_drain)
 
 
 @dataclass(frozen=True)
@@ -512,9 +513,13 @@ class SimNode(LifecycleNode):
 
     def _drain(self) -> None:
         """Let reliable subscribers take the last messages before the process exits: wait
-        (bounded) until every reliable publisher's messages are acknowledged, since on a
-        loaded machine a fixed pause can end before a subscriber has taken the final states."""
-        end = time.monotonic() + 2.0
+        (bounded, DRAIN_S) until every reliable publisher's messages are acknowledged, since
+        on a loaded machine a fixed pause can end before a subscriber has taken the final
+        states. Bounded short: an acknowledgement waits for the writer's next periodic
+        heartbeat (Fast DDS: every 3 s; measured 1.7-2.9 s for one reader on loopback), while
+        the data itself went out with each publish (synchronous publication), so the former
+        bound of 2 s was a 2 s pause at the end of every flight."""
+        end = time.monotonic() + DRAIN_S
         for pub in self.publishers:
             left = end - time.monotonic()
             if left <= 0.0:
