@@ -287,6 +287,7 @@ def preflight(scenario: Scenario) -> list[str]:
 
 
 LIFECYCLE_TIMEOUT_S = 60.0  # wall s for a node process to start and answer a transition
+PROBE_MIN_S = 1.0  # wall s the supervisor looks for another sim at least (_Supervisor.refusal)
 
 
 class _Supervisor:
@@ -306,13 +307,21 @@ class _Supervisor:
         self._created = time.monotonic()
         self._closed = False
 
-    def refusal(self) -> str:
+    def refusal(self, ours: list[str]) -> str:
         """Why this ROS domain is refused: another publisher of /clock, looked for until
-        DISCOVERY_WAIT_S after this node's start; "" when the domain is free."""
+        DISCOVERY_WAIT_S after this node's start, or less: until it has discovered our own
+        nodes ``ours`` (started after it; a sim already on the domain answers a new
+        participant at once, so it is seen well before processes that had to start up
+        first), and at least PROBE_MIN_S; "" when the domain is free."""
         from msgs_py.graph import DISCOVERY_WAIT_S, clock_publishers
 
+        def enough() -> bool:
+            if time.monotonic() - self._created < PROBE_MIN_S:
+                return False
+            return set(ours) <= set(self._node.get_node_names())
+
         left = DISCOVERY_WAIT_S - (time.monotonic() - self._created)
-        n = clock_publishers(max(left, 0.0), node=self._node)
+        n = clock_publishers(max(left, 0.0), node=self._node, enough=enough)
         if not n:
             return ""
         domain = os.environ.get("ROS_DOMAIN_ID", "0")
@@ -483,7 +492,7 @@ def run_demo(
             },
             "formation_sim",
         )
-        refusal = supervisor.refusal()
+        refusal = supervisor.refusal([name for name, _ in managed] + ["formation_viz"])
         if refusal:
             _stop_all(procs)
             if made_log_dir:

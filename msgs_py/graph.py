@@ -11,12 +11,13 @@ from msgs_py.topics import CLOCK
 DISCOVERY_WAIT_S = 3.0  # wall s for discovery to find publishers on the domain (seen: 0.3-3 s)
 
 
-def clock_publishers(wait_s: float = DISCOVERY_WAIT_S, node=None) -> int:
+def clock_publishers(wait_s: float = DISCOVERY_WAIT_S, node=None, enough=None) -> int:
     """Publishers of /clock on this process's ROS domain, looked for during ``wait_s`` wall s
-    (stops at the first one found), by ``node`` when given (its discovery may have run for a
-    while already: the caller shortens ``wait_s`` by that), else by a node of its own."""
+    (stops at the first one found, or once ``enough()`` says the look was long enough), by
+    ``node`` when given (its discovery may have run for a while already: the caller shortens
+    ``wait_s`` by that), else by a node of its own."""
     if node is not None:
-        return _count_clock_publishers(node, wait_s)
+        return _count_clock_publishers(node, wait_s, enough)
     ensure_localhost_discovery()
     import rclpy
     from rclpy.context import Context
@@ -31,10 +32,10 @@ def clock_publishers(wait_s: float = DISCOVERY_WAIT_S, node=None) -> int:
         rclpy.try_shutdown(context=context)
 
 
-def _count_clock_publishers(node, wait_s: float) -> int:
+def _count_clock_publishers(node, wait_s: float, enough=None) -> int:
     deadline = time.monotonic() + wait_s
     while True:
         n = node.count_publishers(CLOCK)
-        if n or time.monotonic() >= deadline:
+        if n or time.monotonic() >= deadline or (enough is not None and enough()):
             return n
         time.sleep(0.05)
