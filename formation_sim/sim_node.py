@@ -18,6 +18,8 @@ activates itself at start-up.
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import threading
 import time
 from dataclasses import dataclass
 
@@ -102,6 +104,10 @@ class SimNode(LifecycleNode):
             # callbacks in the middle of a step.
             raise ParameterError("parameter executor: the sim runs single or events, not multi")
         self.exit_code = 0
+        given = getattr(self, "_parameter_overrides", {}).get("integrator")
+        if given is not None and given.value == "taylor" and taylor_kernel.available():
+            # heyoka's import (~0.35 s) while the node waits for its configure, not in it.
+            threading.Thread(target=importlib.import_module, args=("heyoka",), daemon=True).start()
         self._owned: list = []  # what configure created, released by cleanup
         self._active = False
         self._phase = "unconfigured"  # -> hold -> run -> done
