@@ -291,6 +291,7 @@ class SimNode(LifecycleNode):
                 0, subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
             )
         self._phase = "hold"
+        self._msgs: dict = {}  # publish_all's messages, reused
         self._last_hold_pub = 0.0
         self._next_serve = 0.0
 
@@ -364,18 +365,27 @@ class SimNode(LifecycleNode):
         Role = topics.Role
         truth = self.sim.states
         states = self.nav.measure(t, truth)
+        msgs = self._msgs  # one message per topic, filled again each step
         truth_msgs = []
         for k, name in enumerate(self.sim.names):
             x, xt = states[k], truth[k]
             sig = self.nav.sigmas[k]
-            truth_msg = convert.odometry_from_state(t, name, xt[:3], xt[3:])
+            truth_msg = convert.odometry_from_state(
+                t, name, xt[:3], xt[3:], into=msgs.get((Role.STATE_TRUTH, name))
+            )
+            msgs[(Role.STATE_TRUTH, name)] = truth_msg
             # Without navigation error the navigation state is the truth, message and all:
             # publish the one message twice rather than build it again.
-            nav_msg = (
-                convert.odometry_from_state(t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]))
-                if np.any(sig)
-                else truth_msg
-            )
+            nav_msg = truth_msg
+            if np.any(sig):
+                nav_msg = msgs[(Role.STATE, name)] = convert.odometry_from_state(
+                    t,
+                    name,
+                    x[:3],
+                    x[3:],
+                    sigmas=(sig[0], sig[3]),
+                    into=msgs.get((Role.STATE, name)),
+                )
             self._pubs[(Role.STATE, name)].publish(nav_msg)
             truth_msgs.append(truth_msg)
         for name, truth_msg in zip(self.sim.names, truth_msgs, strict=True):
@@ -383,10 +393,13 @@ class SimNode(LifecycleNode):
         lvlh = topics.lvlh_frame(self.scenario.chief_name)
         for k, name in enumerate(self._deputies, start=1):
             rel = relative_state(states[0], states[k], self.scenario.gravity)
-            self._pubs[(Role.RELATIVE_STATE, name)].publish(
-                convert.odometry_from_state(t, name, rel[:3], rel[3:], lvlh)
+            key = (Role.RELATIVE_STATE, name)
+            msgs[key] = convert.odometry_from_state(
+                t, name, rel[:3], rel[3:], lvlh, into=msgs.get(key)
             )
-        self._pubs[(Role.CLOCK, None)].publish(convert.clock_from_seconds(t))
+            self._pubs[key].publish(msgs[key])
+        msgs[Role.CLOCK] = convert.clock_from_seconds(t, into=msgs.get(Role.CLOCK))
+        self._pubs[(Role.CLOCK, None)].publish(msgs[Role.CLOCK])
 
     def status(self, level: str, message: str) -> None:
         values = {"t_s": self.sim.t_s, "t_end_s": self.t_end}

@@ -66,9 +66,13 @@ def seconds_from_duration(d: Any) -> float:
     return d.sec + d.nanosec * 1e-9
 
 
-def clock_from_seconds(t_s: float) -> Any:
-    """rosgraph_msgs/Clock of a sim time (s)."""
-    return _cls("rosgraph_msgs/msg/Clock")(clock=time_from_seconds(t_s))
+def clock_from_seconds(t_s: float, into: Any = None) -> Any:
+    """rosgraph_msgs/Clock of a sim time (s); ``into``: a Clock to fill and return instead
+    of a new one (see ``odometry_from_state``)."""
+    if into is None:
+        return _cls("rosgraph_msgs/msg/Clock")(clock=time_from_seconds(t_s))
+    into.clock.sec, into.clock.nanosec = _ns_parts(t_s)
+    return into
 
 
 def seconds_from_clock(msg: Any) -> float:
@@ -107,21 +111,28 @@ def odometry_from_state(
     v_mps: NDArray,
     frame_id: str = ECI_FRAME,
     sigmas: tuple[float, float] | None = None,
+    into: Any = None,
 ) -> Any:
     """nav_msgs/Odometry of a position and velocity, both expressed in ``frame_id`` axes;
-    ``sigmas`` (m, m/s) fill the position and velocity variances on the covariance diagonals."""
-    msg = _cls("nav_msgs/msg/Odometry")()
+    ``sigmas`` (m, m/s) fill the position and velocity variances on the covariance diagonals.
+
+    ``into``: an Odometry made by this function to fill and return instead of a new one, for
+    a publisher that sends one per step (rclpy serializes at ``publish``, so the message may
+    change right after; building one costs ~20x filling it). Its covariances are kept
+    unless ``sigmas`` is given: reuse a message for one topic, whose sigmas do not change."""
+    msg = _cls("nav_msgs/msg/Odometry")() if into is None else into
     if sigmas is not None:
         pv, vv = float(sigmas[0]) ** 2, float(sigmas[1]) ** 2
         msg.pose.covariance = [pv if k in (0, 7, 14) else 0.0 for k in range(36)]
         msg.twist.covariance = [vv if k in (0, 7, 14) else 0.0 for k in range(36)]
-    msg.header.stamp = time_from_seconds(t_s)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = _ns_parts(t_s)
     msg.header.frame_id = frame_id
     msg.child_frame_id = name
     p = msg.pose.pose.position
     p.x, p.y, p.z = (float(c) for c in r_m)
     msg.pose.pose.orientation.w = 1.0
-    msg.twist.twist.linear = _vec(v_mps)
+    w = msg.twist.twist.linear
+    w.x, w.y, w.z = (float(c) for c in v_mps)
     return msg
 
 

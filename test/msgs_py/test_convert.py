@@ -226,3 +226,23 @@ def test_status_round_trip(
                 assert math.isclose(float(back[key]), want, rel_tol=5e-9, abs_tol=0.0)
             else:
                 assert back[key] == str(want)
+
+
+def test_encoders_filling_a_reused_message_give_what_a_new_one_would() -> None:
+    """The sim reuses one message per topic (``into``): every field is the new step's, the
+    same message object comes back, and the covariances of a navigation state stay."""
+    r0, v0 = np.array([7.0e6, -1.5, 2.25]), np.array([0.5, 7.5e3, -3.0])
+    msg = convert.odometry_from_state(10.0, "deputy1", r0, v0, sigmas=(2.0, 0.1))
+    again = convert.odometry_from_state(
+        20.000000001, "deputy1", 2 * r0, -v0, "chief_lvlh", into=msg
+    )
+    assert again is msg
+    fresh = convert.odometry_from_state(
+        20.000000001, "deputy1", 2 * r0, -v0, "chief_lvlh", sigmas=(2.0, 0.1)
+    )
+    assert serialize_message(again) == serialize_message(fresh)
+    clock = convert.clock_from_seconds(5.0)
+    assert convert.clock_from_seconds(17861.575278983, into=clock) is clock
+    assert serialize_message(clock) == serialize_message(
+        convert.clock_from_seconds(17861.575278983)
+    )
