@@ -79,7 +79,8 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     table = topics.TopicIndex.of(sc.chief_name, [d.name for d in sc.deputies])
     state_rx: dict[int, int] = {}
     cmd_rx: dict[int, int] = {}
-    clock_rx: list[int] = []
+    clock_rx: list[tuple[int, int]] = []  # (stamp ns, receive ns)
+    subs = []
 
     def stamp_ns(header) -> int:
         return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
@@ -95,7 +96,7 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
         keep_all = QoSProfile(
             history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=ReliabilityPolicy.RELIABLE
         )
-        node.create_subscription(spec.msg_class, spec.name, cb, keep_all)
+        subs.append(node.create_subscription(spec.msg_class, spec.name, cb, keep_all))
 
     listen(
         table.get(topics.Role.STATE, deputy),
@@ -105,7 +106,10 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
         table.get(topics.Role.ACCEL_CMD, deputy),
         lambda m, rx: cmd_rx.setdefault(stamp_ns(m.header), rx),
     )
-    listen(table.get(topics.Role.CLOCK), lambda m, rx: clock_rx.append(rx))
+    listen(
+        table.get(topics.Role.CLOCK),
+        lambda m, rx: clock_rx.append((m.clock.sec * 1_000_000_000 + m.clock.nanosec, rx)),
+    )
     # Subscribed so the sim's min_subscribers (on the chief's state) waits for this listener.
     listen(table.get(topics.Role.STATE, sc.chief_name), lambda m, rx: None)
     ex = SingleThreadedExecutor(context=ctx)
@@ -138,8 +142,11 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     try:
         deadline = time.monotonic() + args.timeout_s
         next_sample = 0.0
+        matched_ns = None  # when every reader of this listener had its publisher
         while sim.poll() is None and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
+            if matched_ns is None and all(sub.get_publisher_count() > 0 for sub in subs):
+                matched_ns = time.time_ns()
             if time.monotonic() >= next_sample and len(clock_rx) > 2:
                 c = (cpu_s(sim.popen.pid), cpu_s(guidance.popen.pid))
                 if None not in c:
@@ -156,10 +163,21 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    lat = [(cmd_rx[k] - state_rx[k]) * 1e-9 for k in sorted(state_rx) if k in cmd_rx]
-    clock = np.asarray(clock_rx, dtype=np.int64)
-    # Skip the first interval: the hold at t0 (discovery, first command) is not a step.
+    # Warm-up: a reader of this listener that matched its writer late gets the samples sent
+    # before by repair, ~100 ms apart (seen: the first 3-25 "steps" of ~107 ms each while
+    # the sim's own waits were 1-3 ms). Counted are only the steps stamped after every
+    # sample this listener received before all its readers matched, + 0.5 s.
+    mark = (matched_ns or 0) + 500_000_000
+    seen = [st for st, rx in clock_rx if rx < mark] + [
+        st for st, rx in state_rx.items() if rx < mark
+    ]
+    warm = max(seen, default=-1)
+    lat = [(cmd_rx[k] - state_rx[k]) * 1e-9 for k in sorted(state_rx) if k in cmd_rx and k > warm]
+    kept = sorted((st, rx) for st, rx in clock_rx if st > warm)
+    clock = np.asarray([rx for _, rx in kept], dtype=np.int64)
+    # Skip the first interval: it may still include the hold at t0 (not a step).
     steps = list(np.diff(clock)[1:] * 1e-9)
+    running = [rx for st, rx in clock_rx if st > 0]
     (n0, s0, g0), (n1, s1, g1) = samples[0], samples[-1]
     steps_cpu = max(n1 - n0, 1)
     return {
@@ -168,7 +186,9 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
         "latency": lat,
         "steps": steps,
         "n_states": len(state_rx),
-        "flight_s": (clock[-1] - clock[1]) * 1e-9 if clock.size > 2 else float("nan"),
+        "warm_steps": sum(1 for st, _ in set(clock_rx) if 0 < st <= warm),
+        # From the first step's /clock to the last one (every receipt, warm-up included).
+        "flight_s": (max(running) - min(running)) * 1e-9 if len(running) > 1 else float("nan"),
     }
 
 
@@ -305,6 +325,9 @@ def time_lockstep(args: argparse.Namespace) -> dict[str, object]:
         )
     print(f"  state -> command latency   {percentiles(r['latency'])}")
     print(f"  lockstep step cost         {percentiles(r['steps'])}")
+    print(
+        f"  (warm-up steps not counted {r['warm_steps']}: before this listener's readers matched)"
+    )
     print(f"  flight wall time           {r['flight_s']:.2f} s for {r['n_states']} states")
     print(
         f"  CPU per step               sim {1e3 * r['cpu_sim']:.2f} ms, "
