@@ -383,6 +383,11 @@ def main() -> None:
     )
     args = ap.parse_args()
     ensure_localhost_discovery()
+    # The node processes and the demo run as `python -m ...`, which puts the current
+    # directory first on sys.path, before PYTHONPATH: run them from the checkout measured,
+    # or a checkout on PYTHONPATH would time this directory's code.
+    code = os.environ.get("PYTHONPATH", "").split(os.pathsep)[0]
+    os.chdir(code or Path(__file__).resolve().parents[1])
     if args.all:
         time_parts(args)
         r = time_lockstep(args)
