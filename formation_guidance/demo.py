@@ -411,8 +411,9 @@ def run_demo(
     # Another sim on this domain? The supervisor's node looks (discovery takes up to
     # DISCOVERY_WAIT_S) while the node processes start: they are managed and wait
     # unconfigured, so none of ours publishes /clock, writes the bag or flies before the
-    # answer (_Supervisor.refusal).
-    supervisor = _Supervisor()
+    # answer (_Supervisor.refusal). Made once the processes are started: they are the
+    # slowest to get ready.
+    supervisor: _Supervisor | None = None
     log_dir = bag_path.parent / f"{bag_path.name}_logs"
     made_log_dir = not log_dir.exists()
     bag_path.parent.mkdir(parents=True, exist_ok=True)
@@ -492,6 +493,7 @@ def run_demo(
             },
             "formation_sim",
         )
+        supervisor = _Supervisor()
         refusal = supervisor.refusal([name for name, _ in managed] + ["formation_viz"])
         if refusal:
             _stop_all(procs)
@@ -523,7 +525,8 @@ def run_demo(
         if first is None and procs["sim"].poll() is None and not lifecycle_error:
             print("error: the sim did not finish in time", file=sys.stderr)
     finally:
-        supervisor.close()  # idempotent
+        if supervisor is not None:
+            supervisor.close()  # idempotent
         codes = _stop_all(procs)
     wall = time.monotonic() - wall0
     failed = {n: c for n, c in codes.items() if c not in (0, None)}
