@@ -421,7 +421,12 @@ class SimNode(LifecycleNode):
         if self.cfg.min_subscribers > 0:
             n = self.count_subscribers(topics.state_topic(self.scenario.chief_name))
             if n < self.cfg.min_subscribers:
-                return f"waiting for {self.cfg.min_subscribers} subscribers (have {n})"
+                topic = topics.state_topic(self.scenario.chief_name)
+                nodes = sorted(i.node_name for i in self.get_subscriptions_info_by_topic(topic))
+                return (
+                    f"waiting for {self.cfg.min_subscribers} subscribers (have {n}: "
+                    f"{', '.join(nodes) or 'none'})"
+                )
         for wanted, heard, what in (
             (self.cfg.hold_until_schedule, self._scheduled, "burn schedules"),
             (self.cfg.hold_until_command, self._commanded, "the first acceleration commands"),
