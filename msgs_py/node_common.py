@@ -73,8 +73,10 @@ def transition(node: Any, what: str, work: Callable[[], None]) -> Any:
 def settle_heap() -> None:
     """Collect once, then move every object alive now (modules, the node, the scenario) out
     of the garbage collector's reach (``gc.freeze``): a full collection in a node's loop then
-    scans only what the loop allocated, not the ~10^6 objects of rclpy, numpy and scipy, which
-    cost a lockstep step tens of ms now and then (the p99 of bench_latency.py)."""
+    scans only what the loop allocated, not the ~60,000 objects of rclpy, numpy and scipy
+    (measured: ~20 ms, one lockstep step now and then, the p99 of bench_latency.py). The
+    price: cyclic garbage among objects frozen here (a configuration replaced after a
+    cleanup) is not freed, a bounded leak per reconfiguration."""
     gc.collect()
     gc.freeze()
 
