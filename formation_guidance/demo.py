@@ -10,6 +10,7 @@ standard lifecycle services (msgs_py/lifecycle_client.py).
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import threading
 import time
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from formation_guidance import methods
+from formation_guidance import methods, taylor_kernel
 from formation_guidance.errors import ScenarioError
 from formation_guidance.flight_summary import PAPER_FIGURES, FlightResult, summary_table
 from formation_guidance.problem import within_tolerance
@@ -27,7 +28,7 @@ from formation_guidance.state_gate import same_time
 from msgs_py import qos, topics
 from msgs_py.lifecycle_client import LifecycleError
 from msgs_py.node_common import take_pending
-from msgs_py.processes import NodeProcess, start_node
+from msgs_py.processes import STOP_TIMEOUT_S, NodeProcess, start_node
 from msgs_py.ros_env import ensure_localhost_discovery
 
 SIM_STEP_S = 10.0
@@ -122,21 +123,39 @@ def summarize_bag(bag: Path, scenario: Scenario) -> list[FlightSummary]:
         wanted |= {topics.state_topic(name), topics.state_truth_topic(name)}
     for d in scenario.deputies:
         wanted.add(topics.burn_schedule_topic(d.name))
+    wanted.discard(topics.DIAGNOSTICS)
+    for d in scenario.deputies:
+        wanted.discard(topics.burn_schedule_topic(d.name))
     last_state: dict[str, tuple[float, np.ndarray]] = {}
     last_truth: dict[str, tuple[float, np.ndarray]] = {}
     schedules: dict[str, list] = {}
     statuses: dict[str, dict] = {}
-    for topic, _type, _t, _tp, msg in read_messages(bag, topics=sorted(wanted)):
+    # The last of each: read backwards, and only until every one is found (the flight's
+    # thousands of states and statuses are not decoded: issue 15, the demo's wall time).
+    names = set(scenario.spacecraft_names)
+    guided = [d.name for d in scenario.deputies if d.target is not None]
+    status_names = {"formation_sim"} | {f"formation_guidance/{name}" for name in guided}
+    schedule_topics = sorted(topics.burn_schedule_topic(d.name) for d in scenario.deputies)
+    for _topic, _type, _t, _tp, msg in read_messages(bag, topics=schedule_topics, reverse=True):
+        deputy, _t0, burns = burns_from_schedule(msg)
+        schedules.setdefault(deputy, burns)
+        if len(schedules) == len(schedule_topics):
+            break
+    latest = read_messages(bag, topics=sorted(wanted | {topics.DIAGNOSTICS}), reverse=True)
+    for topic, _type, _t, _tp, msg in latest:
         if topic.endswith(("/state", "/state_truth")):
             s = state_from_odometry(msg)
             into = last_truth if topic.endswith("/state_truth") else last_state
-            into[s.name] = (s.t_s, s.vector)
-        elif topic.endswith("/burn_schedule"):
-            deputy, _t0, burns = burns_from_schedule(msg)
-            schedules[deputy] = burns
+            into.setdefault(s.name, (s.t_s, s.vector))
         elif topic == topics.DIAGNOSTICS:
             for st in status_from_diagnostics(msg):
-                statuses[st["name"]] = st["values"] | {"message": st["message"]}
+                statuses.setdefault(st["name"], st["values"] | {"message": st["message"]})
+        if (
+            names <= last_state.keys()
+            and names <= last_truth.keys()
+            and status_names <= statuses.keys()
+        ):
+            break
     # Judge the truth; bags recorded before /<sc>/state_truth existed have only the states.
     last_state = last_truth or last_state
     out = []
@@ -268,6 +287,7 @@ def preflight(scenario: Scenario) -> list[str]:
 
 
 LIFECYCLE_TIMEOUT_S = 60.0  # wall s for a node process to start and answer a transition
+PROBE_MIN_S = 1.0  # wall s the supervisor looks for another sim at least (_Supervisor.refusal)
 
 
 class _Supervisor:
@@ -284,6 +304,31 @@ class _Supervisor:
         self._node = rclpy.create_node("formation_demo_supervisor", context=self._ctx)
         self._ex = SingleThreadedExecutor(context=self._ctx)
         self._ex.add_node(self._node)
+        self._created = time.monotonic()
+        self._closed = False
+
+    def refusal(self, ours: list[str]) -> str:
+        """Why this ROS domain is refused: another publisher of /clock, looked for until
+        DISCOVERY_WAIT_S after this node's start, or less: until it has discovered our own
+        nodes ``ours`` (started after it; a sim already on the domain answers a new
+        participant at once, so it is seen well before processes that had to start up
+        first), and at least PROBE_MIN_S; "" when the domain is free."""
+        from msgs_py.graph import DISCOVERY_WAIT_S, clock_publishers
+
+        def enough() -> bool:
+            if time.monotonic() - self._created < PROBE_MIN_S:
+                return False
+            return set(ours) <= set(self._node.get_node_names())
+
+        left = DISCOVERY_WAIT_S - (time.monotonic() - self._created)
+        n = clock_publishers(max(left, 0.0), node=self._node, enough=enough)
+        if not n:
+            return ""
+        domain = os.environ.get("ROS_DOMAIN_ID", "0")
+        return (
+            f"ROS domain {domain} already has {n} publisher(s) of /clock (another sim?); "
+            "set ROS_DOMAIN_ID to a free domain"
+        )
 
     def bring_up(self, managed: list[tuple[str, NodeProcess]]) -> None:
         """configure every (node name, process), then activate them in the same order;
@@ -301,9 +346,30 @@ class _Supervisor:
     def close(self) -> None:
         import rclpy
 
+        if self._closed:
+            return
+        self._closed = True
         self._ex.shutdown()
         self._node.destroy_node()
         rclpy.try_shutdown(context=self._ctx)
+
+
+def _stop_all(procs: dict[str, NodeProcess]) -> dict[str, int | None]:
+    """Stop every process, the recorder last (it finishes the bag with what the others sent):
+    SIGINT to all the others at once, then wait for each (their shutdowns overlap)."""
+    import signal
+
+    others = [p for n, p in procs.items() if n != "recorder"]
+    for p in others:
+        if p.running():
+            p.popen.send_signal(signal.SIGINT)
+    for p in others:
+        if p.wait(STOP_TIMEOUT_S) is None:  # one SIGINT each: a second would cut its shutdown
+            p.popen.kill()
+            p.popen.wait(timeout=10)
+    if "recorder" in procs:
+        procs["recorder"].stop()
+    return {n: p.returncode for n, p in procs.items()}
 
 
 def _first_failure(procs: dict[str, NodeProcess]) -> str | None:
@@ -337,23 +403,20 @@ def run_demo(
     guided = preflight(scenario)
     if lockstep is None:
         lockstep = real_time_factor == 0 and methods.is_continuous(scenario.maneuver.method)
-    from msgs_py.graph import clock_publishers
-
-    if n := clock_publishers():
-        domain = os.environ.get("ROS_DOMAIN_ID", "0")
-        print(
-            f"error: ROS domain {domain} already has {n} publisher(s) of /clock (another sim?); "
-            "set ROS_DOMAIN_ID to a free domain",
-            file=sys.stderr,
-        )
-        return 2
     stamp = time.strftime("%Y%m%d-%H%M%S")
     bag_path = Path(bag) if bag else Path("out") / f"{scenario.name}_{stamp}"
     if bag_path.exists():
         print(f"error: {bag_path} exists; choose another --bag", file=sys.stderr)
         return 2
-    bag_path.parent.mkdir(parents=True, exist_ok=True)
+    # Another sim on this domain? The supervisor's node looks (discovery takes up to
+    # DISCOVERY_WAIT_S) while the node processes start: they are managed and wait
+    # unconfigured, so none of ours publishes /clock, writes the bag or flies before the
+    # answer (_Supervisor.refusal). Made once the processes are started: they are the
+    # slowest to get ready.
+    supervisor: _Supervisor | None = None
     log_dir = bag_path.parent / f"{bag_path.name}_logs"
+    made_log_dir = not log_dir.exists()
+    bag_path.parent.mkdir(parents=True, exist_ok=True)
     log_dir.mkdir(parents=True, exist_ok=True)
     deputies = [d.name for d in scenario.deputies]
     scen_arg = str(scenario_name)
@@ -424,10 +487,20 @@ def run_demo(
                 "real_time_factor": pacing,
                 # lockstep ids default to formation_guidance/<deputy> of each guided deputy
                 "lockstep": lockstep and bool(guided),
+                # The compiled Taylor kernel when installed (extra fast, in the test extras):
+                # ~5x cheaper per step than the numpy DOP853, which lockstep waits for.
+                "integrator": "taylor" if taylor_kernel.available() else "dop853",
             },
             "formation_sim",
         )
         supervisor = _Supervisor()
+        refusal = supervisor.refusal([name for name, _ in managed] + ["formation_viz"])
+        if refusal:
+            _stop_all(procs)
+            if made_log_dir:
+                shutil.rmtree(log_dir, ignore_errors=True)  # nothing of this run is left
+            print(f"error: {refusal}", file=sys.stderr)
+            return 2
         try:
             supervisor.bring_up(managed)
         except LifecycleError as exc:
@@ -452,11 +525,9 @@ def run_demo(
         if first is None and procs["sim"].poll() is None and not lifecycle_error:
             print("error: the sim did not finish in time", file=sys.stderr)
     finally:
-        codes = {}
-        for name in [n for n in procs if n != "recorder"] + ["recorder"]:
-            if name in procs:
-                procs[name].stop()
-                codes[name] = procs[name].returncode
+        if supervisor is not None:
+            supervisor.close()  # idempotent
+        codes = _stop_all(procs)
     wall = time.monotonic() - wall0
     failed = {n: c for n, c in codes.items() if c not in (0, None)}
     if first is not None:
