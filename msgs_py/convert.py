@@ -302,6 +302,7 @@ class Boundary:
     stale_s: float
     step_s: float = math.nan
     now_s: float = -math.inf
+    clock_s: float = -math.inf  # the newest /clock accepted (checked_clock)
     refused: Counter = field(default_factory=Counter)  # topic -> messages refused
     last_reason: dict[str, str] = field(default_factory=dict)
     _reported: tuple[str, float] = ("", -math.inf)  # last reported reason, wall time
@@ -354,10 +355,14 @@ class Boundary:
 
 def checked_clock(msg: Any, boundary: Boundary | None = None) -> float:
     """Sim time (s) of a /clock message: finite, >= 0 and, with a ``boundary``, not behind
-    its ``now_s`` (a clock going back is a second sim or a restarted one)."""
+    the last /clock it accepted (a clock going back is a second sim or a restarted one).
+    The last clock, not ``now_s``: after a cut link DDS repairs each topic at its own pace,
+    so a /clock may arrive behind states already taken without any clock going back."""
     t = checked_seconds(msg.clock, "clock")
-    if boundary is not None and t < boundary.now_s - FUTURE_SLACK_S:
-        raise MessageError(f"clock: went back from t={boundary.now_s:.6g} s to t={t:.6g} s")
+    if boundary is not None:
+        if t < boundary.clock_s - FUTURE_SLACK_S:
+            raise MessageError(f"clock: went back from t={boundary.clock_s:.6g} s to t={t:.6g} s")
+        boundary.clock_s = max(boundary.clock_s, t)
     return t
 
 

@@ -55,7 +55,7 @@ def _state(t, frame="eci", x=(7e6, 0, 0, 0, 7.5e3, 0)):
 
 def bad_messages() -> list[tuple[str, object]]:
     b = convert.Boundary(stale_s=20.0, step_s=10.0, now_s=100.0)  # the sim at t = 100 s
-    g = convert.Boundary(stale_s=60.0, now_s=100.0)  # guidance at t = 100 s
+    g = convert.Boundary(stale_s=60.0, now_s=100.0, clock_s=100.0)  # guidance at t = 100 s
     clock = convert.clock_from_seconds(0.0)
     clock.clock.sec = -5
     nan_x = (math.nan, 0, 0, 0, 7.5e3, 0)

@@ -79,9 +79,21 @@ def test_negative_stamps_and_clocks_are_refused() -> None:
     msg.header.stamp.sec = -5
     with pytest.raises(MessageError, match="negative"):
         convert.checked_state(msg, b)
-    with pytest.raises(MessageError, match="went back"):
-        convert.checked_clock(convert.clock_from_seconds(50.0), _boundary(now=100.0))
-    assert convert.checked_clock(convert.clock_from_seconds(100.0), _boundary(now=100.0)) == 100
+    b = _boundary(now=100.0)
+    assert convert.checked_clock(convert.clock_from_seconds(100.0), b) == 100
+    with pytest.raises(MessageError, match="went back from t=100 s to t=50 s"):
+        convert.checked_clock(convert.clock_from_seconds(50.0), b)
+
+
+def test_a_clock_behind_newer_states_is_not_a_clock_going_back() -> None:
+    # After a cut link the repaired /clock backlog lags states already taken (t=570 s):
+    # only a clock behind the last accepted clock is a second or restarted sim.
+    b = _boundary(now=570.0)
+    b.clock_s = 330.0
+    assert convert.checked_clock(convert.clock_from_seconds(450.0), b) == 450.0
+    assert b.clock_s == 450.0
+    with pytest.raises(MessageError, match="went back from t=450 s to t=440 s"):
+        convert.checked_clock(convert.clock_from_seconds(440.0), b)
 
 
 @pytest.mark.parametrize(
