@@ -108,7 +108,10 @@ def test_guidance_holds_when_the_sim_is_killed(scenario_file, tmp_path) -> None:
                           log_dir=tmp_path)  # fmt: skip
     ros = Listener([guidance, sim])
     try:
-        ros.until(lambda: ros.clock and ros.clock[-1] >= 200, 60, "the flight did not start")
+        # The listener's command reader may match after the flight started: wait for both.
+        ros.until(
+            lambda: ros.clock and ros.clock[-1] >= 200 and ros.cmds, 60, "the flight did not start"
+        )
         assert np.any(ros.cmds[-1][2] != 0.0)  # controlling
         sim.popen.kill()  # no clean shutdown: the process is gone
         killed = time.monotonic()
