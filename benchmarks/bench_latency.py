@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from formation_guidance import taylor_kernel
 from formation_guidance.scenario import load_scenario
 from msgs_py import topics
 from msgs_py.processes import start_node
@@ -78,7 +79,8 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     table = topics.TopicIndex.of(sc.chief_name, [d.name for d in sc.deputies])
     state_rx: dict[int, int] = {}
     cmd_rx: dict[int, int] = {}
-    clock_rx: list[int] = []
+    clock_rx: list[tuple[int, int]] = []  # (stamp ns, receive ns)
+    subs = []
 
     def stamp_ns(header) -> int:
         return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
@@ -94,7 +96,7 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
         keep_all = QoSProfile(
             history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=ReliabilityPolicy.RELIABLE
         )
-        node.create_subscription(spec.msg_class, spec.name, cb, keep_all)
+        subs.append(node.create_subscription(spec.msg_class, spec.name, cb, keep_all))
 
     listen(
         table.get(topics.Role.STATE, deputy),
@@ -104,7 +106,10 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
         table.get(topics.Role.ACCEL_CMD, deputy),
         lambda m, rx: cmd_rx.setdefault(stamp_ns(m.header), rx),
     )
-    listen(table.get(topics.Role.CLOCK), lambda m, rx: clock_rx.append(rx))
+    listen(
+        table.get(topics.Role.CLOCK),
+        lambda m, rx: clock_rx.append((m.clock.sec * 1_000_000_000 + m.clock.nanosec, rx)),
+    )
     # Subscribed so the sim's min_subscribers (on the chief's state) waits for this listener.
     listen(table.get(topics.Role.STATE, sc.chief_name), lambda m, rx: None)
     ex = SingleThreadedExecutor(context=ctx)
@@ -122,6 +127,7 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     if not args.legacy:
         g_params["executor"] = args.executor
         s_params["executor"] = args.sim_executor
+        s_params["integrator"] = args.integrator
     guidance = start_node(
         "guidance",
         "formation_guidance.guidance_node",
@@ -136,8 +142,11 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
     try:
         deadline = time.monotonic() + args.timeout_s
         next_sample = 0.0
+        matched_ns = None  # when every reader of this listener had its publisher
         while sim.poll() is None and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
+            if matched_ns is None and all(sub.get_publisher_count() > 0 for sub in subs):
+                matched_ns = time.time_ns()
             if time.monotonic() >= next_sample and len(clock_rx) > 2:
                 c = (cpu_s(sim.popen.pid), cpu_s(guidance.popen.pid))
                 if None not in c:
@@ -154,10 +163,21 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    lat = [(cmd_rx[k] - state_rx[k]) * 1e-9 for k in sorted(state_rx) if k in cmd_rx]
-    clock = np.asarray(clock_rx, dtype=np.int64)
-    # Skip the first interval: the hold at t0 (discovery, first command) is not a step.
+    # Warm-up: a reader of this listener that matched its writer late gets the samples sent
+    # before by repair, ~100 ms apart (seen: the first 3-25 "steps" of ~107 ms each while
+    # the sim's own waits were 1-3 ms). Counted are only the steps stamped after every
+    # sample this listener received before all its readers matched, + 0.5 s.
+    mark = (matched_ns or 0) + 500_000_000
+    seen = [st for st, rx in clock_rx if rx < mark] + [
+        st for st, rx in state_rx.items() if rx < mark
+    ]
+    warm = max(seen, default=-1)
+    lat = [(cmd_rx[k] - state_rx[k]) * 1e-9 for k in sorted(state_rx) if k in cmd_rx and k > warm]
+    kept = sorted((st, rx) for st, rx in clock_rx if st > warm)
+    clock = np.asarray([rx for _, rx in kept], dtype=np.int64)
+    # Skip the first interval: it may still include the hold at t0 (not a step).
     steps = list(np.diff(clock)[1:] * 1e-9)
+    running = [rx for st, rx in clock_rx if st > 0]
     (n0, s0, g0), (n1, s1, g1) = samples[0], samples[-1]
     steps_cpu = max(n1 - n0, 1)
     return {
@@ -166,7 +186,9 @@ def one_run(args: argparse.Namespace, domain: int, log_dir: Path) -> dict[str, o
         "latency": lat,
         "steps": steps,
         "n_states": len(state_rx),
-        "flight_s": (clock[-1] - clock[1]) * 1e-9 if clock.size > 2 else float("nan"),
+        "warm_steps": sum(1 for st, _ in set(clock_rx) if 0 < st <= warm),
+        # From the first step's /clock to the last one (every receipt, warm-up included).
+        "flight_s": (max(running) - min(running)) * 1e-9 if len(running) > 1 else float("nan"),
     }
 
 
@@ -187,7 +209,7 @@ def _demo_processes(domain: int) -> dict[int, tuple[str, float]]:
     return out
 
 
-def time_demo(args: argparse.Namespace) -> None:
+def time_demo(args: argparse.Namespace) -> dict[str, object]:
     import subprocess
 
     domain = os.getpid() % 50 + 150
@@ -217,6 +239,9 @@ def time_demo(args: argparse.Namespace) -> None:
     for module, c in sorted(seen.values(), key=lambda mc: -mc[1]):
         print(f"    {c:6.2f} s  {module}")
     print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+    wall = next((float(ln.split()[2]) for ln in pick if ln.startswith("wall time")), np.nan)
+    ok = proc.returncode == 0 and any(ln.endswith("OK") for ln in pick)
+    return {"demo_wall_s": wall, "command_wall_s": total, "cpu_s": cpu, "ok": ok}
 
 
 def time_parts(args: argparse.Namespace, n: int = 300) -> None:
@@ -230,7 +255,17 @@ def time_parts(args: argparse.Namespace, n: int = 300) -> None:
 
     sc = load_scenario(args.scenario)
     dep = sc.deputies[0].name
-    sim = Simulator(sc, SimSettings(step_s=args.step_s, cmd_timeout_s=2 * args.step_s))
+    settings = SimSettings(step_s=args.step_s, cmd_timeout_s=2 * args.step_s)
+    if not args.legacy:  # the sim node's integrator parameter
+        from formation_sim.simulator import SIM_INTEGRATORS
+
+        settings = SimSettings(
+            step_s=args.step_s,
+            cmd_timeout_s=2 * args.step_s,
+            integrator=SIM_INTEGRATORS[args.integrator],
+        )
+    sim = Simulator(sc, settings)
+    sim.step(args.step_s)  # the first step builds a compiled integrator: not timed
     nav = NavigationError.from_scenario(sc)
     u = np.array([1e-4, 0.0, 0.0])
 
@@ -265,11 +300,63 @@ def time_parts(args: argparse.Namespace, n: int = 300) -> None:
         ex.on_state(dep, t, x0[1])
         ex.step(t)
 
+    integ = "default" if args.legacy else args.integrator
     print(f"bench_latency --parts: {args.scenario}, step {args.step_s} s, {n} calls each")
-    print(f"  sim: propagate one step (held command)  {per_call_ms(sim_step):6.2f} ms")
+    print(f"  sim: propagate one step ({integ:>7})    {per_call_ms(sim_step):6.2f} ms")
     print(f"  sim: build the step's 6 messages        {per_call_ms(messages):6.2f} ms")
     print(f"  guidance: executive control step        {per_call_ms(control):6.2f} ms")
     print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+
+
+TARGET_P99_MS = 5.0  # issue 15: state -> command and lockstep step p99, per step
+TARGET_DEMO_S = 10.0  # issue 15: the 3-orbit Lyapunov demo in lockstep, wall
+
+
+def time_lockstep(args: argparse.Namespace) -> dict[str, object]:
+    domain = os.getpid() % 50 + 150
+    with tempfile.TemporaryDirectory() as tmp:
+        r = one_run(args, domain, Path(tmp))
+    where = os.environ.get("PYTHONPATH", "(installed package)")
+    print(f"bench_latency: {args.scenario}, step {args.step_s} s, code from {where}")
+    if not args.legacy:
+        print(
+            f"  executors: guidance {args.executor}, sim {args.sim_executor}; "
+            f"sim integrator {args.integrator}"
+        )
+    print(f"  state -> command latency   {percentiles(r['latency'])}")
+    print(f"  lockstep step cost         {percentiles(r['steps'])}")
+    print(
+        f"  (warm-up steps not counted {r['warm_steps']}: before this listener's readers matched)"
+    )
+    print(f"  flight wall time           {r['flight_s']:.2f} s for {r['n_states']} states")
+    print(
+        f"  CPU per step               sim {1e3 * r['cpu_sim']:.2f} ms, "
+        f"guidance {1e3 * r['cpu_guidance']:.2f} ms"
+    )
+    print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+    return r
+
+
+def _p(x_s: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(x_s) * 1e3, q)) if x_s else float("nan")
+
+
+def print_targets(r: dict[str, object], d: dict[str, object]) -> None:
+    """Every figure of issue 15 item 3 against its target, in one table."""
+    rows = [
+        ("state -> command p99", _p(r["latency"], 99), TARGET_P99_MS, "ms"),
+        ("lockstep step p99", _p(r["steps"], 99), TARGET_P99_MS, "ms"),
+        ("demo wall time (its line)", d["demo_wall_s"], TARGET_DEMO_S, "s"),
+    ]
+    print("targets (issue 15 item 3):")
+    for name, value, target, unit in rows:
+        verdict = "met" if value <= target else "NOT met"
+        print(f"  {name:28s} {value:8.2f} {unit:2s}  target <= {target:g} {unit}: {verdict}")
+    print(
+        f"  (p50: state -> command {_p(r['latency'], 50):.2f} ms, "
+        f"step {_p(r['steps'], 50):.2f} ms; demo command wall {d['command_wall_s']:.1f} s, "
+        f"CPU {d['cpu_s']:.1f} s, flight {'OK' if d['ok'] else 'FAILED'})"
+    )
 
 
 def main() -> None:
@@ -279,31 +366,40 @@ def main() -> None:
     ap.add_argument("--step-s", type=float, default=10.0)
     ap.add_argument("--executor", default="single", choices=("single", "multi", "events"))
     ap.add_argument("--sim-executor", default="single", choices=("single", "multi", "events"))
-    ap.add_argument("--legacy", action="store_true", help="code without executor parameters")
+    ap.add_argument(
+        "--integrator",
+        default="taylor" if taylor_kernel.available() else "dop853",
+        choices=("dop853", "taylor"),
+        help="the sim's integrator parameter (default: taylor when heyoka is installed)",
+    )
+    ap.add_argument(
+        "--legacy", action="store_true", help="code without executor/integrator parameters"
+    )
     ap.add_argument("--timeout-s", type=float, default=600.0)
     ap.add_argument("--demo", action="store_true", help="time formation demo --lockstep")
     ap.add_argument("--parts", action="store_true", help="time the non-ROS parts of a step")
+    ap.add_argument(
+        "--all", action="store_true", help="parts, lockstep and demo, then every target"
+    )
     args = ap.parse_args()
     ensure_localhost_discovery()
+    # The node processes and the demo run as `python -m ...`, which puts the current
+    # directory first on sys.path, before PYTHONPATH: run them from the checkout measured,
+    # or a checkout on PYTHONPATH would time this directory's code.
+    code = os.environ.get("PYTHONPATH", "").split(os.pathsep)[0]
+    os.chdir(code or Path(__file__).resolve().parents[1])
+    if args.all:
+        time_parts(args)
+        r = time_lockstep(args)
+        d = time_demo(args)
+        return print_targets(r, d)
     if args.parts:
         return time_parts(args)
     if args.demo:
-        return time_demo(args)
-    domain = os.getpid() % 50 + 150
-    with tempfile.TemporaryDirectory() as tmp:
-        r = one_run(args, domain, Path(tmp))
-    where = os.environ.get("PYTHONPATH", "(installed package)")
-    print(f"bench_latency: {args.scenario}, step {args.step_s} s, code from {where}")
-    if not args.legacy:
-        print(f"  executors: guidance {args.executor}, sim {args.sim_executor}")
-    print(f"  state -> command latency   {percentiles(r['latency'])}")
-    print(f"  lockstep step cost         {percentiles(r['steps'])}")
-    print(f"  flight wall time           {r['flight_s']:.2f} s for {r['n_states']} states")
-    print(
-        f"  CPU per step               sim {1e3 * r['cpu_sim']:.2f} ms, "
-        f"guidance {1e3 * r['cpu_guidance']:.2f} ms"
-    )
-    print(f"  load average at the end    {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+        time_demo(args)
+        return None
+    time_lockstep(args)
+    return None
 
 
 if __name__ == "__main__":

@@ -5,8 +5,10 @@ start times, thrust magnitude and pointing, chief semi-major axis, formation siz
 ``replan``, navigation errors on the states guidance plans from. Every sample draws its
 inputs from its own generator (``dispersions.sample_normals``: the i-th child of
 ``SeedSequence(seed).spawn``), and samples are flown in fixed chunks of ``chunk`` samples,
-one vectorised ``propagate_ensemble`` call per chunk. Neither depends on the executor or the
-number of workers, so a seed gives the same rows everywhere (bit for bit on one machine).
+one vectorised ``propagate_ensemble`` call per chunk; with ``replan: true`` the chunk's
+samples are planned together (``planning.plan_maneuvers``: the planners in lockstep, their
+flights in shared ensembles). Neither depends on the executor or the number of workers, so
+a seed gives the same rows everywhere (bit for bit on one machine).
 
 Executors: ``local`` (the chunks in this process), ``processes`` (a local process pool; a
 pool that loses a worker is replaced and the unfinished chunks run again), ``dask`` (a Dask
@@ -40,22 +42,17 @@ from numpy.typing import NDArray
 
 from formation_guidance import dispersions as dsp
 from formation_guidance import methods
-from formation_guidance.dispersions import (
-    RobustTimes,
-    dcms,
-    dispersed_burns,
-    relative_states,
-    sample_normals,
-)
+from formation_guidance.dispersions import RobustTimes, dispersed_burns, sample_normals
 from formation_guidance.elements import eci_from_elements, elements_from_eci
 from formation_guidance.errors import FormationError, PlanningError, ScenarioError
-from formation_guidance.frames import eci_from_lvlh, relative_state
+from formation_guidance.frames import dcm_lvlh_eci, eci_from_lvlh, relative_state
 from formation_guidance.gravity import gravity_accel
-from formation_guidance.planning import Plan, plan_maneuver
+from formation_guidance.planning import Plan, plan_maneuver, plan_maneuvers
 from formation_guidance.problem import tolerance_excess
 from formation_guidance.propagator import Burn, propagate_ensemble
 from formation_guidance.scenario import REQUIRED, Key, Scenario, Section, check_section
 from formation_guidance.scenario import load_scenario as _load_scenario
+from formation_guidance.two_impulse import fly_relative
 
 EXECUTORS = ("local", "processes", "dask")
 _NONNEG = {"lo": 0.0}
@@ -230,17 +227,17 @@ def fly(
     burn_sets: Sequence[Sequence[Burn]],
     targets: NDArray,
     t0_s: float,
-    tf_s: float,
+    tf_s: float | NDArray,
 ) -> tuple[NDArray, NDArray, NDArray]:
-    """Fly M cases (states0 (M, 2, 6): chief, deputy; burns on row 1) from t0 to tf in one
-    ensemble: LVLH errors [x~, v~] (M, 6) against ``targets`` (M, 6), dv flown within the
-    window (M,), tolerances met (M,)."""
+    """Fly M cases (states0 (M, 2, 6): chief, deputy; burns on row 1) from t0 to tf (one time,
+    or one per case) in one ensemble (``two_impulse.fly_relative``, ENSEMBLE_INTEGRATOR):
+    LVLH errors [x~, v~] (M, 6) against ``targets`` (M, 6), dv flown within the window (M,),
+    tolerances met (M,)."""
     model = campaign.scenario.gravity
     spec = campaign.scenario.guidance_spec(campaign.deputy, campaign.method)
-    final = propagate_ensemble(states0, t0_s, tf_s, model, burn_sets)
-    rel = relative_states(final[:, 0], final[:, 1], model)
-    err = rel - targets
-    dv = np.array([_window_dv(b, t0_s, tf_s) for b in burn_sets])
+    err = fly_relative(states0, t0_s, tf_s, model, burn_sets) - targets
+    tf = np.broadcast_to(np.asarray(tf_s, float), (len(burn_sets),))
+    dv = np.array([_window_dv(b, t0_s, t) for b, t in zip(burn_sets, tf, strict=True)])
     with np.errstate(invalid="ignore"):
         met = tolerance_excess(err, spec.pos_tol_m, spec.vel_tol_mps) <= 0.0
     return err, dv, met
@@ -290,7 +287,7 @@ def correct_batch(ctx: Context, navs: NDArray) -> tuple[list[list[Burn]], NDArra
     no_burns = [[] for _ in range(m)]
     c1 = propagate_ensemble(navs[:, :1], t0, t_imp[0], model, no_burns)[:, 0]
     c2 = propagate_ensemble(c1[:, None], t_imp[0], t_imp[1], model, no_burns)[:, 0]
-    C = np.stack([dcms(c1), dcms(c2)], axis=1)  # (M, 2, 3, 3)
+    C = np.stack([dcm_lvlh_eci(c[:, :3], c[:, 3:]) for c in (c1, c2)], axis=1)  # (M, 2, 3, 3)
     a_max = spec.accel_max_mps2
 
     def t2_of(u_rows: NDArray) -> NDArray:
@@ -341,10 +338,13 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
     states0, burn_sets, targets, plan_s, planned, t_fin = [], [], [], [], [], []
     truths = np.array([dispersed_initial(ctx, z) for z in z_all])
     navs = truths + np.tile(nav_sig, 2).reshape(2, 6) * z_all[:, dsp.NAV].reshape(-1, 2, 6)
+    t = time.perf_counter()
     if camp.replan == "correct":
-        t = time.perf_counter()
         corrected = correct_batch(ctx, navs)
-        per_sample = (time.perf_counter() - t) / len(idx)
+    elif camp.replan:
+        # The chunk's planners in lockstep, their flights shared (planning.plan_maneuvers).
+        replans = plan_maneuvers(spec, navs, nominal.t0_s)
+    per_sample = (time.perf_counter() - t) / len(idx)
     for k, z in enumerate(z_all):
         truth = truths[k]
         plan, ok, wall = nominal, True, 0.0
@@ -353,13 +353,9 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
             plan = dataclasses.replace(nominal, burns=burns, target_lvlh_final=target)
             wall = per_sample
         elif camp.replan:
-            nav = navs[k]
-            t = time.perf_counter()
-            try:
-                plan = plan_maneuver(spec, nav[0], nav[1], nominal.t0_s)
-            except PlanningError:
-                ok = False
-            wall = time.perf_counter() - t
+            plan, wall = replans[k], per_sample
+            if isinstance(plan, PlanningError):
+                plan, ok = nominal, False
         z_b = z[dsp.BURN0 :].reshape(n_burns, dsp.PER_BURN)
         states0.append(truth)
         burn_sets.append(dispersed_burns(plan.burns, z_b, disp) if ok else [])
@@ -367,8 +363,10 @@ def run_chunk(ctx: Context, start: int, stop: int) -> dict[str, NDArray]:
         plan_s.append(wall)
         planned.append(ok)
         t_fin.append(plan.t_final_s)
-    t0, tf = nominal.t0_s, max(t_fin)
-    err, dv, met = fly(camp, np.array(states0), burn_sets, np.array(targets), t0, tf)
+    # Each sample to its own plan's t_f, against its own plan's target.
+    err, dv, met = fly(
+        camp, np.array(states0), burn_sets, np.array(targets), nominal.t0_s, np.array(t_fin)
+    )
     err[~np.array(planned)] = np.nan
     dv[~np.array(planned)] = np.nan
     met &= np.array(planned)

@@ -18,6 +18,8 @@ activates itself at start-up.
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import threading
 import time
 from dataclasses import dataclass
 
@@ -25,11 +27,19 @@ import numpy as np
 from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
+from formation_guidance import taylor_kernel
 from formation_guidance.errors import MessageError, ParameterError, PropagationError
 from formation_guidance.frames import relative_state
+from formation_guidance.propagator import propagate
 from formation_guidance.scenario import load_scenario
 from formation_sim.lockstep import LockstepBarrier
-from formation_sim.simulator import NavigationError, RealTimePacer, SimSettings, Simulator
+from formation_sim.simulator import (
+    SIM_INTEGRATORS,
+    NavigationError,
+    RealTimePacer,
+    SimSettings,
+    Simulator,
+)
 from msgs_py import convert, topics
 from msgs_py.node_common import (
     declare,
@@ -44,6 +54,7 @@ from msgs_py.node_common import (
 
 NODE_NAME = "formation_sim"
 SERVICE_PERIOD_S = 0.05  # wall s between executor spins while waiting for lockstep acks
+DRAIN_S = 0.5  # wall s at the end for subscribers to acknowledge the last messages (_drain)
 
 
 @dataclass(frozen=True)
@@ -64,6 +75,7 @@ class SimNodeConfig:
     dv_budget_mps: float = -1.0  # < 0: the scenario's thruster.dv_budget_mps
     cmd_deadline_s: float = 0.0  # wall s without a command while running: zero it (0: off)
     cmd_lease_s: float = 0.0  # liveliness lease of the command publishers (0: off)
+    integrator: str = "dop853"  # simulator.SIM_INTEGRATORS key
 
 
 def default_lockstep_nodes(scenario) -> tuple[str, ...]:
@@ -92,6 +104,10 @@ class SimNode(LifecycleNode):
             # callbacks in the middle of a step.
             raise ParameterError("parameter executor: the sim runs single or events, not multi")
         self.exit_code = 0
+        given = getattr(self, "_parameter_overrides", {}).get("integrator")
+        if given is not None and given.value == "taylor" and taylor_kernel.available():
+            # heyoka's import (~0.35 s) while the node waits for its configure, not in it.
+            threading.Thread(target=importlib.import_module, args=("heyoka",), daemon=True).start()
         self._owned: list = []  # what configure created, released by cleanup
         self._active = False
         self._phase = "unconfigured"  # -> hold -> run -> done
@@ -160,7 +176,21 @@ class SimNode(LifecycleNode):
             cmd_lease_s=float(
                 declare(self, "cmd_lease_s", 0.0, "accel_cmd publishers' liveliness lease; 0: off")
             ),
+            integrator=str(
+                declare(
+                    self, "integrator", "dop853", "dop853 (numpy) | taylor (heyoka, extra fast)"
+                )
+            ),
         )
+        if cfg.integrator not in SIM_INTEGRATORS:
+            raise ParameterError(
+                f"parameter integrator: must be one of {', '.join(SIM_INTEGRATORS)}, "
+                f"got {cfg.integrator!r}"
+            )
+        if cfg.integrator == "taylor" and not taylor_kernel.available():
+            raise ParameterError(
+                "parameter integrator: taylor needs heyoka: pip install 'formation-guidance[fast]'"
+            )
         for key, offered in (
             ("cmd_deadline_s", topics.OFFERED_DEADLINE_S),
             ("cmd_lease_s", topics.OFFERED_LEASE_S),
@@ -203,8 +233,19 @@ class SimNode(LifecycleNode):
         budget = cfg.dv_budget_mps if cfg.dv_budget_mps >= 0 else None
         self.sim = Simulator(
             self.scenario,
-            SimSettings(step_s=cfg.step_s, cmd_timeout_s=timeout, dv_budget_mps=budget),
+            SimSettings(
+                step_s=cfg.step_s,
+                cmd_timeout_s=timeout,
+                dv_budget_mps=budget,
+                integrator=SIM_INTEGRATORS[cfg.integrator],
+            ),
         )
+        if cfg.integrator == "taylor":
+            # Build (or load from heyoka's cache) the compiled integrator now, not in the
+            # first step: a throwaway 1 s coast of the initial states.
+            propagate(
+                self.sim.states, 0.0, 1.0, self.scenario.gravity, (), self.sim.settings.integrator
+            )
         # Commands are judged against the sim's own time: not beyond one step ahead, not
         # older than their timeout (they could have no effect); refusals go to /diagnostics.
         self.boundary = convert.Boundary(stale_s=timeout, step_s=cfg.step_s, now_s=0.0)
@@ -245,10 +286,12 @@ class SimNode(LifecycleNode):
                 )
             )
         if self.barrier is not None:
-            self._inputs.append(
-                subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
+            # First in the list: taken before the commands (``_take_inputs``).
+            self._inputs.insert(
+                0, subscription(self, table.get(Role.LOCKSTEP_ACK), self._on_ack, own)
             )
         self._phase = "hold"
+        self._msgs: dict = {}  # publish_all's messages, reused
         self._last_hold_pub = 0.0
         self._next_serve = 0.0
 
@@ -313,31 +356,50 @@ class SimNode(LifecycleNode):
         return self._pubs[(topics.Role.STATE, self.scenario.chief_name)].get_subscription_count()
 
     def publish_all(self) -> None:
+        """Publish the step's messages, the guidance's inputs first: the navigation states
+        (what a lockstep guidance waits for) go out before the true states, the relative
+        states and /clock, so that the guidance computes while the sim publishes the rest
+        (a lockstep step is otherwise serial; bench_latency.py measures it)."""
         t = self.sim.t_s
         self._readers_at_publish = self._state_readers()
-        self._pubs[(topics.Role.CLOCK, None)].publish(convert.clock_from_seconds(t))
+        Role = topics.Role
         truth = self.sim.states
         states = self.nav.measure(t, truth)
+        msgs = self._msgs  # one message per topic, filled again each step
+        truth_msgs = []
         for k, name in enumerate(self.sim.names):
             x, xt = states[k], truth[k]
             sig = self.nav.sigmas[k]
-            truth_msg = convert.odometry_from_state(t, name, xt[:3], xt[3:])
-            self._pubs[(topics.Role.STATE_TRUTH, name)].publish(truth_msg)
-            # Without navigation error the navigation state is the truth, message and all:
-            # publish the one message twice rather than build it again (a lockstep step
-            # builds every message on the critical path).
-            nav_msg = (
-                convert.odometry_from_state(t, name, x[:3], x[3:], sigmas=(sig[0], sig[3]))
-                if np.any(sig)
-                else truth_msg
+            truth_msg = convert.odometry_from_state(
+                t, name, xt[:3], xt[3:], into=msgs.get((Role.STATE_TRUTH, name))
             )
-            self._pubs[(topics.Role.STATE, name)].publish(nav_msg)
+            msgs[(Role.STATE_TRUTH, name)] = truth_msg
+            # Without navigation error the navigation state is the truth, message and all:
+            # publish the one message twice rather than build it again.
+            nav_msg = truth_msg
+            if np.any(sig):
+                nav_msg = msgs[(Role.STATE, name)] = convert.odometry_from_state(
+                    t,
+                    name,
+                    x[:3],
+                    x[3:],
+                    sigmas=(sig[0], sig[3]),
+                    into=msgs.get((Role.STATE, name)),
+                )
+            self._pubs[(Role.STATE, name)].publish(nav_msg)
+            truth_msgs.append(truth_msg)
+        for name, truth_msg in zip(self.sim.names, truth_msgs, strict=True):
+            self._pubs[(Role.STATE_TRUTH, name)].publish(truth_msg)
         lvlh = topics.lvlh_frame(self.scenario.chief_name)
         for k, name in enumerate(self._deputies, start=1):
             rel = relative_state(states[0], states[k], self.scenario.gravity)
-            self._pubs[(topics.Role.RELATIVE_STATE, name)].publish(
-                convert.odometry_from_state(t, name, rel[:3], rel[3:], lvlh)
+            key = (Role.RELATIVE_STATE, name)
+            msgs[key] = convert.odometry_from_state(
+                t, name, rel[:3], rel[3:], lvlh, into=msgs.get(key)
             )
+            self._pubs[key].publish(msgs[key])
+        msgs[Role.CLOCK] = convert.clock_from_seconds(t, into=msgs.get(Role.CLOCK))
+        self._pubs[(Role.CLOCK, None)].publish(msgs[Role.CLOCK])
 
     def status(self, level: str, message: str) -> None:
         values = {"t_s": self.sim.t_s, "t_end_s": self.t_end}
@@ -359,7 +421,12 @@ class SimNode(LifecycleNode):
         if self.cfg.min_subscribers > 0:
             n = self.count_subscribers(topics.state_topic(self.scenario.chief_name))
             if n < self.cfg.min_subscribers:
-                return f"waiting for {self.cfg.min_subscribers} subscribers (have {n})"
+                topic = topics.state_topic(self.scenario.chief_name)
+                nodes = sorted(i.node_name for i in self.get_subscriptions_info_by_topic(topic))
+                return (
+                    f"waiting for {self.cfg.min_subscribers} subscribers (have {n}: "
+                    f"{', '.join(nodes) or 'none'})"
+                )
         for wanted, heard, what in (
             (self.cfg.hold_until_schedule, self._scheduled, "burn schedules"),
             (self.cfg.hold_until_command, self._commanded, "the first acceleration commands"),
@@ -470,15 +537,19 @@ class SimNode(LifecycleNode):
 
     def _drain(self) -> None:
         """Let reliable subscribers take the last messages before the process exits: wait
-        (bounded) until every reliable publisher's messages are acknowledged, since on a
-        loaded machine a fixed pause can end before a subscriber has taken the final states."""
-        end = time.monotonic() + 2.0
+        (bounded, DRAIN_S) until every reliable publisher's messages are acknowledged, since
+        on a loaded machine a fixed pause can end before a subscriber has taken the final
+        states. Bounded short: an acknowledgement waits for the writer's next periodic
+        heartbeat (Fast DDS: every 3 s; measured 1.7-2.9 s for one reader on loopback), while
+        the data itself went out with each publish (synchronous publication), so the former
+        bound of 2 s was a 2 s pause at the end of every flight."""
+        end = time.monotonic() + DRAIN_S
         for pub in self.publishers:
             left = end - time.monotonic()
             if left <= 0.0:
                 break
             pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
-        end = time.monotonic() + 0.5
+        end = time.monotonic() + 0.1  # acked: the last spins only answer services
         while self.context.ok() and time.monotonic() < end:
             self._spin_once(0.05)
 
@@ -537,7 +608,11 @@ class SimNode(LifecycleNode):
 
     def _take_inputs(self) -> None:
         """Every command, schedule and ack already received, taken directly (exact, and far
-        cheaper than executor spins; formerly three idle spins per lockstep step)."""
+        cheaper than executor spins; formerly three idle spins per lockstep step). The acks
+        first: a node publishes its command for t before its ack of t, so once an ack is
+        taken its command is in and the takes after it get it; taken the other way round, a
+        command and its ack arriving between the two takes left the command for after the
+        step ("arrived late", seen about once per 1000 steps)."""
         take_pending(self._inputs)
 
 

@@ -4,6 +4,7 @@ Parquet results and summary, and the CLI."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import os
@@ -14,7 +15,7 @@ import pytest
 import yaml
 
 from formation_guidance import cli
-from formation_guidance.dispersions import perpendicular_basis, relative_states
+from formation_guidance.dispersions import perpendicular_basis
 from formation_guidance.errors import ScenarioError
 from formation_sim import campaign as cmp
 
@@ -158,6 +159,30 @@ def test_replan_correct_lands_samples_guidance_knows(small, tmp_path) -> None:
     assert np.all(rows["plan_time_s"] > 0)
 
 
+def test_replan_true_plans_the_chunk_in_lockstep_with_identical_rows_everywhere(
+    tmp_path,
+) -> None:
+    """replan: true with stm_corrected (times optimised): each chunk's planners run in
+    lockstep (planning.plan_maneuvers); every sample is planned from its navigation states
+    and the rows are the same through the process pool."""
+    path = _write(
+        tmp_path, samples=3, chunk=2, replan=True, method="stm_corrected",
+        dispersions={"nav_pos_m": 0.5, "nav_vel_mps": 5e-4, "burn_start_s": 0.5},
+    )  # fmt: skip
+    scenario = copy.deepcopy(SCENARIO)
+    for key in ("t1_s", "t2_s"):
+        del scenario["maneuver"][key]
+    (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(scenario))
+    camp = cmp.load_campaign(path)
+    nominal = cmp.nominal_plan(camp)
+    rows = cmp.run_campaign(camp, "local", nominal=nominal).rows
+    assert rows["planned"].all() and np.all(rows["plan_time_s"] > 0)
+    # Planned from wrong states: 0.5 mm/s of relative velocity error is metres after an orbit.
+    assert np.all(np.isfinite(rows["Ex_m"])) and np.all(rows["Ex_m"] > 1.0)
+    pool = cmp.run_campaign(camp, "processes", 2, nominal=nominal).rows
+    _same_rows(*({k: r[k] for k in r if k != "plan_time_s"} for r in (pool, rows)))  # wall time
+
+
 def test_robust_times_judge_candidates_on_the_campaign_samples(small) -> None:
     """The nominal candidate's percentiles are those of the campaign's own samples (common
     random numbers); the chosen times have the least p95, reported beside the nominal."""
@@ -263,7 +288,8 @@ def test_batched_relative_states_and_pointing_basis(small) -> None:
     deputy = chief + rng.normal(size=(5, 6)) * [1e3, 1e3, 1e3, 1.0, 1.0, 1.0]
     model = GravityModel()
     want = np.array([relative_state(c, d, model) for c, d in zip(chief, deputy, strict=True)])
-    np.testing.assert_allclose(relative_states(chief, deputy, model), want, atol=1e-9)
+    # frames.relative_state on stacks (the campaign's batched form) is the per-pair function.
+    np.testing.assert_allclose(relative_state(chief, deputy, model), want, atol=1e-9)
     for d in rng.normal(size=(6, 3)):
         d /= np.linalg.norm(d)
         e1, e2 = perpendicular_basis(d)
