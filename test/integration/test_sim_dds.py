@@ -89,8 +89,12 @@ class Listener:
         return wait_for(poll, timeout, interval=0.0, message=message)
 
     def publish(self, topic: str, msg) -> None:
-        """Publish once the sim's subscription matched (volatile QoS: no late joiners)."""
-        self.spin_until(lambda: self.node.count_subscribers(topic) >= 1, 30, f"{topic} unmatched")
+        """Publish once the sim's subscription matched this publisher (volatile QoS: no late
+        joiners). The publisher's own match count, not the graph's subscriber count: the graph
+        may list the sim's reader before this writer matched it (a command published then
+        reached the sim after the ack that followed it, about one run in ten)."""
+        pub = self.pubs[topic]
+        self.spin_until(lambda: pub.get_subscription_count() >= 1, 30, f"{topic} unmatched")
         self.pubs[topic].publish(msg)
 
     def has_all(self, names: list[str], t: float) -> bool:
