@@ -308,15 +308,23 @@ def wait_subscriptions(context: Any, subs: list[Any], timeout_s: float) -> None:
     for a few topics (lockstep acks, a recorder) this is the cheaper wait."""
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-    with contextlib.ExitStack() as stack:
-        for sub in subs:
-            stack.enter_context(sub.handle)
-        stack.enter_context(context.handle)
-        ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
-        ws.clear_entities()
-        for sub in subs:
-            ws.add_subscription(sub.handle)
-        ws.wait(int(timeout_s * 1e9))
+    try:
+        with contextlib.ExitStack() as stack:
+            for sub in subs:
+                stack.enter_context(sub.handle)
+            stack.enter_context(context.handle)
+            ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+            ws.clear_entities()
+            for sub in subs:
+                ws.add_subscription(sub.handle)
+            ws.wait(int(timeout_s * 1e9))
+    except Exception:
+        # A SIGINT/SIGTERM shuts the context down from rclpy's signal handler, possibly
+        # between the caller's context.ok() and this wait ("failed to initialize wait set:
+        # the given context is not valid"): that is a stop, not a failure; the caller's
+        # loop sees context.ok() False next.
+        if context.ok():
+            raise
 
 
 def take_pending(subs: list[Any]) -> int:
