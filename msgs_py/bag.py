@@ -465,23 +465,15 @@ def _iter(
     for file in reversed(files) if reverse else files:
         with file.open("rb") as f:
             reader = make_reader(f, decoder_factories=[DecoderFactory()] if decode else [])
-            if decode and reverse:
-                summary = reader.get_summary()
-                if summary is None or not summary.chunk_indexes:  # unindexed: read it all
+            if decode:
+                summary = reader.get_summary() if reverse else None
+                if not reverse:
+                    stream = reader.iter_decoded_messages(topics=wanted, log_time_order=False)
+                elif summary is None or not summary.chunk_indexes:  # unindexed: read it all
                     every = reader.iter_decoded_messages(topics=wanted, log_time_order=False)
                     stream = reversed(list(every))
                 else:  # chunk by chunk from the end, each decoded as the caller gets to it
                     stream = reader.iter_decoded_messages(topics=wanted, reverse=True)
-                for schema, channel, message, decoded in stream:
-                    yield BagMessage(
-                        channel.topic,
-                        schema.name if schema else "",
-                        message.log_time,
-                        message.publish_time,
-                        decoded,
-                    )
-            elif decode:
-                stream = reader.iter_decoded_messages(topics=wanted, log_time_order=False)
                 for schema, channel, message, decoded in stream:
                     yield BagMessage(
                         channel.topic,
