@@ -85,6 +85,7 @@ from formation_guidance.state_gate import SAME_TIME_S
 from msgs_py import convert, topics
 from msgs_py.node_common import (
     bring_up,
+    check_fault_qos,
     declare,
     publisher,
     refuse_read_only,
@@ -572,15 +573,7 @@ class GuidanceNodeBase(LifecycleNode):
         )
         if not math.isfinite(cfg.run_end_s):
             raise ParameterError(f"parameter run_end_s: must be finite, got {cfg.run_end_s}")
-        for key, offered in (
-            ("state_deadline_s", topics.OFFERED_DEADLINE_S),
-            ("state_lease_s", topics.OFFERED_LEASE_S),
-        ):
-            v = getattr(cfg, key)
-            if v != 0 and not (math.isfinite(v) and v >= offered):
-                raise ParameterError(
-                    f"parameter {key}: 0 (off) or >= {offered} (what the sim offers), got {v}"
-                )
+        check_fault_qos(cfg, "state_deadline_s", "state_lease_s", "the sim")
         for key in (
             "stale_after_s",
             "status_period_s",

@@ -42,6 +42,7 @@ from formation_sim.simulator import (
 )
 from msgs_py import convert, topics
 from msgs_py.node_common import (
+    check_fault_qos,
     declare,
     publisher,
     release,
@@ -191,15 +192,7 @@ class SimNode(LifecycleNode):
             raise ParameterError(
                 "parameter integrator: taylor needs heyoka: pip install 'formation-guidance[fast]'"
             )
-        for key, offered in (
-            ("cmd_deadline_s", topics.OFFERED_DEADLINE_S),
-            ("cmd_lease_s", topics.OFFERED_LEASE_S),
-        ):
-            v = getattr(cfg, key)
-            if v != 0 and not (np.isfinite(v) and v >= offered):
-                raise ParameterError(
-                    f"parameter {key}: 0 (off) or >= {offered} (what guidance offers), got {v}"
-                )
+        check_fault_qos(cfg, "cmd_deadline_s", "cmd_lease_s", "guidance")
         nodes = tuple(n for n in cfg.lockstep_nodes if n)
         cfg = dataclasses.replace(
             cfg, lockstep_nodes=nodes or default_lockstep_nodes(self.scenario)

@@ -17,6 +17,7 @@ import contextlib
 import gc
 import inspect
 import itertools
+import math
 import re
 import signal
 import sys
@@ -354,6 +355,23 @@ def publisher(node: Any, spec: topics.TopicSpec, owned: list | None = None) -> A
     if owned is not None:
         owned.append(pub)
     return pub
+
+
+def check_fault_qos(cfg: Any, deadline_key: str, lease_key: str, peer: str) -> None:
+    """The requested deadline and liveliness lease parameters of ``cfg`` (wall s): 0 (off)
+    or at least what the publishing ``peer`` offers (topics.OFFERED_*; a shorter request is
+    an incompatible QoS and would never match); ParameterError naming the key otherwise."""
+    from formation_guidance.errors import ParameterError
+
+    for key, offered in (
+        (deadline_key, topics.OFFERED_DEADLINE_S),
+        (lease_key, topics.OFFERED_LEASE_S),
+    ):
+        v = getattr(cfg, key)
+        if v != 0 and not (math.isfinite(v) and v >= offered):
+            raise ParameterError(
+                f"parameter {key}: 0 (off) or >= {offered} (what {peer} offers), got {v}"
+            )
 
 
 def subscription(

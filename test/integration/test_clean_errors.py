@@ -52,6 +52,13 @@ OUT_OF_RANGE = [
     ("formation_sim.sim_node", ["-p", "t_end_s:=.nan"], "t_end_s"),
     ("formation_sim.sim_node", ["-p", "integrator:=rk45"], "parameter integrator"),
     ("formation_guidance.guidance_node", ["-p", "stale_after_s:=-5.0"], "stale_after_s"),
+    # a requested deadline/lease shorter than the publisher offers would never match
+    (
+        "formation_guidance.guidance_node",
+        ["-p", "state_deadline_s:=0.1"],
+        "state_deadline_s: 0 (off) or >= 0.5 (what the sim offers)",
+    ),
+    ("formation_sim.sim_node", ["-p", "cmd_lease_s:=.nan"], "cmd_lease_s: 0 (off) or >="),
     # control_period_s belongs to the continuous methods, not to stm_corrected
     (
         "formation_guidance.guidance_node",
