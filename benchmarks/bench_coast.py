@@ -38,6 +38,7 @@ from _timing import median_time
 
 from formation_guidance.planning import PLAN_INTEGRATOR
 from formation_guidance.propagator import (
+    TAYLOR_INTEGRATOR,
     IntegratorSettings,
     extended_precision_available,
     propagate,
@@ -49,7 +50,6 @@ from formation_sim.offline import simulate_scenario
 
 SCENARIO = Path(__file__).with_name("coast20_j2j6.yaml")
 BASILISK_RK4_1S_S = 4.5  # issue 14: Basilisk RK4 at 1 s, same run, this machine
-TAYLOR = IntegratorSettings("taylor", rtol=1e-15)
 TARGET_INPROCESS_S = 0.020  # issue 14: in-process coast
 TARGET_DR_M = 1e-3  # issue 14: agreement with a tight reference
 
@@ -74,8 +74,10 @@ def main() -> None:
     print(f"reference: {ref_name}")
     cases = [("numpy DOP853 rtol 1e-12 (plan integrator)", PLAN_INTEGRATOR, "dop853")]
     if taylor_available():
-        propagate(y0, 0.0, 1.0, g, (), TAYLOR)  # compile (first run on a machine) or load
-        cases.append(("Taylor kernel (heyoka) tol 1e-15", TAYLOR, "taylor"))
+        propagate(
+            y0, 0.0, 1.0, g, (), TAYLOR_INTEGRATOR
+        )  # compile (first run on a machine) or load
+        cases.append(("Taylor kernel (heyoka) tol 1e-15", TAYLOR_INTEGRATOR, "taylor"))
     else:
         print("heyoka not installed (extra 'fast'): Taylor kernel skipped")
     print("\nin-process propagation (median of runs):")
@@ -89,7 +91,9 @@ def main() -> None:
     if taylor_available():
         # The whole offline flight of `formation simulate` (its default for a coast), kernel
         # already loaded: propagation, LVLH finals, result dict.
-        wall, res = median_time(lambda: simulate_scenario(sc, None, None, TAYLOR), args.runs)
+        wall, res = median_time(
+            lambda: simulate_scenario(sc, None, None, TAYLOR_INTEGRATOR), args.runs
+        )
         got = np.array([res["final"][n]["r_eci_m"] for n in sc.spacecraft_names])
         err = float(np.abs(got - ref[:, :3]).max())
         ok = wall <= TARGET_INPROCESS_S and err <= TARGET_DR_M
@@ -164,7 +168,7 @@ t = [time.perf_counter()]
 import numpy
 t.append(time.perf_counter())
 from formation_guidance import cli
-from formation_guidance.propagator import IntegratorSettings, propagate
+from formation_guidance.propagator import TAYLOR_INTEGRATOR as taylor, propagate
 from formation_guidance.scenario import load_scenario
 from formation_sim.offline import simulate_scenario
 t.append(time.perf_counter())
@@ -172,7 +176,6 @@ import heyoka
 t.append(time.perf_counter())
 sc = load_scenario(sys.argv[1])
 t.append(time.perf_counter())
-taylor = IntegratorSettings("taylor", rtol=1e-15)
 propagate(sc.initial_states(), 0.0, 1.0, sc.gravity, (), taylor)
 t.append(time.perf_counter())
 result = simulate_scenario(sc, None, None, taylor)

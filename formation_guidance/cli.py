@@ -63,9 +63,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         plans = [plan_from_dict(d) for d in data.get("plans", [data])]
     integrator = None  # dop853: the plans' own (PLAN_INTEGRATOR), which reproduces predictions
     if _simulate_integrator(args.integrator, scenario, plans, args.method) == "taylor":
-        from formation_guidance.propagator import IntegratorSettings
+        from formation_guidance.propagator import TAYLOR_INTEGRATOR
 
-        integrator = IntegratorSettings("taylor", rtol=1e-15)
+        integrator = TAYLOR_INTEGRATOR
     result = simulate_scenario(scenario, plans, args.method, integrator)
     text = json.dumps(result, indent=2) + "\n"
     if args.output:

@@ -119,6 +119,12 @@ class IntegratorSettings:
         return f"{name} rtol={self.rtol:g} atol={self.atol:g}, burns split exactly"
 
 
+# The compiled Taylor kernel at the one tolerance its callers use (the sim node's
+# ``integrator: taylor``, ``formation simulate``'s coasts, benchmarks): 4.5e-6 m from an
+# extended-precision reference over 20 orbits (benchmarks/bench_coast.py).
+TAYLOR_INTEGRATOR = IntegratorSettings(method="taylor", rtol=1e-15)
+
+
 @dataclass
 class Trajectory:
     """States (K, N, 6) [r_eci_m, v_eci_mps] at times t_s (K,), plus RHS evaluation count."""

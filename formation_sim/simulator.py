@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from formation_guidance.errors import FormationError, PropagationError
 from formation_guidance.frames import dcm_lvlh_eci
-from formation_guidance.propagator import Burn, IntegratorSettings, propagate
+from formation_guidance.propagator import TAYLOR_INTEGRATOR, Burn, IntegratorSettings, propagate
 from formation_guidance.scenario import Scenario
 
 SIM_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
@@ -47,7 +47,7 @@ SIM_INTEGRATOR = IntegratorSettings(method="dop853", rtol=1e-12, atol=1e-6)
 # steps (test_simulator).
 SIM_INTEGRATORS = {
     "dop853": SIM_INTEGRATOR,
-    "taylor": IntegratorSettings(method="taylor", rtol=1e-15),
+    "taylor": TAYLOR_INTEGRATOR,
 }
 G0_MPS2 = 9.80665  # standard gravity, defines Isp in seconds
 
