@@ -20,8 +20,10 @@ Parameters (read once at start-up):
 
 Each topic is published with the QoS its recorded ``offered_qos_profiles`` describe, adapted
 as rosbag2's player does (``msgs_py.qos.adapted_qos``); messages are the recorded raw CDR
-bytes, unchanged. The core (which messages, in which order, when) is
-:func:`playback_schedule`, which has no rclpy dependency.
+bytes, unchanged. A latched (transient-local) topic keeps its recorded depth for late
+joiners, so each of its samples waits for the reliable readers' acknowledgement (at most
+LATCHED_ACK_TIMEOUT_S) before the next is played: none is replaced unread. The core (which
+messages, in which order, when) is :func:`playback_schedule`, which has no rclpy dependency.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from msgs_py.topics import CLOCK
 NODE_NAME = "formation_player"
 CLOCK_MODES = ("bag", "log_time", "none")
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+LATCHED_ACK_TIMEOUT_S = 0.5  # wall s a latched sample waits for acks before the next
 
 
 @dataclass(frozen=True)
@@ -206,6 +209,7 @@ def _make_node() -> Any:
             self.topics = selected_topics(self.config, self.recorded)
             self.exit_code = 0
             self._pubs: dict[str, Any] = {}
+            self._latched: set[str] = set()
             for name in self.topics:
                 rec = self.recorded[name]
                 qos = adapted_qos(rec.offered_qos)
@@ -215,6 +219,8 @@ def _make_node() -> Any:
                     # acknowledged (history is not part of QoS matching). Latched topics keep
                     # their depth so late joiners get only the last samples, as recorded.
                     qos.history = HistoryPolicy.KEEP_ALL
+                else:
+                    self._latched.add(name)
                 self._pubs[name] = self.create_publisher(
                     message_class(rec.type_name), self.config.remap.get(name, name), qos
                 )
@@ -252,6 +258,7 @@ def _make_node() -> Any:
                 f"playing {len(self.topics)} topics of {self.config.bag} {rate}"
             )
             ack_timeout = Duration(seconds=self.config.ack_timeout_s)
+            latched_ack = Duration(seconds=min(LATCHED_ACK_TIMEOUT_S, self.config.ack_timeout_s))
             start = time.monotonic()
             for offset, topic, data, log_ns in playback_schedule(
                 self.config.bag, self.topics, self.config.rate
@@ -265,6 +272,12 @@ def _make_node() -> Any:
                     clock.clock.sec, clock.clock.nanosec = divmod(log_ns, 1_000_000_000)
                     self._clock_pub.publish(clock)
                 self._pubs[topic].publish(data)  # bytes: rclpy publishes them as serialized
+                if topic in self._latched:
+                    # A latched topic keeps its recorded depth (often 1) for late joiners, so
+                    # its next sample would replace this one in the writer's history before a
+                    # reliable reader acknowledged it (a recorder lost one of 30 at rate 0).
+                    # Latched topics are sparse: one acknowledgement wait per sample.
+                    self._pubs[topic].wait_for_all_acked(latched_ack)
                 self.played += 1
             self.get_logger().info(f"played {self.played} messages")
             for name, pub in self._pubs.items():
