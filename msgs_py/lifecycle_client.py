@@ -50,6 +50,7 @@ class LifecycleClient:
         self.target = target
         self._alive = alive
         self._executor = executor
+        self._node = node
         self._change = node.create_client(ChangeState, f"/{target}/change_state")
         self._get = node.create_client(GetState, f"/{target}/get_state")
 
@@ -67,7 +68,9 @@ class LifecycleClient:
             self._check_alive(what)
             if time.monotonic() > deadline:
                 raise LifecycleError(
-                    f"{self.target}: no {what} service within {timeout_s} s", self.target
+                    f"{self.target}: no {what} service within {timeout_s} s"
+                    f" ({self._graph(client)})",
+                    self.target,
                 )
             self._executor.spin_once(timeout_sec=0.05)
         future = client.call_async(request)
@@ -83,6 +86,19 @@ class LifecycleClient:
                 )
             self._executor.spin_once(timeout_sec=0.05)
         return future.result()
+
+    def _graph(self, client: Any) -> str:
+        """What this client's node sees of the service, for an error: a server seen but
+        not matched (or one that left) reads differently from no such node at all."""
+        try:
+            name = client.srv_name
+            nodes = sorted(n for n, _ns in self._node.get_node_names_and_namespaces())
+            return (
+                f"servers of {name}: {self._node.count_services(name)}, "
+                f"nodes seen: {', '.join(nodes) or 'none'}"
+            )
+        except Exception as exc:  # the context may be gone: the error still names the node
+            return f"graph not readable: {exc}"
 
     def get_state(self, timeout_s: float = 30.0) -> str:
         """The node's current state label (unconfigured, inactive, active, finalized)."""

@@ -137,6 +137,7 @@ def test_collocation_over_dds_lands_the_deputies_on_their_planned_states(tmp_pat
                 "step_s": 20.0,
                 "lockstep": True,  # waits for every deputy's guidance by default
                 "hold_timeout_s": 90.0,
+                "min_subscribers": len(names) + 1,  # every guidance and this test
             },
             log_dir=tmp_path,
         )
@@ -146,7 +147,12 @@ def test_collocation_over_dds_lands_the_deputies_on_their_planned_states(tmp_pat
             ts = [last[n].t_s for n in (sc.chief_name, *names) if n in last]
             return len(ts) == len(names) + 1 and min(ts) >= sc.t_final_s - 1e-6
 
-        wait_for(at_end, 180, message=lambda: (tmp_path / "sim.log").read_text()[-2000:])
+        def heard() -> str:
+            times = {n: getattr(last.get(n), "t_s", None) for n in (sc.chief_name, *names)}
+            sim_log = (tmp_path / "sim.log").read_text()[-2000:]
+            return f"last state times heard: {times}\n{sim_log}"
+
+        wait_for(at_end, 180, message=heard)
         wait_for(lambda: sim.poll() is not None, 30, message="sim did not exit")
         assert sim.returncode == 0, (tmp_path / "sim.log").read_text()[-2000:]
     finally:

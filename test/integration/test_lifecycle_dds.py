@@ -103,8 +103,8 @@ def test_lifecycle_deactivate_holds_and_reactivate_resumes(scenario_file, tmp_pa
         )
     spec = table.get(topics.Role.ACCEL_CMD, "deputy1")
     node.create_subscription(spec.msg_class, spec.name, on_cmd, qos.rclpy_qos(keep_all))
-    g = LifecycleClient(node, ex, "formation_guidance")
-    s = LifecycleClient(node, ex, "formation_sim")
+    g = LifecycleClient(node, ex, "formation_guidance", alive=guidance.running)
+    s = LifecycleClient(node, ex, "formation_sim", alive=sim.running)
 
     def logs() -> str:
         return "\n".join(p.log_tail() for p in (guidance, sim))
@@ -171,6 +171,8 @@ def test_lifecycle_deactivate_holds_and_reactivate_resumes(scenario_file, tmp_pa
             10,
             "no finished status",
         )
+    except LifecycleError as exc:  # name what the nodes said, not only the service
+        raise AssertionError(f"{exc}\n{logs()}") from exc
     finally:
         for p in (sim, guidance):
             stop_process(p, timeout=10)
