@@ -84,6 +84,7 @@ from formation_guidance.scenario import Scenario, load_scenario
 from formation_guidance.state_gate import SAME_TIME_S
 from msgs_py import convert, topics
 from msgs_py.node_common import (
+    ReleasesStateMachine,
     bring_up,
     check_fault_qos,
     declare,
@@ -379,7 +380,7 @@ def make_node(
     return node
 
 
-class GuidanceNodeBase(LifecycleNode):
+class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
     """What both modes share: the lifecycle (configure: parameters -> GuidanceSpec and
     config, the topics and the start service from the one table; activate: command;
     deactivate: ``hold``; cleanup/shutdown: release), statuses, and the lockstep ack after

@@ -42,6 +42,7 @@ from formation_sim.simulator import (
 )
 from msgs_py import convert, topics
 from msgs_py.node_common import (
+    ReleasesStateMachine,
     check_fault_qos,
     declare,
     publisher,
@@ -88,7 +89,7 @@ def default_lockstep_nodes(scenario) -> tuple[str, ...]:
     return tuple(f"formation_guidance/{d.name}" for d in scenario.deputies if d.target or together)
 
 
-class SimNode(LifecycleNode):
+class SimNode(ReleasesStateMachine, LifecycleNode):
     """The simulator node, managed: configure builds the Simulator core and the topics,
     activate starts stepping (after the holds), deactivate stops stepping (the sim time stays
     where it is; a later activate resumes from there); its own ``spin`` replaces rclpy.spin.

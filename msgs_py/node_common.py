@@ -30,6 +30,20 @@ from msgs_py.ros_env import ensure_localhost_discovery
 EXECUTORS = ("single", "multi", "events")  # values of the nodes' ``executor`` parameter
 
 
+class ReleasesStateMachine:
+    """Mixin for a LifecycleNode: ``destroy_node`` also destroys its state machine.
+
+    rclpy's LifecycleNode leaves it, and it holds the node's handle, so the DDS participant
+    outlived the node (until the process exited) with the lifecycle services still in the
+    graph, unanswered: in-process tests left a ghost ``formation_guidance`` that a later
+    client's requests went to.
+    """
+
+    def destroy_node(self) -> None:
+        super().destroy_node()  # type: ignore[misc]
+        self._state_machine.destroy_when_not_in_use()  # type: ignore[attr-defined]
+
+
 def make_executor(kind: str, context: Any = None) -> Any:
     """The rclpy executor named by an ``executor`` parameter (single-threaded, multi-threaded,
     or the experimental events executor of the Jazzy wheels); ParameterError otherwise."""

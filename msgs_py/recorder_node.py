@@ -59,6 +59,7 @@ from formation_guidance.errors import BagError, FormationError
 from msgs_py.bag import BagSummary, BagWriter
 from msgs_py.msg_definitions import message_definition_text
 from msgs_py.node_common import (
+    ReleasesStateMachine,
     bring_up,
     init_rclpy,
     refuse_unknown_parameters,
@@ -158,7 +159,7 @@ def make_config(
     return config
 
 
-class RecorderNode(LifecycleNode):
+class RecorderNode(ReleasesStateMachine, LifecycleNode):
     """Raw subscriptions to the selected topics, each message appended to one BagWriter.
 
     Managed: configure checks the parameters, opens the bag and subscribes; activate
