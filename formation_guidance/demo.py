@@ -463,6 +463,8 @@ def run_demo(
         )
         for dep in guided:
             params: dict[str, object] = {"scenario": scen_arg, "deputy": dep, "lockstep": lockstep}
+            if lockstep:
+                params["min_ack_subscribers"] = 2  # the sim and the recorder
             if continuous:
                 params["min_cmd_subscribers"] = 2  # the sim and the recorder
             else:

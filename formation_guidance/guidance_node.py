@@ -120,6 +120,7 @@ class GuidanceNodeConfig:
     status_wall_period_s: float  # wall s between statuses when sim time stands still
     lockstep: bool  # ack each sim step on /lockstep/ack after acting on it
     min_schedule_subscribers: int  # burn_schedule readers to wait for (wall s, bounded)
+    min_ack_subscribers: int = 1  # lockstep: /lockstep/ack readers before the first ack
     stale_after_wall_s: float = 10.0  # wall s without /clock or state: STALE, hold
     run_end_s: float = -1.0  # sim s the run ends (a plan ending later is refused); <= 0: none
     state_deadline_s: float = 0.0  # wall s without a state before holding (0: off)
@@ -559,6 +560,9 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
                     self, "min_schedule_subscribers", 1, "burn_schedule readers before publishing"
                 )
             ),
+            min_ack_subscribers=int(
+                declare(self, "min_ack_subscribers", 1, "lockstep/ack readers before the first")
+            ),
             stale_after_wall_s=float(
                 declare(self, "stale_after_wall_s", 10.0, "wall s without /clock or state")
             ),
@@ -767,9 +771,11 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
             # The sim offers its first states again until answered: the ack was lost.
             self._ack(t)
             return
-        if not self._outputs_matched() or self.ack_pub.get_subscription_count() < 1:
+        acks_heard = self.ack_pub.get_subscription_count() >= max(1, self.cfg.min_ack_subscribers)
+        if not self._outputs_matched() or not acks_heard:
             # Discovery is per topic: a command sent before the sim's subscription matched
-            # would be lost while its ack arrived. Wait; the sim offers these states again.
+            # would be lost while its ack arrived, and an ack before a recorder's matched is
+            # missing from its bag. Wait; the sim offers these states again.
             return
         if not self._active:
             self._on_sim_time(t)  # inactive: report, hold (zero thrust), let the sim go on

@@ -201,7 +201,12 @@ def fly_mission_dds(
         start(
             "guidance",
             "formation_guidance.guidance_node",
-            {"scenario": scen, "lockstep": True, "min_schedule_subscribers": 2},
+            {
+                "scenario": scen,
+                "lockstep": True,
+                "min_schedule_subscribers": 2,
+                "min_ack_subscribers": 2,  # the sim and the recorder: the bag has every ack
+            },
         )
         start(
             "sim",
