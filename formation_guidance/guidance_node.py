@@ -456,6 +456,7 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         self._active = True
+        self._active_since_wall = time.monotonic()
         self._activate()
         self.get_logger().info("active")
         return super().on_activate(state)
@@ -643,6 +644,9 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
         # either way (topics may lag each other by a few steps under load).
         self.boundary = convert.Boundary(stale_s=self.cfg.stale_after_s)
         self._last_input_wall = time.monotonic()
+        self._heard = False  # any state or /clock message since configure
+        self._deaf_warned = False
+        self._active_since_wall = time.monotonic()
         own.append(
             self.create_timer(
                 min(1.0, self.cfg.stale_after_wall_s / 4),
@@ -665,6 +669,8 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
                     max(self.boundary.now_s, 0.0), f"{self.status_name}/input", "error", msg
                 )
             )
+        if self._active and not self._heard and not self._deaf_warned:
+            self._report_deaf(time.monotonic() - self._active_since_wall)
         if self.cfg.lockstep or not self._active:
             return
         silent = time.monotonic() - self._last_input_wall
@@ -680,6 +686,29 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
         if first:
             self.get_logger().error(f"stale: {why}; holding zero thrust")
             self._on_silence(why)
+
+    def _report_deaf(self, waited_s: float) -> None:
+        """Active for stale_after_wall_s without one input message: say so once (WARN on
+        ``<status name>/input``), with each input's publisher count: no publisher is no sim
+        on this domain (or one that cannot be reached), one that never sends is stalled."""
+        if waited_s <= self.cfg.stale_after_wall_s:
+            return
+        self._deaf_warned = True
+        names = [topics.state_topic(self.spec.chief), topics.state_topic(self.spec.deputy)]
+        if not self.cfg.lockstep:
+            names.append(topics.CLOCK)
+        counts = ", ".join(f"{n} {self.count_publishers(n)}" for n in names)
+        domain = self.context.get_domain_id()
+        msg = (
+            f"nothing heard for {waited_s:.1f} s of wall time (publishers: {counts}): "
+            f"is a sim running on ROS domain {domain}?"
+        )
+        self.get_logger().warn(msg)
+        self.diag_pub.publish(
+            convert.diagnostics_from_status(
+                max(self.boundary.now_s, 0.0), f"{self.status_name}/input", "warn", msg
+            )
+        )
 
     def _publish_status(self, now: float, status: GuidanceStatus) -> None:
         self.diag_pub.publish(
@@ -699,6 +728,7 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
             self.get_logger().warn(f"refused {topic}: {exc}")
 
     def _on_state(self, msg) -> None:
+        self._heard = True
         self._fault = None  # states flow again: a later silence is a new fault
         latest = self.executive.gate.latest(msg.child_frame_id)
         try:
@@ -719,6 +749,7 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
             self._on_synced_state(s)
 
     def _on_clock(self, msg) -> None:
+        self._heard = True
         try:
             t = convert.checked_clock(msg, self.boundary)
         except MessageError as exc:

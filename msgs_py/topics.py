@@ -42,9 +42,11 @@ States, relative states and /clock are published once per sim step (``step_s`` s
   an unknown frame_id, a stamp more than one step ahead or stale, a malformed schedule, a
   /clock going back) is counted and reported as a WARN status named ``<status name>/input``
   (``formation_sim/input``, ``formation_guidance/<dep>/input``) with the reason and
-  ``refused_total``, ``refused.<topic>``; a second publisher of /clock is an ERROR there. A
-  guidance that hears no /clock and no state for ``stale_after_wall_s`` (wall) holds, level
-  STALE. The sim's status also has ``refused_messages`` and ``<dep>.budget_clipped``.
+  ``refused_total``, ``refused.<topic>``; a second publisher of /clock is an ERROR there,
+  and an active guidance that has heard nothing at all for ``stale_after_wall_s`` says so
+  once, a WARN there naming each input's publisher count and the ROS domain. A guidance
+  that hears no /clock and no state for ``stale_after_wall_s`` (wall) holds, level STALE.
+  The sim's status also has ``refused_messages`` and ``<dep>.budget_clipped``.
 - ``/lockstep/ack`` (std_msgs/msg/Header, any node taking part in lockstep): header.stamp =
   the sim time the node has finished with, header.frame_id = the node's lockstep id. In
   lockstep mode (sim parameter ``lockstep``) the sim publishes /clock and the states of t,

@@ -308,3 +308,47 @@ def test_deactivate_while_planning_discards_the_plan(ros) -> None:
     assert ros.node.trigger_cleanup() == R.SUCCESS  # releases everything; configure again
     assert ros.node.trigger_configure() == R.SUCCESS
     assert ros.node.trigger_shutdown() == R.SUCCESS
+
+
+def test_a_guidance_that_hears_nothing_says_so_with_the_publisher_counts(tmp_path) -> None:
+    import rclpy
+    from common import TEST_DOMAIN_ID
+    from rclpy.executors import SingleThreadedExecutor
+
+    from formation_guidance.guidance_node import make_node
+
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(SCENARIO))
+    context = init_test_context()
+    args = ["--ros-args", "-p", f"scenario:={path}", "-p", "stale_after_wall_s:=0.5"]
+    node = make_node(context=context, cli_args=args)
+    test = rclpy.create_node("deaf_guidance_test", context=context)
+    heard: list[dict] = []
+    spec = topics.TopicIndex.of("chief", [DEPUTY]).get(topics.Role.DIAGNOSTICS)
+    test.create_subscription(
+        spec.msg_class,
+        spec.name,
+        lambda m: heard.extend(
+            s for s in convert.status_from_diagnostics(m) if s["name"].endswith("/input")
+        ),
+        qos.rclpy_qos(spec.qos),
+    )
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(node)
+    ex.add_node(test)
+    try:
+        wait_for(lambda: ex.spin_once(timeout_sec=0.05) or heard, 30)
+        end = time.monotonic() + 1.5  # said once, not at every watchdog tick
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        test.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert len(heard) == 1 and heard[0]["level"] == 1, heard  # WARN
+    msg = heard[0]["message"]
+    assert "nothing heard for" in msg
+    for topic in (topics.state_topic("chief"), topics.state_topic(DEPUTY), topics.CLOCK):
+        assert f"{topic} 0" in msg, msg
+    assert f"ROS domain {TEST_DOMAIN_ID}" in msg
