@@ -59,6 +59,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 
 from formation_guidance import methods
 from formation_guidance.constants import J_ZONAL, MU_EARTH, R_EARTH
@@ -81,7 +82,7 @@ from formation_guidance.mission import MissionExecutive, mission_tasks
 from formation_guidance.problem import GuidanceSpec, Thruster
 from formation_guidance.relative_orbits import FormationSpec
 from formation_guidance.scenario import Scenario, load_scenario
-from formation_guidance.state_gate import SAME_TIME_S
+from formation_guidance.state_gate import SAME_TIME_S, same_time
 from msgs_py import convert, topics
 from msgs_py.node_common import (
     ReleasesStateMachine,
@@ -103,6 +104,10 @@ from msgs_py.node_common import (
 NODE_NAME = "formation_guidance"
 SCHEDULE_WAIT_S = 10.0  # wall s a finished plan waits for min_schedule_subscribers
 SERVICE_PERIOD_S = 0.05  # wall s between executor spins in the lockstep loop (``spin``)
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's node name of an endpoint not yet associated
+# Wall s after a command before the same command is sent again for a sim offering its time
+# again (a holding sim offers every 0.1 s: the offers queued behind the first answer none).
+RESEND_AFTER_S = 0.3
 # The parameters that may change while the node runs; every other one is read at start-up
 # only, and a later set is refused rather than silently ignored.
 SETTABLE_PARAMETERS = frozenset({"method", "start", "use_sim_time"})
@@ -297,6 +302,40 @@ def spec_from_parameters(p: ProblemParameters, base: GuidanceSpec | None) -> Gui
 
 
 # -- the node: one base with the shared parameters and topics, one class per mode ----------
+
+
+def reaches_peer(node: Node, pub, spec: topics.TopicSpec, peer_topic: str, minimum: int) -> bool:
+    """Whether ``pub`` (a volatile output: what is sent before a reader matched is lost to
+    it) reaches at least ``minimum`` readers and the node that publishes ``peer_topic`` (the
+    sim, which publishes this guidance's states, whatever its name).
+
+    A reader count alone cannot say whose readers matched: a recorder matched first took the
+    first command while the sim never got it. The graph names each reader's node, yet lists
+    a reader that discovery knows of, not one this writer has matched; so also every reader
+    the graph lists (that can match this QoS) must be matched: the sim's among them."""
+    matched = pub.get_subscription_count()
+    if matched < max(1, minimum):
+        return False
+    # Until a participant's node names arrive (their own topic), the graph names its
+    # endpoints "_NODE_NAME_UNKNOWN_": such a writer or reader is nobody's yet.
+    sim = node.get_publishers_info_by_topic(peer_topic)
+    peers = {(i.node_name, i.node_namespace) for i in sim if i.node_name != UNKNOWN_NODE}
+    me = (node.get_name(), node.get_namespace())
+    # This writer's QoS as the graph states it (a reader's unset deadline reads as a
+    # huge one there, not as the 0 of a QoSProfile built here).
+    mine = [
+        i.qos_profile
+        for i in node.get_publishers_info_by_topic(spec.name)
+        if (i.node_name, i.node_namespace) == me
+    ]
+    readers = [
+        i
+        for i in node.get_subscriptions_info_by_topic(spec.name)
+        if not mine or qos_check_compatible(mine[0], i.qos_profile)[0] != QoSCompatibility.ERROR
+    ]
+    if not any((i.node_name, i.node_namespace) in peers for i in readers):
+        return False
+    return matched >= len(readers)
 
 
 def _check_method(method: object) -> str:
@@ -617,7 +656,9 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
         Role = topics.Role
         own = self._owned
         self.schedule_pub = publisher(self, table.get(Role.BURN_SCHEDULE, deputy), own)
-        self.cmd_pub = publisher(self, table.get(Role.ACCEL_CMD, deputy), own)
+        self._cmd_spec = table.get(Role.ACCEL_CMD, deputy)
+        self._ack_spec = table.get(Role.LOCKSTEP_ACK)
+        self.cmd_pub = publisher(self, self._cmd_spec, own)
         self.diag_pub = publisher(self, table.get(Role.DIAGNOSTICS), own)
         self._state_subs = [
             subscription(
@@ -633,8 +674,11 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
         ]
         if not self.cfg.lockstep:  # lockstep acts on states only: the sim waits for them
             subscription(self, table.get(Role.CLOCK), self._on_clock, own)
-        self.ack_pub = publisher(self, table.get(Role.LOCKSTEP_ACK), own)
+        self.ack_pub = publisher(self, self._ack_spec, own)
         self._acked_t = -1e18
+        self._first_output_ok = False  # lockstep: the sim's readers matched (once)
+        self._ahead: dict[str, object] = {}  # lockstep: states of the sim's next step
+        self._step_warned = False
         self._clock_warned = False
         self._fault: str | None = None  # the fault held for, until states flow again
         srv = {s.name: s for s in topics.service_table([deputy])}[topics.start_service(deputy)]
@@ -731,15 +775,59 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
         self._heard = True
         self._fault = None  # states flow again: a later silence is a new fault
         latest = self.executive.gate.latest(msg.child_frame_id)
+        latest_s = latest[0] if latest else -math.inf
         try:
-            s = convert.checked_state(
-                msg, self.boundary, latest_s=latest[0] if latest else -math.inf
-            )
+            s = convert.checked_state(msg, self.boundary, latest_s=latest_s)
         except MessageError as exc:
+            step = self._next_step_states(msg, latest_s) if self.cfg.lockstep else None
+            if step is not None:  # the sim's next step, further ahead than stale_after_s
+                for s in step:
+                    self._take_state(s)
+                return
             self._refuse(topics.state_topic(msg.child_frame_id or "?"), exc)
             if exc.decoded is None:
                 return
             s = exc.decoded  # non-finite: the gate holds thrust at zero and says why
+        self._take_state(s)
+
+    def _next_step_states(self, msg, latest_s: float) -> list | None:
+        """Lockstep: a state refused only for being more than stale_after_s ahead, while
+        this node has answered every step it holds, is the sim's next step (the sim cannot
+        step further than one step_s past this node's ack): kept until the chief's and the
+        deputy's of that time are both in, then returned together (an empty list while one
+        is missing). None for anything else (refused as usual), e.g. a lone far-future state.
+        """
+        try:
+            far = dataclasses.replace(self.boundary, step_s=math.inf)  # any step ahead
+            s = convert.checked_state(msg, far, latest_s=latest_s)
+        except MessageError:
+            return None
+        synced = self._synced_time()
+        if synced is None or self._acked_t < synced - SAME_TIME_S or s.t_s <= self._acked_t:
+            return None  # not waiting on this node's ack: nothing to excuse
+        self._ahead[s.name] = s
+        pair = [self._ahead.get(n) for n in (self.spec.chief, self.spec.deputy)]
+        if any(p is None for p in pair) or not same_time(pair[0].t_s, pair[1].t_s):
+            return []
+        self._ahead.clear()
+        if not self._step_warned:
+            self._step_warned = True
+            msg = (
+                f"lockstep: the sim stepped {s.t_s - self._acked_t:.6g} s (its step_s) from "
+                f"t={self._acked_t:.6g} s, more than stale_after_s {self.cfg.stale_after_s:.6g}"
+                " s: each step's states are taken as the sim's next step (set stale_after_s "
+                ">= the sim's step_s to judge them by it)"
+            )
+            self.get_logger().warn(msg)
+            self.diag_pub.publish(
+                convert.diagnostics_from_status(
+                    max(self._acked_t, 0.0), f"{self.status_name}/input", "warn", msg
+                )
+            )
+        return pair
+
+    def _take_state(self, s) -> None:
+        """An accepted state (or a non-finite one the gate holds for): on to the mode."""
         self.boundary.advance(s.t_s)
         self._last_input_wall = time.monotonic()
         self.executive.gate.silence = None
@@ -799,15 +887,30 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
         if t is None or t < self._acked_t:
             return
         if t == self._acked_t:
-            # The sim offers its first states again until answered: the ack was lost.
+            # The sim offers its first states again until answered: the ack was lost. (Not
+            # the command: the gate below held it until the sim's reader matched, and sent
+            # again it would reach a sim that may have stepped on, late.)
             self._ack(t)
             return
-        acks_heard = self.ack_pub.get_subscription_count() >= max(1, self.cfg.min_ack_subscribers)
-        if not self._outputs_matched() or not acks_heard:
+        if not self._first_output_ok:
             # Discovery is per topic: a command sent before the sim's subscription matched
-            # would be lost while its ack arrived, and an ack before a recorder's matched is
-            # missing from its bag. Wait; the sim offers these states again.
-            return
+            # would be lost while its ack arrived (a recorder's reader matched first counts
+            # for nothing), and an ack before a recorder's matched is missing from its bag.
+            # Wait; the sim offers these states again.
+            acks = reaches_peer(
+                self,
+                self.ack_pub,
+                self._ack_spec,
+                topics.state_topic(self.spec.deputy),
+                self.cfg.min_ack_subscribers,
+            )
+            if not (acks and self._outputs_matched()):
+                self.get_logger().info(
+                    "lockstep: waiting for the sim's readers before the first output",
+                    throttle_duration_sec=5.0,
+                )
+                return
+            self._first_output_ok = True
         if not self._active:
             self._on_sim_time(t)  # inactive: report, hold (zero thrust), let the sim go on
             self._ack(t)
@@ -1039,6 +1142,9 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
     """Continuous control (lyapunov, mean_oe_feedback): every ``control_period_s`` of deputy
     states an ECI acceleration command and a status with V, its terms and the errors."""
 
+    _last_cmd_msg = None  # the last accel_cmd, sent again when the sim offers its time again
+    _last_cmd_wall = 0.0  # monotonic wall s it was last published
+
     def _init_mode(self) -> None:
         try:
             cfg = ContinuousConfig.from_spec(self.spec, self.cfg.stale_after_s)
@@ -1052,7 +1158,12 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
         # The first command must not be lost to a subscriber still matching (the sim
         # holding for it, a recorder): commands are volatile.
         self.min_cmd_subscribers = int(
-            declare(self, "min_cmd_subscribers", 1, "accel_cmd readers before the first")
+            declare(
+                self,
+                "min_cmd_subscribers",
+                1,
+                "accel_cmd readers before the first (lockstep: the sim's among them)",
+            )
         )
         self._last_cmd_t = -1e18
         self._clock_t0: float | None = None  # first /clock: stale checks count from it
@@ -1067,7 +1178,9 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
         else:  # an executive without one (collocation): zero thrust, the same status
             status = GuidanceStatus(level, f"holding zero thrust: {why}", {}, "holding", True)
             out = ControlStep(now, np.zeros(3), status)
-        self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
+        self._last_cmd_msg = convert.accel_cmd_from_vector(now, out.accel_eci_mps2)
+        self.cmd_pub.publish(self._last_cmd_msg)
+        self._last_cmd_wall = time.monotonic()
         self._last_cmd_t = max(self._last_cmd_t, now)
         self._publish_status(now, out.status)
         self.get_logger().warn(out.message)
@@ -1077,7 +1190,24 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
         self.ccore.on_state(s.name, s.t_s, s.vector)
 
     def _outputs_matched(self) -> bool:
-        return self.cmd_pub.get_subscription_count() >= max(1, self.min_cmd_subscribers)
+        return reaches_peer(
+            self,
+            self.cmd_pub,
+            self._cmd_spec,
+            topics.state_topic(self.spec.deputy),
+            self.min_cmd_subscribers,
+        )
+
+    def _resend(self, t: float) -> None:
+        """The command for sim time t again, if it was the last and went out RESEND_AFTER_S
+        ago or more."""
+        if (
+            self._last_cmd_msg is not None
+            and same_time(self._last_cmd_t, t)
+            and time.monotonic() - self._last_cmd_wall >= RESEND_AFTER_S
+        ):
+            self.cmd_pub.publish(self._last_cmd_msg)
+            self._last_cmd_wall = time.monotonic()
 
     def _due(self, t: float) -> bool:
         return t - self._last_cmd_t >= self.ccore.config.control_period_s - 1e-6
@@ -1101,6 +1231,11 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
 
     def _on_synced_state(self, s) -> None:
         self._feed(s)
+        if self._active and self.ccore.synchronized(s.t_s) and not self._due(s.t_s):
+            # A holding sim offers its states again until its first command arrives: that
+            # command went to other readers only (a recorder's matched first). Again.
+            self._resend(s.t_s)
+            return
         # Control once both states of a step are in, whichever topic arrives last.
         if self._active and self.ccore.synchronized(s.t_s) and self._due(s.t_s):
             if self._last_cmd_t < -1e17 and (
@@ -1130,7 +1265,9 @@ class ContinuousGuidanceNode(GuidanceNodeBase):
         """Command from the latest states; the status is published too unless the caller
         publishes it (lockstep: after its ack). Returns the status."""
         out = self.ccore.step(now)
-        self.cmd_pub.publish(convert.accel_cmd_from_vector(now, out.accel_eci_mps2))
+        self._last_cmd_msg = convert.accel_cmd_from_vector(now, out.accel_eci_mps2)
+        self.cmd_pub.publish(self._last_cmd_msg)
+        self._last_cmd_wall = time.monotonic()
         self._last_cmd_t = now
         if publish_status:
             self._publish_status(now, out.status)
