@@ -19,6 +19,14 @@ With ``lockstep`` true it takes part in the sim's lockstep (formation_sim/lockst
 it holds the chief's and the deputy's states of the same sim time t it does its work for t
 (a control step when one is due, the plan on the first states) and then publishes an ack
 stamped t on /lockstep/ack with frame_id ``formation_guidance/<deputy>``, after its command.
+Its first command and ack wait until the sim (the node publishing its states) has matched
+readers of both topics: a recorder's reader matched first does not count for it
+(``reaches_peer``). The sim waits for this node's ack, so the states of its next step are
+taken even when they lie more than ``stale_after_s`` ahead (a WARN says so once).
+
+Without lockstep, a sim holding for its first command (``hold_until_command``) offers its
+states again until that command arrives; the command for an offered time is sent again
+(at most every RESEND_AFTER_S), so a first command taken by a recorder alone is not lost.
 
 Configuration: from ROS parameters alone (a ``--params-file`` such as
 config/guidance_canx45_ato500.params.yaml: method, deputy, chief, target_type with its
@@ -587,7 +595,11 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
         start = bool(declare(self, "start", False, "set true: start request"))
         cfg = GuidanceNodeConfig(
             autostart=autostart or start,
-            stale_after_s=float(declare(self, "stale_after_s", 60.0, "sim s")),
+            stale_after_s=float(
+                declare(
+                    self, "stale_after_s", 60.0, "sim s (lockstep: a longer sim step is taken)"
+                )
+            ),
             plan_lead_s=float(declare(self, "plan_lead_s", 0.0, "sim s")),
             execute_late_plans=bool(
                 declare(self, "execute_late_plans", False, "publish late plans")
@@ -601,7 +613,12 @@ class GuidanceNodeBase(ReleasesStateMachine, LifecycleNode):
                 )
             ),
             min_ack_subscribers=int(
-                declare(self, "min_ack_subscribers", 1, "lockstep/ack readers before the first")
+                declare(
+                    self,
+                    "min_ack_subscribers",
+                    1,
+                    "lockstep/ack readers before the first (the sim's among them)",
+                )
             ),
             stale_after_wall_s=float(
                 declare(self, "stale_after_wall_s", 10.0, "wall s without /clock or state")
