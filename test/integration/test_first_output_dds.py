@@ -217,7 +217,9 @@ def test_lockstep_sim_stepping_beyond_stale_after_s_flies(scenario_file, tmp_pat
         assert code == 0, log
         assert "arrived late" not in log
         assert guidance.poll() is None, guidance.log_tail()
-        assert "more than stale_after_s" in guidance.log_tail(20000), guidance.log_tail()
+        glog = guidance.log_tail(20000)
+        assert "more than stale_after_s" in glog, glog
+        assert "refused" not in glog and "holding" not in glog, glog  # it controlled
     finally:
         stop_process(sim, timeout=10)
         stop_process(guidance, timeout=10)
