@@ -336,10 +336,11 @@ def reaches_peer(node: Node, pub, spec: topics.TopicSpec, peer_topic: str, minim
         for i in node.get_publishers_info_by_topic(spec.name)
         if (i.node_name, i.node_namespace) == me
     ]
-    readers = [
+    readers = [  # those this writer can match: its type, a compatible QoS
         i
         for i in node.get_subscriptions_info_by_topic(spec.name)
-        if not mine or qos_check_compatible(mine[0], i.qos_profile)[0] != QoSCompatibility.ERROR
+        if i.topic_type == spec.type_name
+        and (not mine or qos_check_compatible(mine[0], i.qos_profile)[0] != QoSCompatibility.ERROR)
     ]
     if not any((i.node_name, i.node_namespace) in peers for i in readers):
         return False

@@ -223,3 +223,54 @@ def test_lockstep_sim_stepping_beyond_stale_after_s_flies(scenario_file, tmp_pat
     finally:
         stop_process(sim, timeout=10)
         stop_process(guidance, timeout=10)
+
+
+def test_reaches_peer_wants_the_state_publishers_reader_and_skips_readers_that_cannot_match() -> (
+    None
+):
+    """``reaches_peer``: other readers do not count for the sim's, and a reader of another
+    type or an incompatible QoS (it never matches) does not hold the first output back."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import Header
+
+    from formation_guidance.guidance_node import reaches_peer
+
+    context, apart = init_test_context(), init_test_context()  # apart: a second participant
+    nodes = {
+        n: rclpy.create_node(n, context=context)
+        for n in ("peer_test_guidance", "peer_test_sim", "peer_test_other")
+    }
+    nodes["peer_test_typed"] = rclpy.create_node("peer_test_typed", context=apart)
+    try:
+        table = topics.TopicIndex.of("chief", [DEPUTY])
+        cmd = table.get(topics.Role.ACCEL_CMD, DEPUTY)
+        state = table.get(topics.Role.STATE, DEPUTY)
+        g, sim, other, typed = nodes.values()
+        pub = g.create_publisher(cmd.msg_class, cmd.name, qos.rclpy_qos(cmd.qos))
+        sim.create_publisher(state.msg_class, state.name, qos.rclpy_qos(state.qos))
+        other.create_subscription(cmd.msg_class, cmd.name, lambda m: None, qos.rclpy_qos(cmd.qos))
+        typed.create_subscription(Header, cmd.name, lambda m: None, 10)  # another type
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        other.create_subscription(cmd.msg_class, cmd.name, lambda m: None, latched)
+
+        def gate() -> bool:
+            return reaches_peer(g, pub, cmd, state.name, 1)
+
+        wait_for(
+            lambda: (
+                pub.get_subscription_count() >= 1
+                and len(g.get_subscriptions_info_by_topic(cmd.name)) >= 3
+            ),
+            10,
+            message="readers not discovered",
+        )
+        assert not gate()  # matched: the other node's reader only
+        sim.create_subscription(cmd.msg_class, cmd.name, lambda m: None, qos.rclpy_qos(cmd.qos))
+        wait_for(gate, 10, message="the sim's reader never counted")
+        assert not reaches_peer(g, pub, cmd, state.name, 3)  # min_cmd_subscribers 3: 2 match
+    finally:
+        for n in nodes.values():
+            n.destroy_node()
+        rclpy.try_shutdown(context=context)
+        rclpy.try_shutdown(context=apart)
