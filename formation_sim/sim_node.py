@@ -56,6 +56,10 @@ from msgs_py.node_common import (
 
 NODE_NAME = "formation_sim"
 SERVICE_PERIOD_S = 0.05  # wall s between executor spins while waiting for lockstep acks
+# Wall s before the step's messages are offered again to a lockstep node that has not
+# answered, doubling after each offer up to REOFFER_MAX_S (formation_sim/lockstep.py).
+REOFFER_S = 0.5
+REOFFER_MAX_S = 2.0
 DRAIN_S = 0.5  # wall s at the end for subscribers to acknowledge the last messages (_drain)
 
 
@@ -559,6 +563,7 @@ class SimNode(ReleasesStateMachine, LifecycleNode):
         now = time.monotonic()
         deadline = now + self.cfg.lockstep_timeout_s
         last_pub = now
+        wait = REOFFER_S
         while self.context.ok():
             self._take_inputs()
             missing = self.barrier.missing(t)
@@ -569,12 +574,18 @@ class SimNode(ReleasesStateMachine, LifecycleNode):
             now = time.monotonic()
             readers = self._state_readers()
             self._readers_at_publish = min(self._readers_at_publish, readers)  # one left
-            if now - last_pub > 0.5 and (t == self._t_start or readers > self._readers_at_publish):
-                # At start a node's subscriptions may not all be matched yet (volatile
-                # QoS), and a node restarted mid-flight (a reader joined since this step's
-                # states went out, or since one left) never got them: offer them again.
+            joined = t == self._t_start or readers > self._readers_at_publish
+            if now - last_pub > (REOFFER_S if joined else wait):
+                # Offer the step's messages again: at start a node's subscriptions may not
+                # all be matched yet (volatile QoS); a node restarted mid-flight (a reader
+                # joined since they went out) never got them; and a node that got them
+                # before its own command and ack publishers matched (or before its
+                # min_ack_subscribers) could not answer them and waits for them again. The
+                # last is invisible from here, so offer again, less often the longer the
+                # wait (a node planning takes a while; each offer repeats every topic).
                 self.publish_all()
                 last_pub = now
+                wait = REOFFER_S if joined else min(2.0 * wait, REOFFER_MAX_S)
             if now > deadline:
                 names = ", ".join(missing)
                 self._fail(

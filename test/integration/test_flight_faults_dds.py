@@ -9,6 +9,7 @@ import math
 import signal
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from common import init_test_context, start_test_node, stop_process, wait_for
@@ -258,4 +259,95 @@ def test_recorder_restarted_mid_flight(tmp_path: Path) -> None:
     finally:
         for p in (g, sim, r1, r2):
             stop_process(p)
+        w.close()
+
+
+def _delivered(schedule, since_s: float, until_s: float) -> float:
+    """Delta-v (m/s) of a burn schedule's burns within [since_s, until_s]."""
+    total = 0.0
+    for b in convert.burns_from_schedule(schedule)[2]:
+        lo, hi = max(b.t_start_s, since_s), min(b.t_start_s + b.duration_s, until_s)
+        total += float(np.linalg.norm(b.accel_eci_mps2)) * max(hi - lo, 0.0)
+    return total
+
+
+@pytest.mark.parametrize("kill_at_s", [KILL_AT_S, 600.0])  # inside burn 1, between the burns
+def test_guidance_alone_in_lockstep_restarted_answers_the_states_offered_again(
+    tmp_path: Path, kill_at_s: float
+) -> None:
+    """Guidance SIGKILLed after acking kill_at_s; once its successor runs, the sim is held by
+    the guidance alone (the test acks every time at once). The sim steps to the next time,
+    which the successor receives but cannot answer yet (here it waits for one more
+    /lockstep/ack reader, which the test adds only after those states went out; as when its
+    outputs have not matched the sim's subscriptions yet). The sim offers them again while
+    it waits: the successor replans from them, completes with the constraints met, the sim
+    finishes, having delivered what the two schedules planned up to and from the replan.
+    Before, the sim offered a step again only when a state reader had joined since: it
+    waited out lockstep_timeout_s and stopped (exit 5)."""
+    scenario = str(_scenario(tmp_path))
+    w = Watcher()
+    w.ack_until = kill_at_s - STEP_S  # the sim stops at kill_at_s
+    run_end_s = 2200.0  # the replan from 610 s ends at 2110 s
+    sim = g1 = g2 = None
+    guidance = {"scenario": scenario, "lockstep": True, "run_end_s": run_end_s}
+    try:
+        sim = start_test_node(
+            "sim",
+            "formation_sim.sim_node",
+            {"scenario": scenario, "step_s": STEP_S, "t_end_s": run_end_s, "lockstep": True,
+             "lockstep_timeout_s": 60.0, "lockstep_nodes": [NAME, DRIVER_ID]},
+            log_dir=tmp_path,
+        )  # fmt: skip
+        ack = {s.name: s for s in topics.topic_table("chief", [DEPUTY])}[topics.LOCKSTEP_ACK]
+        acks: list[tuple[float, str]] = []
+        w.node.create_subscription(ack.msg_class, ack.name,
+                                   lambda m: acks.append(convert.time_from_ack(m)),
+                                   qos.rclpy_qos(ack.qos))  # fmt: skip
+        g1 = start_test_node("guidance1", "formation_guidance.guidance_node", guidance,
+                             log_dir=tmp_path)  # fmt: skip
+        w.until(lambda: (kill_at_s, NAME) in acks, 60, lambda: _logs(sim, g1))
+        g1.popen.send_signal(signal.SIGKILL)
+        g1.popen.wait(15)
+        since = len(w.statuses)
+        # Its acks wait for three readers: the sim's, the test's and one the test adds later.
+        g2 = start_test_node("guidance2", "formation_guidance.guidance_node",
+                             {**guidance, "min_ack_subscribers": 3}, log_dir=tmp_path)  # fmt: skip
+        # Its heartbeat says it holds the states of kill_at_s: its state readers are matched.
+        w.until(lambda: any(float(s["values"]["t_s"]) == kill_at_s for s in w.guidance(since)),
+                30, lambda: _logs(sim, g2))  # fmt: skip
+        w.release()
+        t_next = kill_at_s + STEP_S
+        w.until(lambda: any(float(s["values"]["t_s"]) == t_next for s in w.guidance(since)),
+                30, lambda: _logs(sim, g2))  # fmt: skip
+        w.node.create_subscription(ack.msg_class, ack.name, lambda m: None,
+                                   qos.rclpy_qos(ack.qos))  # fmt: skip
+        done = w.until(
+            lambda: next((s for s in w.guidance(since) if s["values"].get("stage")
+                          == "complete"), None),
+            30,
+            lambda: _logs(sim, g2),
+        )  # fmt: skip
+        assert done["values"]["constraints_met"] == "True", done
+        t0 = float(done["values"]["t0_s"])
+        assert t0 == pytest.approx(t_next, abs=1e-6)  # replanned from the states offered again
+        final = w.until(
+            lambda: next((s for s in w.statuses if s["name"] == "formation_sim"
+                          and s["message"] == "finished"), None),
+            30,
+            lambda: _logs(sim),
+        )  # fmt: skip
+        assert sim.wait(30) == 0, sim.log_tail()
+
+        def plans() -> list:
+            return [m for m in w.schedules if convert.burns_from_schedule(m)[2]]
+
+        w.until(lambda: len(plans()) >= 2, 10, "no second schedule")  # latched: may be late
+        first, second = plans()
+        planned = _delivered(first, 0.0, t0) + _delivered(second, t0, run_end_s)
+        used = float(final["values"][f"{DEPUTY}.dv_used_mps"])
+        assert used == pytest.approx(planned, rel=1e-7), (used, planned)
+    finally:
+        for p in (g2, sim):
+            stop_process(p)
+        stop_process(g1)
         w.close()
