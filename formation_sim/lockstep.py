@@ -8,6 +8,10 @@ an ack, header.stamp = t and header.frame_id = its lockstep id (formation-guidan
 acks of all ids in its ``lockstep_nodes`` parameter, takes every message already received,
 and only then steps t -> t + step_s. An ack for a later time also answers t (a node that
 acts only every few steps may ack ahead); an ack from an unregistered id is ignored.
+While it waits the sim publishes the messages of t again (sim_node.REOFFER_S, then less
+often, up to REOFFER_MAX_S): a node that joined late or was restarted mid-flight, or that got
+them before its own publishers had matched, answers t then. The barrier keeps the latest ack
+per id, not per process: a node killed after acking t and restarted answers the next time.
 """
 
 from __future__ import annotations

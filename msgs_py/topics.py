@@ -51,7 +51,10 @@ States, relative states and /clock are published once per sim step (``step_s`` s
   the sim time the node has finished with, header.frame_id = the node's lockstep id. In
   lockstep mode (sim parameter ``lockstep``) the sim publishes /clock and the states of t,
   then waits until every id in its ``lockstep_nodes`` parameter has acked t (or later)
-  before it steps; a node publishes its commands for t before its ack. No answer within
+  before it steps; a node publishes its commands for t before its ack. While it waits it
+  publishes the messages of t again (after 0.5 s, then less often, up to every 2 s), so a
+  node that joined late or restarted, or got them before it could answer, answers t; a
+  node may so receive the states of t more than once. No answer within
   ``lockstep_timeout_s`` (wall) stops the sim with an ERROR naming the missing ids
   (formation_sim/lockstep.py).
 
