@@ -1,6 +1,7 @@
 """Faults during a flight (issue 16 item 5), each over DDS with real node processes:
-guidance killed inside burn 1 and restarted (completes when its new t_f lies within the run,
-refuses a plan ending after it), the sim stalled (guidance holds, STALE), the recorder
+guidance killed inside burn 1 or between the burns and restarted, the sim then held by the
+guidance alone (completes when its new t_f lies within the run, also when it could not answer
+the first states offered to it; refuses a plan ending after the run), the sim stalled (guidance holds, STALE), the recorder
 restarted (the flight goes on, both bags valid)."""
 
 from __future__ import annotations
@@ -96,11 +97,13 @@ def _logs(*procs) -> str:
     return "\n".join(p.log_tail() for p in procs if p is not None)
 
 
-@pytest.mark.parametrize("run_end_s", [1800.0, 1500.0])
-def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path, run_end_s: float) -> None:
+def test_guidance_killed_mid_burn_and_restarted_refuses_a_plan_ending_after_the_run(
+    tmp_path: Path,
+) -> None:
     """In lockstep the sim waits for the killed node's ack and offers the step's states again
-    to its successor, which plans from them: with t_f inside the run it completes with the
-    constraints met; with the run ending before its new t_f it refuses the plan."""
+    to its successor, which plans from them: with the run ending before its new t_f it
+    refuses the plan (the successor completing within the run: the test below)."""
+    run_end_s = 1500.0
     scenario = str(_scenario(tmp_path))
     w = Watcher()
     w.ack_until = KILL_AT_S - STEP_S  # the sim stops at KILL_AT_S, inside burn 1
@@ -125,33 +128,18 @@ def test_guidance_killed_mid_burn_and_restarted(tmp_path: Path, run_end_s: float
         )  # fmt: skip
         g1.popen.send_signal(signal.SIGKILL)  # inside burn 1
         g1.popen.wait(15)
-        last = w.guidance()[-1]["values"]
-        t_kill, first_t0 = float(last["t_s"]), float(last["t0_s"])
         since = len(w.statuses)
         g2 = start_test_node("guidance2", "formation_guidance.guidance_node", guidance,
                              log_dir=tmp_path)  # fmt: skip
         w.until(lambda: "active" in g2.log_tail(), 60, lambda: _logs(g2))
         w.release()
-        if run_end_s > 1500.0:
-            done = w.until(
-                lambda: next((s for s in w.guidance(since) if s["values"].get("stage")
-                              == "complete"), None),
-                90,
-                lambda: _logs(sim, g2),
-            )  # fmt: skip
-            assert done["values"]["constraints_met"] == "True", done
-            t0, t_f = float(done["values"]["t0_s"]), float(done["values"]["t_final_s"])
-            assert t0 >= t_kill - 1e-6 > first_t0 and t_f <= run_end_s  # replanned
-            w.until(lambda: sim.poll() is not None, 60, lambda: _logs(sim))  # acking on
-            assert sim.returncode == 0, sim.log_tail()
-        else:
-            failed = w.until(
-                lambda: next((s for s in w.guidance(since) if "after the run ends" in
-                              s["message"]), None),
-                90,
-                lambda: _logs(sim, g2),
-            )  # fmt: skip
-            assert failed["level"] == 2 and "run_end_s" in failed["message"]
+        failed = w.until(
+            lambda: next((s for s in w.guidance(since) if "after the run ends" in
+                          s["message"]), None),
+            90,
+            lambda: _logs(sim, g2),
+        )  # fmt: skip
+        assert failed["level"] == 2 and "run_end_s" in failed["message"]
     finally:
         for p in (g2, sim):
             stop_process(p)
