@@ -8,9 +8,9 @@ an ack, header.stamp = t and header.frame_id = its lockstep id (formation-guidan
 acks of all ids in its ``lockstep_nodes`` parameter, takes every message already received,
 and only then steps t -> t + step_s. An ack for a later time also answers t (a node that
 acts only every few steps may ack ahead); an ack from an unregistered id is ignored.
-While it waits the sim publishes the messages of t again (sim_node.REOFFER_S, then less
-often, up to REOFFER_MAX_S): a node that joined late or was restarted mid-flight, or that got
-them before its own publishers had matched, answers t then. The barrier keeps the latest ack
+While it waits the sim publishes the messages of t again (``Reoffer``: after 0.5 s, then
+less often, up to every 2 s): a node that joined late or was restarted mid-flight, or that
+got them before its own publishers had matched, answers t then. The barrier keeps the latest ack
 per id, not per process: a node killed after acking t and restarted answers the next time.
 """
 
@@ -46,3 +46,32 @@ class LockstepBarrier:
 
     def last_answered(self, node_id: str) -> float | None:
         return self._latest.get(node_id)
+
+
+@dataclass
+class Reoffer:
+    """When the sim, waiting for the acks of t, publishes the messages of t again (wall s).
+
+    ``first_s`` after they went out, and again every ``first_s`` while ``joined`` (the first
+    time, or a state reader joined since: its subscriptions may not all be matched yet);
+    otherwise each wait twice the last, up to ``max_s``. A node that got the messages before
+    it could answer them (its own publishers not matched yet) waits for them again, which
+    the sim cannot see; a node planning is indistinguishable from it and takes a while, and
+    each offer repeats every per-step topic: hence the back-off."""
+
+    first_s: float = 0.5
+    max_s: float = 2.0
+    _last: float = 0.0
+    _wait: float = 0.0
+
+    def start(self, now: float) -> None:
+        """The messages of a new time went out at ``now``."""
+        self._last, self._wait = now, self.first_s
+
+    def due(self, now: float, joined: bool) -> bool:
+        """Whether to offer them again at ``now``; True counts as an offer."""
+        if now - self._last <= (self.first_s if joined else self._wait):
+            return False
+        self._last = now
+        self._wait = self.first_s if joined else min(2.0 * self._wait, self.max_s)
+        return True

@@ -32,7 +32,7 @@ from formation_guidance.errors import MessageError, ParameterError, PropagationE
 from formation_guidance.frames import relative_state
 from formation_guidance.propagator import propagate
 from formation_guidance.scenario import load_scenario
-from formation_sim.lockstep import LockstepBarrier
+from formation_sim.lockstep import LockstepBarrier, Reoffer
 from formation_sim.simulator import (
     SIM_INTEGRATORS,
     NavigationError,
@@ -56,10 +56,6 @@ from msgs_py.node_common import (
 
 NODE_NAME = "formation_sim"
 SERVICE_PERIOD_S = 0.05  # wall s between executor spins while waiting for lockstep acks
-# Wall s before the step's messages are offered again to a lockstep node that has not
-# answered, doubling after each offer up to REOFFER_MAX_S (formation_sim/lockstep.py).
-REOFFER_S = 0.5
-REOFFER_MAX_S = 2.0
 DRAIN_S = 0.5  # wall s at the end for subscribers to acknowledge the last messages (_drain)
 
 
@@ -562,8 +558,8 @@ class SimNode(ReleasesStateMachine, LifecycleNode):
         t = self.sim.t_s
         now = time.monotonic()
         deadline = now + self.cfg.lockstep_timeout_s
-        last_pub = now
-        wait = REOFFER_S
+        reoffer = Reoffer()
+        reoffer.start(now)
         while self.context.ok():
             self._take_inputs()
             missing = self.barrier.missing(t)
@@ -575,17 +571,13 @@ class SimNode(ReleasesStateMachine, LifecycleNode):
             readers = self._state_readers()
             self._readers_at_publish = min(self._readers_at_publish, readers)  # one left
             joined = t == self._t_start or readers > self._readers_at_publish
-            if now - last_pub > (REOFFER_S if joined else wait):
+            if reoffer.due(now, joined):
                 # Offer the step's messages again: at start a node's subscriptions may not
                 # all be matched yet (volatile QoS); a node restarted mid-flight (a reader
                 # joined since they went out) never got them; and a node that got them
                 # before its own command and ack publishers matched (or before its
-                # min_ack_subscribers) could not answer them and waits for them again. The
-                # last is invisible from here, so offer again, less often the longer the
-                # wait (a node planning takes a while; each offer repeats every topic).
+                # min_ack_subscribers) could not answer them and waits for them again.
                 self.publish_all()
-                last_pub = now
-                wait = REOFFER_S if joined else min(2.0 * wait, REOFFER_MAX_S)
             if now > deadline:
                 names = ", ".join(missing)
                 self._fail(

@@ -15,7 +15,7 @@ from formation_guidance.errors import PropagationError
 from formation_guidance.frames import dcm_lvlh_eci
 from formation_guidance.propagator import Burn, propagate
 from formation_guidance.scenario import load_scenario
-from formation_sim.lockstep import LockstepBarrier
+from formation_sim.lockstep import LockstepBarrier, Reoffer
 from formation_sim.simulator import (
     G0_MPS2,
     SIM_INTEGRATOR,
@@ -226,6 +226,18 @@ def test_lockstep_barrier_names_who_has_not_answered() -> None:
     assert b.missing(10.0) == []
     with pytest.raises(ValueError, match="lockstep_nodes"):
         LockstepBarrier(("x", "x"))
+
+
+def test_lockstep_reoffer_backs_off_unless_a_reader_joined() -> None:
+    r = Reoffer()
+    r.start(10.0)
+    offers = [t for t in (10.4, 10.6, 11.0, 11.7, 13.0, 13.8, 15.0, 15.9) if r.due(t, False)]
+    assert offers == [10.6, 11.7, 13.8, 15.9]  # after 0.5, 1, 2, 2 s
+    assert not r.due(16.3, True) and r.due(16.5, True)  # a reader joined: 0.5 s again
+    assert not r.due(16.9, True) and r.due(17.1, True)
+    assert not r.due(17.5, False) and r.due(17.7, False)  # then backing off from 0.5 s
+    r.start(20.0)  # the next time's messages went out
+    assert not r.due(20.4, False) and r.due(20.6, False)
 
 
 def test_real_time_pacer_deadlines() -> None:
