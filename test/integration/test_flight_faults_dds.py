@@ -1,8 +1,8 @@
 """Faults during a flight (issue 16 item 5), each over DDS with real node processes:
 guidance killed inside burn 1 or between the burns and restarted, the sim then held by the
 guidance alone (completes when its new t_f lies within the run, also when it could not answer
-the first states offered to it; refuses a plan ending after the run), the sim stalled (guidance holds, STALE), the recorder
-restarted (the flight goes on, both bags valid)."""
+the first states offered to it; refuses a plan ending after the run), the sim stalled
+(guidance holds, STALE), the recorder restarted (the flight goes on, both bags valid)."""
 
 from __future__ import annotations
 
