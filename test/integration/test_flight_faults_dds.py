@@ -263,15 +263,15 @@ def _delivered(schedule, since_s: float, until_s: float) -> float:
 def test_guidance_alone_in_lockstep_restarted_answers_the_states_offered_again(
     tmp_path: Path, kill_at_s: float
 ) -> None:
-    """Guidance SIGKILLed after acking kill_at_s; once its successor runs, the sim is held by
-    the guidance alone (the test acks every time at once). The sim steps to the next time,
-    which the successor receives but cannot answer yet (here it waits for one more
-    /lockstep/ack reader, which the test adds only after those states went out; as when its
-    outputs have not matched the sim's subscriptions yet). The sim offers them again while
-    it waits: the successor replans from them, completes with the constraints met, the sim
-    finishes, having delivered what the two schedules planned up to and from the replan.
-    Before, the sim offered a step again only when a state reader had joined since: it
-    waited out lockstep_timeout_s and stopped (exit 5)."""
+    """Guidance SIGKILLed once it acked kill_at_s (its last ack may or may not reach the sim);
+    from then on the sim is held by the guidance alone (the test acks every time at once).
+    The successor receives the states of the time the sim waits at but cannot answer them
+    yet (here it waits for one more /lockstep/ack reader, which the test adds only then; as
+    when its outputs have not matched the sim's subscriptions yet). The sim offers them
+    again while it waits: the successor replans from them, completes with the constraints
+    met, the sim finishes, having delivered what the two schedules planned up to and from
+    the replan. Before, the sim offered a time again only when a state reader had joined
+    since: it waited out lockstep_timeout_s and stopped (exit 5)."""
     scenario = str(_scenario(tmp_path))
     w = Watcher()
     w.ack_until = kill_at_s - STEP_S  # the sim stops at kill_at_s
@@ -297,16 +297,29 @@ def test_guidance_alone_in_lockstep_restarted_answers_the_states_offered_again(
         g1.popen.send_signal(signal.SIGKILL)
         g1.popen.wait(15)
         since = len(w.statuses)
+
+        def waiting_at(t: float) -> bool:
+            return any(s["values"].get("stage") == "idle" and float(s["values"]["t_s"]) == t
+                       for s in w.guidance(since))  # fmt: skip
+
+        def seen() -> str:
+            heard = [(s["message"], s["values"]["t_s"]) for s in w.guidance(since)]
+            return f"{_logs(sim, g2)}\nclock {w.clock[-3:]}, acks {acks[-3:]}, g2 {heard[-3:]}"
+
+        w.release()  # from here only the guidance holds the sim
         # Its acks wait for three readers: the sim's, the test's and one the test adds later.
         g2 = start_test_node("guidance2", "formation_guidance.guidance_node",
                              {**guidance, "min_ack_subscribers": 3}, log_dir=tmp_path)  # fmt: skip
-        # Its heartbeat says it holds the states of kill_at_s: its state readers are matched.
-        w.until(lambda: any(float(s["values"]["t_s"]) == kill_at_s for s in w.guidance(since)),
-                30, lambda: _logs(sim, g2))  # fmt: skip
-        w.release()
-        t_next = kill_at_s + STEP_S
-        w.until(lambda: any(float(s["values"]["t_s"]) == t_next for s in w.guidance(since)),
-                30, lambda: _logs(sim, g2))  # fmt: skip
+
+        def waits_at() -> float | None:
+            """The time the sim waits at, once offered again after the successor joined and
+            held by it (idle: the killed node's last statuses may still come in)."""
+            t = max(w.clock)
+            return t if w.clock.count(t) > 1 and waiting_at(t) else None
+
+        # kill_at_s if the killed node's last ack never reached the sim, else the next time.
+        t_wait = w.until(waits_at, 30, seen)
+        assert t_wait in (kill_at_s, kill_at_s + STEP_S), t_wait
         w.node.create_subscription(ack.msg_class, ack.name, lambda m: None,
                                    qos.rclpy_qos(ack.qos))  # fmt: skip
         done = w.until(
@@ -317,7 +330,7 @@ def test_guidance_alone_in_lockstep_restarted_answers_the_states_offered_again(
         )  # fmt: skip
         assert done["values"]["constraints_met"] == "True", done
         t0 = float(done["values"]["t0_s"])
-        assert t0 == pytest.approx(t_next, abs=1e-6)  # replanned from the states offered again
+        assert t0 == t_wait  # replanned from the states offered again
         final = w.until(
             lambda: next((s for s in w.statuses if s["name"] == "formation_sim"
                           and s["message"] == "finished"), None),
@@ -330,7 +343,7 @@ def test_guidance_alone_in_lockstep_restarted_answers_the_states_offered_again(
             return [m for m in w.schedules if convert.burns_from_schedule(m)[2]]
 
         w.until(lambda: len(plans()) >= 2, 10, "no second schedule")  # latched: may be late
-        first, second = plans()
+        first, second = plans()[0], plans()[-1]  # the killed node's, its successor's
         planned = _delivered(first, 0.0, t0) + _delivered(second, t0, run_end_s)
         used = float(final["values"][f"{DEPUTY}.dv_used_mps"])
         assert used == pytest.approx(planned, rel=1e-7), (used, planned)
