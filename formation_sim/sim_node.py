@@ -32,7 +32,7 @@ from formation_guidance.errors import MessageError, ParameterError, PropagationE
 from formation_guidance.frames import relative_state
 from formation_guidance.propagator import propagate
 from formation_guidance.scenario import load_scenario
-from formation_sim.lockstep import LockstepBarrier
+from formation_sim.lockstep import LockstepBarrier, Reoffer
 from formation_sim.simulator import (
     SIM_INTEGRATORS,
     NavigationError,
@@ -558,7 +558,8 @@ class SimNode(ReleasesStateMachine, LifecycleNode):
         t = self.sim.t_s
         now = time.monotonic()
         deadline = now + self.cfg.lockstep_timeout_s
-        last_pub = now
+        reoffer = Reoffer()
+        reoffer.start(now)
         while self.context.ok():
             self._take_inputs()
             missing = self.barrier.missing(t)
@@ -569,12 +570,14 @@ class SimNode(ReleasesStateMachine, LifecycleNode):
             now = time.monotonic()
             readers = self._state_readers()
             self._readers_at_publish = min(self._readers_at_publish, readers)  # one left
-            if now - last_pub > 0.5 and (t == self._t_start or readers > self._readers_at_publish):
-                # At start a node's subscriptions may not all be matched yet (volatile
-                # QoS), and a node restarted mid-flight (a reader joined since this step's
-                # states went out, or since one left) never got them: offer them again.
+            joined = t == self._t_start or readers > self._readers_at_publish
+            if reoffer.due(now, joined):
+                # Offer the step's messages again: at start a node's subscriptions may not
+                # all be matched yet (volatile QoS); a node restarted mid-flight (a reader
+                # joined since they went out) never got them; and a node that got them
+                # before its own command and ack publishers matched (or before its
+                # min_ack_subscribers) could not answer them and waits for them again.
                 self.publish_all()
-                last_pub = now
             if now > deadline:
                 names = ", ".join(missing)
                 self._fail(
