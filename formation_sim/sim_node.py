@@ -48,6 +48,7 @@ from msgs_py.node_common import (
     publisher,
     release,
     run_node,
+    spin_once_unless_stopped,
     subscription,
     take_pending,
     transition,
@@ -444,14 +445,14 @@ class SimNode(ReleasesStateMachine, LifecycleNode):
                 if self._phase == "done" and self.cfg.exit_at_end:
                     self._drain()
                     return
-                executor.spin_once(timeout_sec=0.05)
+                spin_once_unless_stopped(self, executor, 0.05)
             elif self._phase == "hold":
                 self._hold_once()
             else:
                 self._run_once()
 
     def _spin_once(self, timeout_s: float) -> None:
-        self._executor.spin_once(timeout_sec=timeout_s)
+        spin_once_unless_stopped(self, self._executor, timeout_s)
 
     def _fail(self, code: int, message: str) -> None:
         self.status("error", message)

@@ -267,9 +267,20 @@ def spin_once(node: Any, executor: Any, timeout_sec: float) -> None:
     from formation_guidance.errors import MessageError
 
     try:
-        executor.spin_once(timeout_sec=timeout_sec)
+        spin_once_unless_stopped(node, executor, timeout_sec)
     except (MessageError, ValueError) as exc:
         node.get_logger().warn(f"message refused: {one_line(exc)}", throttle_duration_sec=1.0)
+
+
+def spin_once_unless_stopped(node: Any, executor: Any, timeout_sec: float) -> None:
+    """``executor.spin_once``, ending quietly when a signal shut the context down between
+    the caller's ``context.ok()`` and this spin ("failed to initialize wait set: the given
+    context is not valid"): a stop, as in wait_subscriptions; the caller's loop ends next."""
+    try:
+        executor.spin_once(timeout_sec=timeout_sec)
+    except Exception:
+        if node.context.ok():
+            raise
 
 
 def spin_surviving_bad_messages(node: Any, executor: Any) -> None:
@@ -284,6 +295,10 @@ def spin_surviving_bad_messages(node: Any, executor: Any) -> None:
             return
         except (MessageError, ValueError) as exc:
             node.get_logger().warn(f"message refused: {one_line(exc)}", throttle_duration_sec=1.0)
+        except Exception:
+            if node.context.ok():  # else a signal's shutdown raced the spin: a stop
+                raise
+            return
 
 
 def declare(node: Any, name: str, default: Any, description: str = "") -> Any:

@@ -65,6 +65,7 @@ from msgs_py.node_common import (
     refuse_unknown_parameters,
     release,
     shut_down,
+    spin_once_unless_stopped,
     take_pending,
     transition,
     wait_subscriptions,
@@ -361,7 +362,7 @@ def _spin_until_stopped(node: RecorderNode, stop: threading.Event) -> None:
                 stop.wait(BATCH_PERIOD_S)
         now = time.monotonic()
         if now >= next_serve or not subs:
-            executor.spin_once(timeout_sec=0.0 if subs else SERVICE_PERIOD_S)
+            spin_once_unless_stopped(node, executor, 0.0 if subs else SERVICE_PERIOD_S)
             next_serve = now + SERVICE_PERIOD_S
     # Take what the middleware already received before the signal, then stop.
     deadline = time.monotonic() + DRAIN_TIMEOUT_S
