@@ -56,7 +56,12 @@ class CollocationGuidanceNode(ContinuousGuidanceNode):
             self._plans, self.spec.deputy, self.spec.chief, self.cfg.stale_after_s, period
         )
         self.min_cmd_subscribers = int(
-            declare(self, "min_cmd_subscribers", 1, "accel_cmd readers before the first")
+            declare(
+                self,
+                "min_cmd_subscribers",
+                1,
+                "accel_cmd readers before the first (lockstep: the sim's among them)",
+            )
         )
         self._last_cmd_t = -1e18
         self._clock_t0: float | None = None
